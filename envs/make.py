@@ -1,0 +1,56 @@
+"""Build a run's environment: any registered gymnasium id with a Box action space, with the
+run's `time_steps` as its TimeLimit."""
+
+from __future__ import annotations
+
+import difflib
+
+import gymnasium as gym
+from gymnasium import spaces
+
+PAPER_ENVS = ("RobotArm-v0", "MountainCarContinuous-v0")
+
+
+class EnvError(ValueError):
+    """An env id that cannot be used for DDPG (unknown, or not a Box action space)."""
+
+
+def check_env_id(env_id: str) -> None:
+    """Raise EnvError with a one-line message if `env_id` is not a registered gymnasium id."""
+    import envs  # noqa: F401  (registers RobotArm-v0)
+
+    if env_id in gym.envs.registry:
+        return
+    close = difflib.get_close_matches(env_id, list(gym.envs.registry), n=3, cutoff=0.6)
+    hint = f" (did you mean {', '.join(close)}?)" if close else ""
+    raise EnvError(
+        f"unknown env id {env_id!r}{hint}; the paper's envs are {', '.join(PAPER_ENVS)}, "
+        "and any registered gymnasium id with a Box action space works"
+    )
+
+
+def make_env(env_id: str, time_steps: int, render_mode: str | None = None,
+             env_options: dict | None = None) -> gym.Env:
+    """Make `env_id` with episodes capped at `time_steps` steps (gymnasium TimeLimit).
+
+    `env_options` are passed to the env's constructor (for RobotArm-v0: rate, tolerance,
+    score_limit).
+    """
+    check_env_id(env_id)
+    if int(time_steps) < 1:
+        raise EnvError(f"time_steps must be >= 1, got {time_steps}")
+    try:
+        env = gym.make(env_id, max_episode_steps=int(time_steps), render_mode=render_mode,
+                       **(env_options or {}))
+    except TypeError as exc:
+        raise EnvError(f"cannot make {env_id} with options {env_options or {}}: {exc}") from None
+    except (gym.error.Error, ImportError) as exc:
+        raise EnvError(f"cannot make {env_id}: {exc}") from None
+    if not isinstance(env.action_space, spaces.Box):
+        kind = type(env.action_space).__name__
+        env.close()
+        raise EnvError(f"{env_id} has a {kind} action space; DDPG needs a Box (continuous) action space")
+    if not isinstance(env.observation_space, spaces.Box) or len(env.observation_space.shape) != 1:
+        env.close()
+        raise EnvError(f"{env_id} needs a flat Box observation space for this DDPG")
+    return env

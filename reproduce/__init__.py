@@ -1,0 +1,1 @@
+"""Command line and experiment running of the DDPG-GWO reproduction (`python -m reproduce`)."""

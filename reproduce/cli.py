@@ -1,0 +1,118 @@
+"""The command line: `python -m reproduce train | evaluate ...`.
+
+Bad input exits 2 with one line on stderr; a failed training exits 1; Ctrl-C exits 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+import agents  # noqa: F401,E402  (TensorFlow's environment defaults, before TF loads)
+from reproduce.config import ConfigError, preset_names  # noqa: E402
+
+
+class UsageError(Exception):
+    """Bad command-line input (exit status 2)."""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors (no usage block) and exit status 2."""
+
+    def error(self, message):
+        raise UsageError(f"{self.prog}: {message}")
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seed must be an integer, got {text!r}") from None
+    if not 0 <= value < 2**32:
+        raise argparse.ArgumentTypeError(f"seed must be in [0, 2**32), got {value}")
+    return value
+
+
+def build_parser() -> Parser:
+    parser = Parser(prog="python -m reproduce",
+                    description="DDPG and DDPG-GWO reproduction (IEEE Access 2023).")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    train = sub.add_parser("train", help="train DDPG on one env into a run directory")
+    train.add_argument("--env", required=True, metavar="ENV_ID",
+                       help="gymnasium env id with a Box action space, e.g. RobotArm-v0")
+    source = train.add_mutually_exclusive_group(required=True)
+    source.add_argument("--preset", metavar="NAME", help=f"one of {', '.join(preset_names())}")
+    source.add_argument("--config", metavar="FILE.toml", help="a config file with a preset's keys")
+    train.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="override a config key, e.g. --set actor_layers=256,256")
+    train.add_argument("--episodes", type=int, metavar="N", help="shortcut for --set episodes=N")
+    train.add_argument("--time-steps", type=int, metavar="T", help="shortcut for --set time_steps=T")
+    train.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed (default 0)")
+    train.add_argument("--out", required=True, metavar="RUN_DIR", help="run directory to write")
+    train.add_argument("--force", action="store_true", help="replace the run in a non-empty RUN_DIR")
+    train.add_argument("--quiet", action="store_true", help="no progress display")
+
+    ev = sub.add_parser("evaluate", help="run a trained actor without noise, write eval.csv")
+    ev.add_argument("run_dir", metavar="RUN_DIR")
+    ev.add_argument("--episodes", type=int, default=10, metavar="N", help="episodes (default 10)")
+    ev.add_argument("--seed", type=_seed, default=None, metavar="S",
+                    help="first episode's env seed (default: the run's seed + 10000)")
+    ev.add_argument("--render", action="store_true", help="show the episodes in a window")
+    ev.add_argument("--force", action="store_true", help="replace an existing eval.csv")
+    ev.add_argument("--quiet", action="store_true", help="print only the summary")
+    return parser
+
+
+def cmd_train(args, argv) -> int:
+    from envs.make import check_env_id
+    from reproduce.config import resolve
+    from reproduce.run import train_run
+
+    check_env_id(args.env)
+    cfg = resolve(args.env, preset=args.preset, config_path=args.config, sets=args.set,
+                  episodes=args.episodes, time_steps=args.time_steps)
+    try:
+        manifest = train_run(args.env, cfg, args.seed, args.out, argv=argv, preset=args.preset,
+                             config_file=args.config, force=args.force, quiet=args.quiet)
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished episodes are in {args.out}/episodes.csv", file=sys.stderr)
+        return 130
+    if not args.quiet:
+        print(f"{args.env}: {manifest['episodes_done']} episodes, mean return "
+              f"{manifest['mean_return']:.3f}, final avg100 {manifest['final_running_avg_100']:.3f}, "
+              f"{manifest['steps_per_s']:.0f} steps/s -> {args.out}")
+    return 0
+
+
+def cmd_evaluate(args, argv) -> int:
+    from reproduce.evaluate import evaluate_run
+
+    rows = evaluate_run(args.run_dir, episodes=args.episodes, render=args.render, seed=args.seed,
+                        force=args.force, quiet=args.quiet)
+    returns = [r["return"] for r in rows]
+    mean = sum(returns) / len(returns)
+    print(f"{len(rows)} evaluation episodes: mean return {mean:.3f}, min {min(returns):.3f}, "
+          f"max {max(returns):.3f} -> {args.run_dir}/eval.csv")
+    return 0
+
+
+COMMANDS = {"train": cmd_train, "evaluate": cmd_evaluate}
+
+
+def main(argv=None) -> int:
+    from envs.make import EnvError
+    from reproduce.run import RunFailed
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    try:
+        args = build_parser().parse_args(argv)
+        return COMMANDS[args.command](args, argv)
+    except (UsageError, ConfigError, EnvError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except RunFailed as exc:
+        print(f"error: training failed: {exc}", file=sys.stderr)
+        return 1

@@ -1,0 +1,69 @@
+"""Evaluate a finished run: its saved actor, without exploration noise, into eval.csv."""
+
+from __future__ import annotations
+
+import csv
+import json
+import sys
+from pathlib import Path
+
+from reproduce.config import ConfigError, load_config_file, validate
+
+EVAL_COLUMNS = ("episode", "seed", "return", "steps", "terminated")
+EVAL_SEED_OFFSET = 10_000  # evaluation episodes use seeds the training never reset with
+
+
+def load_run(run_dir) -> tuple[dict, dict]:
+    """(manifest, config) of a run directory, with one-line errors for what is missing."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise ConfigError(f"run directory not found: {run_dir}")
+    manifest_path = run_dir / "run.json"
+    if not manifest_path.is_file():
+        raise ConfigError(f"{run_dir} is not a run directory: it has no run.json")
+    try:
+        manifest = json.loads(manifest_path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ConfigError(f"malformed manifest {manifest_path}: {exc}") from None
+    cfg = validate(load_config_file(run_dir / "config.toml"), str(run_dir / "config.toml"))
+    return manifest, cfg
+
+
+def evaluate_run(run_dir, episodes: int = 10, render: bool = False, seed: int | None = None,
+                 force: bool = False, quiet: bool = False) -> list[dict]:
+    """Run `episodes` noiseless episodes of the run's actor; write eval.csv; return its rows."""
+    from reproduce.run import build
+
+    run_dir = Path(run_dir)
+    manifest, cfg = load_run(run_dir)
+    weights = run_dir / "actor.weights.h5"
+    if not weights.is_file():
+        raise ConfigError(f"{run_dir} has no actor.weights.h5 (status: {manifest.get('status')})")
+    out = run_dir / "eval.csv"
+    if out.exists() and not force:
+        raise ConfigError(f"{out} exists; pass --force to replace it")
+    if episodes < 1:
+        raise ConfigError(f"--episodes must be >= 1, got {episodes}")
+    base = int(manifest.get("seed", 0)) + EVAL_SEED_OFFSET if seed is None else int(seed)
+    env, agent = build(manifest["env_id"], cfg, base, render_mode="human" if render else None)
+    agent.actor.load_weights(weights)
+    rows = []
+    try:
+        for k in range(episodes):
+            obs, _ = env.reset(seed=base + k)
+            total, steps, terminated, truncated = 0.0, 0, False, False
+            while not (terminated or truncated):
+                obs, reward, terminated, truncated, _ = env.step(agent.act(obs))
+                total += float(reward)
+                steps += 1
+            rows.append({"episode": k, "seed": base + k, "return": total, "steps": steps,
+                         "terminated": int(terminated)})
+            if not quiet:
+                print(f"eval episode {k}: return {total:.2f} in {steps} steps", file=sys.stderr)
+    finally:
+        env.close()
+    with open(out, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=EVAL_COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    return rows

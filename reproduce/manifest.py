@@ -1,0 +1,80 @@
+"""Run manifests: what produced a result (command, code version, libraries, machine, time)."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import shlex
+import socket
+import subprocess
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+LIBRARIES = ("tensorflow", "tensorflow-cpu", "keras", "gymnasium", "numpy", "pygame", "ray")
+
+
+def now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+
+
+def git_info() -> dict:
+    """The commit of the code that ran and whether the work tree had uncommitted changes."""
+    def git(*args):
+        done = subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True, text=True,
+                              timeout=10)
+        return done.stdout.strip() if done.returncode == 0 else ""
+    try:
+        commit = git("rev-parse", "HEAD") or None
+        dirty = bool(git("status", "--porcelain", "--untracked-files=no"))
+    except (OSError, subprocess.SubprocessError):
+        commit, dirty = None, None
+    return {"commit": commit, "dirty": dirty}
+
+
+def versions() -> dict:
+    found = {"python": platform.python_version()}
+    for name in LIBRARIES:
+        try:
+            found[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            pass
+    return found
+
+
+def machine() -> dict:
+    return {
+        "hostname": socket.gethostname(),
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpu_count": os.cpu_count(),
+    }
+
+
+def command_line(argv) -> str:
+    """The command as a user would retype it; `argv` is what followed `python -m reproduce`."""
+    return "python -m reproduce " + shlex.join(argv)
+
+
+def base_manifest(argv) -> dict:
+    return {
+        "command": command_line(argv),
+        "cwd": os.getcwd(),
+        "git": git_info(),
+        "versions": versions(),
+        "machine": machine(),
+        "start_time": now(),
+    }
+
+
+def write_json_atomic(path: Path, data: dict) -> None:
+    """Write JSON to `path` via a temporary file and rename, so a reader never sees half a file."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as fh:
+        json.dump(data, fh, indent=2, sort_keys=False)
+        fh.write("\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)

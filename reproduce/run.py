@@ -1,0 +1,154 @@
+"""One DDPG training run: seeding, env + agent construction, and the run directory
+(episodes.csv appended per episode, config.toml, run.json manifest, final weights)."""
+
+from __future__ import annotations
+
+import csv
+import sys
+import time
+from collections import deque
+from pathlib import Path
+
+from reproduce.config import ConfigError, to_toml
+from reproduce.manifest import base_manifest, now, write_json_atomic
+
+CSV_COLUMNS = ("episode", "return", "steps", "terminated", "running_avg_100",
+               "critic_loss", "actor_loss", "wall_s")
+RUN_FILES = ("episodes.csv", "config.toml", "run.json", "run.json.tmp",
+             "actor.weights.h5", "critic.weights.h5", "eval.csv")
+
+
+class RunFailed(RuntimeError):
+    """Training stopped with an error (e.g. diverging losses); the run dir says so."""
+
+
+def prepare_run_dir(out: Path, force: bool) -> None:
+    """Create `out`, refusing a non-empty one unless `force` (then only our run files go)."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} exists and is not a directory")
+    if out.exists() and any(out.iterdir()):
+        if not force:
+            raise ConfigError(f"run directory {out} is not empty; pass --force to replace the run in it")
+        for name in RUN_FILES:
+            (out / name).unlink(missing_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
+
+
+def seed_everything(seed: int) -> None:
+    """Seed Python, NumPy and TensorFlow, and make TF ops deterministic."""
+    import keras
+    import tensorflow as tf
+
+    keras.utils.set_random_seed(int(seed))
+    tf.config.experimental.enable_op_determinism()
+
+
+def build(env_id: str, cfg: dict, seed: int, render_mode: str | None = None):
+    """Seeded env and DDPG agent for a validated config."""
+    import envs
+    from agents.ddpg import DDPGAgent
+
+    env = envs.make_env(env_id, cfg["time_steps"], render_mode=render_mode,
+                        env_options=cfg["env_options"])
+    env.action_space.seed(int(seed))
+    seed_everything(seed)
+    agent = DDPGAgent(env.observation_space.shape[0], env.action_space.shape[0],
+                      env.action_space.low, env.action_space.high, cfg, seed=seed)
+    return env, agent
+
+
+def format_row(result, running_avg: float) -> list:
+    return [result.episode, repr(float(result.ret)), result.steps, int(result.terminated),
+            repr(float(running_avg)), repr(float(result.critic_loss)),
+            repr(float(result.actor_loss)), f"{result.wall_s:.4f}"]
+
+
+class Progress:
+    """Episode progress: a tqdm bar on a terminal, a periodic log line otherwise, or nothing."""
+
+    def __init__(self, total: int, desc: str, quiet: bool):
+        self.total, self.quiet = total, quiet
+        self.tty = sys.stderr.isatty()
+        self.bar = None
+        self.every = max(1, total // 20)
+        if not quiet and self.tty:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, desc=desc, unit="ep", dynamic_ncols=True, file=sys.stderr)
+
+    def update(self, done: int, ret: float, avg: float, sps: float) -> None:
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix_str(f"return {ret:.2f} avg100 {avg:.2f} {sps:.0f} steps/s")
+        elif not self.quiet and (done % self.every == 0 or done == self.total):
+            print(f"episode {done}/{self.total}  return {ret:.2f}  avg100 {avg:.2f}  "
+                  f"{sps:.0f} steps/s", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def train_run(env_id: str, cfg: dict, seed: int, out, argv=(), preset: str | None = None,
+              config_file: str | None = None, force: bool = False, quiet: bool = False) -> dict:
+    """Train DDPG per `cfg` into run directory `out`; return the final manifest.
+
+    episodes.csv gets one flushed row per finished episode. Ctrl-C stops the run with
+    status "interrupted" (the finished episodes and the current weights are kept) and
+    re-raises KeyboardInterrupt. A training error marks the run failed and raises RunFailed.
+    """
+    from agents.loop import train
+
+    out = Path(out)
+    prepare_run_dir(out, force)
+    manifest = base_manifest(list(argv))
+    manifest.update({"env_id": env_id, "preset": preset, "config_file": config_file,
+                     "seed": int(seed), "engine": "gym", "episodes_planned": cfg["episodes"],
+                     "episodes_done": 0, "total_steps": 0, "status": "running"})
+    (out / "config.toml").write_text(to_toml(cfg, header=f"resolved config of this run ({env_id}, "
+                                                         f"seed {seed}); usable with --config"))
+    write_json_atomic(out / "run.json", manifest)
+    env, agent = build(env_id, cfg, seed)
+    started = time.perf_counter()
+    window: deque = deque(maxlen=100)
+    total_return = 0.0
+    progress = Progress(cfg["episodes"], f"{env_id} seed {seed}", quiet)
+    status = "running"
+    try:
+        with open(out / "episodes.csv", "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(CSV_COLUMNS)
+            fh.flush()
+            for result in train(env, agent, cfg["episodes"], seed):
+                window.append(result.ret)
+                avg = sum(window) / len(window)
+                writer.writerow(format_row(result, avg))
+                fh.flush()
+                total_return += result.ret
+                manifest["episodes_done"] += 1
+                manifest["total_steps"] += result.steps
+                progress.update(manifest["episodes_done"], result.ret, avg,
+                                result.steps / max(result.wall_s, 1e-9))
+        status = "completed"
+    except KeyboardInterrupt:
+        status = "interrupted"
+        raise
+    except Exception as exc:  # recorded in the manifest, then reported by the caller
+        status = f"failed: {type(exc).__name__}: {exc}"
+        raise RunFailed(status[len("failed: "):]) from exc
+    finally:
+        progress.close()
+        if status != "running":
+            if not status.startswith("failed"):
+                agent.save(out)
+            wall = time.perf_counter() - started
+            done = manifest["episodes_done"]
+            manifest.update({
+                "status": status, "end_time": now(), "wall_s": round(wall, 3),
+                "steps_per_s": round(manifest["total_steps"] / wall, 1) if wall > 0 else None,
+                "mean_return": total_return / done if done else None,
+                "final_running_avg_100": (sum(window) / len(window)) if window else None,
+            })
+            write_json_atomic(out / "run.json", manifest)
+        env.close()
+    return manifest

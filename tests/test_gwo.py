@@ -1,0 +1,400 @@
+"""Tests of optimizer.gwo: published benchmarks, the reference leader rule, the a
+schedule, clipping, exact save/restore, maximisation, the random-search baseline and
+argument checking."""
+
+import json
+
+import numpy as np
+import pytest
+
+from optimizer.gwo import GWO, RandomSearch, gwo, random_search
+
+
+# ---------------------------------------------------------------- benchmarks
+# Mirjalili et al. 2014, Table 1 / Table 3 setup: 30 dimensions, 30 wolves,
+# 500 iterations, minimisation.
+
+
+def sphere(X):
+    return np.sum(X**2, axis=1)
+
+
+def ackley(X):
+    d = X.shape[1]
+    return (
+        -20.0 * np.exp(-0.2 * np.sqrt(np.sum(X**2, axis=1) / d))
+        - np.exp(np.sum(np.cos(2 * np.pi * X), axis=1) / d)
+        + 20.0
+        + np.e
+    )
+
+
+def rastrigin(X):
+    return np.sum(X**2 - 10.0 * np.cos(2 * np.pi * X), axis=1) + 10.0 * X.shape[1]
+
+
+def _bench(f, bound, seed):
+    lo = np.full(30, -bound)
+    return gwo(f, lo, -lo, wolves=30, iterations=500, seed=seed, maximize=False)
+
+
+def test_sphere_matches_published_mean():
+    # published GWO mean on F1: 6.59e-28; the reference leader rule gives ~8e-28 here,
+    # a cascading "best three" rule gives ~1e-31 and would fail.
+    best = [_bench(sphere, 100.0, s).best_fitness for s in range(10)]
+    mean = float(np.mean(best))
+    assert 6.59e-29 < mean < 6.59e-27, best
+
+
+def test_ackley_converges():
+    # published GWO mean on F10: 1.06e-13; every one of 3 seeds must be below 1e-10
+    for s in range(3):
+        assert _bench(ackley, 32.0, s).best_fitness < 1e-10
+
+
+def test_rastrigin_median_below_5():
+    # published GWO mean on F9: 0.31; median over 5 seeds (some seeds stall near 9-20)
+    best = [_bench(rastrigin, 5.12, s).best_fitness for s in range(5)]
+    assert float(np.median(best)) < 5.0, best
+
+
+def test_best_per_iteration_is_best_so_far():
+    res = gwo(sphere, -10.0, np.full(4, 10.0), wolves=6, iterations=30, seed=3,
+              maximize=False)
+    assert res.best_per_iteration.shape == (30,)
+    assert np.all(np.diff(res.best_per_iteration) <= 0)
+    running = np.minimum.accumulate(res.history.fitness.min(axis=1))
+    np.testing.assert_array_equal(res.best_per_iteration, running)
+    assert res.best_fitness == res.history.fitness.min()
+    k = np.unravel_index(np.argmin(res.history.fitness), res.history.fitness.shape)
+    np.testing.assert_array_equal(res.best_position, res.history.positions[k])
+    assert res.history.positions.shape == (30, 6, 4)
+    assert res.evaluations == 180
+
+
+# ---------------------------------------------------------------- clipping
+
+
+def test_optimum_on_the_bound_is_found_exactly():
+    res = gwo(lambda X: X.sum(axis=1), [0.0, 0.0], [1.0, 1.0], wolves=10,
+              iterations=50, seed=0, maximize=True)
+    np.testing.assert_array_equal(res.best_position, [1.0, 1.0])
+    assert res.best_fitness == 2.0
+    res = gwo(lambda X: (X[:, 0] - 2.0) ** 2, -1.0, 1.0, wolves=8, iterations=40,
+              seed=1, maximize=False)
+    assert res.best_position.tolist() == [1.0]
+    assert res.best_fitness == 1.0
+
+
+def test_every_asked_position_lies_in_the_box():
+    lo, hi = np.array([-1.0, 0.0, 5.0]), np.array([1.0, 0.5, 6.0])
+    # fitness pulls wolves hard against the corners, so moves overshoot the box
+    res = gwo(lambda X: -np.abs(X).sum(axis=1) * 1e6, lo, hi, wolves=7,
+              iterations=25, seed=2, maximize=False)
+    P = res.history.positions
+    assert np.all(P >= lo) and np.all(P <= hi)
+    assert np.any(P == hi) or np.any(P == lo)  # clipping actually happened
+
+
+# ---------------------------------------------------------------- a schedule
+
+
+def test_a_runs_linearly_from_2_towards_0():
+    opt = GWO(0.0, 1.0, wolves=3, iterations=10, seed=0)
+    sched = opt.a_schedule
+    assert sched[0] == 2.0
+    np.testing.assert_allclose(sched, 2.0 - 0.2 * np.arange(10))
+    np.testing.assert_allclose(np.diff(sched), -0.2)
+    assert sched[-1] == pytest.approx(0.2) and sched[-1] > 0
+    seen = []
+    while not opt.done:
+        seen.append(opt.a)
+        opt.ask()
+        opt.tell(np.zeros(3))
+    np.testing.assert_array_equal(seen, sched)
+
+
+def test_move_equations_match_hand_computation():
+    # one step, recomputed from a copy of the random generator with the documented
+    # formulas: A = 2a r1 - a, C = 2 r2, D = |C X_L - X|, X' = mean(X_L - A D)
+    opt = GWO(np.full(3, -5.0), np.full(3, 5.0), wolves=4, iterations=8, seed=11,
+              maximize=False)
+    for t in range(3):
+        X = opt.ask()
+        rng = np.random.Generator(np.random.PCG64())
+        rng.bit_generator.state = opt.state_dict()["rng"]
+        opt.tell(np.sum(X**2, axis=1))
+        a = 2.0 - t * 2.0 / 8
+        L = np.array([ld.position for ld in opt.leaders])
+        r = rng.random((3, 2, 4, 3))
+        moves = []
+        for k in range(3):
+            A = 2 * a * r[k, 0] - a
+            C = 2 * r[k, 1]
+            moves.append(L[k] - A * np.abs(C * L[k] - X))
+        expected = np.clip((moves[0] + moves[1] + moves[2]) / 3, -5.0, 5.0)
+        np.testing.assert_array_equal(opt.ask(), expected)
+
+
+# ---------------------------------------------------------------- leader rule
+
+
+def _tell(opt, values):
+    X = opt.ask()
+    opt.tell(np.asarray(values, dtype=float))
+    return X
+
+
+def test_new_alpha_does_not_demote_old_alpha():
+    # minimise; first pack arrives in decreasing order 3, 2, 1: each wolf becomes the
+    # new alpha, and beta/delta stay unset (+inf, position 0). A cascading
+    # "best three ever" rule would give beta = 2, delta = 3.
+    opt = GWO(np.zeros(2), np.ones(2), wolves=3, iterations=5, seed=0, maximize=False)
+    X = _tell(opt, [3.0, 2.0, 1.0])
+    alpha, beta, delta = opt.leaders
+    assert alpha.fitness == 1.0
+    np.testing.assert_array_equal(alpha.position, X[2])
+    assert beta.fitness == np.inf and delta.fitness == np.inf
+    np.testing.assert_array_equal(beta.position, [0.0, 0.0])
+    np.testing.assert_array_equal(delta.position, [0.0, 0.0])
+
+
+def test_leaders_persist_and_fill_only_strictly_between():
+    opt = GWO(np.zeros(2), np.ones(2), wolves=3, iterations=5, seed=0, maximize=False)
+    X0 = _tell(opt, [1.0, 2.0, 3.0])  # increasing: alpha 1, beta 2, delta 3
+    assert [ld.fitness for ld in opt.leaders] == [1.0, 2.0, 3.0]
+    # next pack: 0.5 is a new alpha; the old alpha (1) is NOT pushed to beta
+    # (a cascading rule would give beta = 1, delta = 2); 5 (worse than delta) and
+    # 0.5 (a tie with alpha) change nothing
+    X1 = _tell(opt, [0.5, 5.0, 0.5])
+    alpha, beta, delta = opt.leaders
+    assert [alpha.fitness, beta.fitness, delta.fitness] == [0.5, 2.0, 3.0]
+    np.testing.assert_array_equal(alpha.position, X1[0])
+    np.testing.assert_array_equal(beta.position, X0[1])
+    np.testing.assert_array_equal(delta.position, X0[2])
+    # 2.5 lies between beta and delta -> new delta; 1.5 between alpha and beta ->
+    # new beta (the old beta is dropped, not moved to delta); 0.5 ties alpha -> no-op
+    X2 = _tell(opt, [2.5, 1.5, 0.5])
+    alpha, beta, delta = opt.leaders
+    assert [alpha.fitness, beta.fitness, delta.fitness] == [0.5, 1.5, 2.5]
+    np.testing.assert_array_equal(alpha.position, X1[0])
+    np.testing.assert_array_equal(beta.position, X2[1])
+    np.testing.assert_array_equal(delta.position, X2[0])
+
+
+def test_leader_rule_in_maximise_mode_and_nan_never_leads():
+    opt = GWO(0.0, 1.0, wolves=4, iterations=3, seed=0, maximize=True)
+    _tell(opt, [np.nan, 1.0, 2.0, 3.0])  # increasing fitness = decreasing score
+    alpha, beta, delta = opt.leaders
+    assert alpha.fitness == 3.0
+    assert beta.fitness == -np.inf and delta.fitness == -np.inf
+    # 2 fills beta, then 2.5 replaces it (the old beta is dropped, not moved to
+    # delta), then 1 fills delta
+    _tell(opt, [2.0, np.nan, 2.5, 1.0])
+    assert [ld.fitness for ld in opt.leaders] == [3.0, 2.5, 1.0]
+
+
+# ---------------------------------------------------------------- save / restore
+
+
+def _roundtrip(opt):
+    text = json.dumps(opt.state_dict(), allow_nan=False)
+    return type(opt).from_state(json.loads(text))
+
+
+def _noisy(X):
+    f = np.sum((X - 0.3) ** 2, axis=1) + np.sin(40 * X).sum(axis=1)
+    f[0] = np.nan if X[0, 0] > 0.5 else f[0]  # exercises non-finite values in the state
+    return f
+
+
+def _assert_same_result(a, b):
+    for x, y in [
+        (a.best_position, b.best_position),
+        (a.best_per_iteration, b.best_per_iteration),
+        (a.history.positions, b.history.positions),
+        (a.history.fitness, b.history.fitness),
+    ]:
+        assert x.shape == y.shape and x.tobytes() == y.tobytes()
+    assert np.float64(a.best_fitness).tobytes() == np.float64(b.best_fitness).tobytes()
+
+
+@pytest.mark.parametrize("cls", [GWO, RandomSearch])
+@pytest.mark.parametrize("stop", [0, 5, 11])
+@pytest.mark.parametrize("after_ask", [False, True])
+def test_save_restore_midway_is_bit_identical(cls, stop, after_ask):
+    kw = dict(lower=np.zeros(3), upper=np.ones(3), wolves=5, iterations=12, seed=7,
+              maximize=False)
+    ref = cls(**kw)
+    ref_result = ref.run(_noisy)
+
+    opt = cls(**kw)
+    for _ in range(stop):
+        opt.tell(_noisy(opt.ask()))
+    if after_ask:
+        opt.ask()
+    opt = _roundtrip(opt)
+    assert opt.iteration == stop
+    result = opt.run(_noisy)
+    _assert_same_result(ref_result, result)
+    assert json.dumps(opt.state_dict()) == json.dumps(ref.state_dict())
+
+
+def test_state_dict_is_plain_json_data():
+    opt = GWO(np.zeros(2), np.ones(2), wolves=3, iterations=4, seed=0)
+    opt.ask()
+    opt.tell(np.ones(3))
+
+    def walk(x):
+        if isinstance(x, dict):
+            assert all(isinstance(k, str) for k in x)
+            for v in x.values():
+                walk(v)
+        elif isinstance(x, list):
+            for v in x:
+                walk(v)
+        else:
+            assert x is None or type(x) in (int, float, str, bool), type(x)
+
+    st = opt.state_dict()
+    walk(st)
+    assert st["rng"]["bit_generator"] == "PCG64"
+    assert st["iteration"] == 1
+    assert len(st["history"]["positions"]) == 1
+
+
+def test_from_state_rejects_bad_states():
+    st = GWO(0.0, 1.0, wolves=2, iterations=3).state_dict()
+    with pytest.raises(ValueError, match="RandomSearch"):
+        RandomSearch.from_state(st)
+    bad = dict(st)
+    del bad["positions"]
+    with pytest.raises(ValueError, match="positions"):
+        GWO.from_state(bad)
+    bad = dict(st, positions=[[0.5]])
+    with pytest.raises(ValueError, match="shape"):
+        GWO.from_state(bad)
+
+
+def test_callback_sees_every_iteration():
+    seen = []
+    gwo(sphere, -1.0, np.ones(2), wolves=3, iterations=6, seed=0, maximize=False,
+        callback=lambda s: seen.append(s.iteration))
+    assert seen == [1, 2, 3, 4, 5, 6]
+
+
+# ---------------------------------------------------------------- maximisation
+
+
+def test_maximize_finds_the_peak():
+    peak = np.array([0.3, -0.6, 0.1])
+    res = gwo(lambda X: -np.sum((X - peak) ** 2, axis=1), -np.ones(3), np.ones(3),
+              wolves=15, iterations=100, seed=0, maximize=True)
+    # an off-centre optimum converges more slowly than sphere's (GWO favours the
+    # origin); about 3e-6 here
+    np.testing.assert_allclose(res.best_position, peak, atol=1e-2)
+    assert -1e-4 < res.best_fitness <= 0.0
+    assert np.all(np.diff(res.best_per_iteration) >= 0)
+
+
+def test_maximize_is_minimize_of_the_negation():
+    def f(X):
+        return np.cos(3 * X).sum(axis=1) - np.sum(X**2, axis=1)
+
+    up = gwo(f, -2.0, np.full(4, 2.0), wolves=8, iterations=20, seed=5, maximize=True)
+    down = gwo(lambda X: -f(X), -2.0, np.full(4, 2.0), wolves=8, iterations=20,
+               seed=5, maximize=False)
+    assert up.history.positions.tobytes() == down.history.positions.tobytes()
+    assert up.best_fitness == -down.best_fitness
+
+
+# ---------------------------------------------------------------- random search
+
+
+def test_random_search_basics():
+    lo, hi = np.array([-1.0, 10.0]), np.array([1.0, 20.0])
+    res = random_search(lambda X: -np.sum(X**2, axis=1), lo, hi, wolves=9,
+                        iterations=40, seed=4, maximize=True)
+    P = res.history.positions
+    assert P.shape == (40, 9, 2) and res.method == "RandomSearch"
+    assert np.all(P >= lo) and np.all(P <= hi)
+    # fresh uniform samples every iteration, spread over the whole box
+    assert len(np.unique(P.reshape(-1, 2), axis=0)) == 360
+    u = (P - lo) / (hi - lo)
+    assert abs(u.mean() - 0.5) < 0.05 and u.min() < 0.01 and u.max() > 0.99
+    np.testing.assert_array_equal(
+        res.best_per_iteration, np.maximum.accumulate(res.history.fitness.max(axis=1))
+    )
+    assert res.best_fitness == res.history.fitness.max()
+    # same seed and box: its first iteration is GWO's initial pack
+    g = GWO(lo, hi, wolves=9, iterations=40, seed=4)
+    np.testing.assert_array_equal(g.ask(), P[0])
+
+
+def test_gwo_beats_random_search_on_sphere():
+    lo = np.full(10, -100.0)
+    g = gwo(sphere, lo, -lo, 20, 100, seed=0, maximize=False).best_fitness
+    r = random_search(sphere, lo, -lo, 20, 100, seed=0, maximize=False).best_fitness
+    assert g < 1e-3 * r
+
+
+# ---------------------------------------------------------------- bad arguments
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(lower=1.0, upper=1.0), "lower must be < upper"),
+        (dict(lower=[0.0, 2.0], upper=[1.0, 1.0]), "dimension 1"),
+        (dict(lower=[0.0, 0.0], upper=[1.0, 1.0, 1.0]), "dimensions"),
+        (dict(lower=[], upper=[]), "at least one"),
+        (dict(lower=-np.inf, upper=1.0), "finite"),
+        (dict(lower=0.0, upper=1.0, wolves=0), "wolves"),
+        (dict(lower=0.0, upper=1.0, wolves=2.5), "wolves"),
+        (dict(lower=0.0, upper=1.0, iterations=0), "iterations"),
+        (dict(lower=0.0, upper=1.0, seed=-1), "seed"),
+        (dict(lower=0.0, upper=1.0, maximize="yes"), "maximize"),
+    ],
+)
+@pytest.mark.parametrize("cls", [GWO, RandomSearch])
+def test_bad_constructor_arguments(cls, kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        cls(**kwargs)
+
+
+def test_one_wolf_is_allowed():
+    res = gwo(sphere, -1.0, np.ones(2), wolves=1, iterations=5, seed=0,
+              maximize=False)
+    assert res.history.fitness.shape == (5, 1)
+
+
+@pytest.mark.parametrize("cls", [GWO, RandomSearch])
+def test_ask_tell_protocol_errors(cls):
+    opt = cls(0.0, 1.0, wolves=3, iterations=2, seed=0)
+    with pytest.raises(ValueError, match="ask"):
+        opt.tell([1.0, 2.0, 3.0])  # tell before ask
+    opt.ask()
+    with pytest.raises(ValueError, match="shape"):
+        opt.tell([1.0, 2.0])
+    with pytest.raises(ValueError, match="shape"):
+        opt.tell(np.ones((3, 1)))
+    with pytest.raises(ValueError, match="numbers"):
+        opt.tell(["a", "b", "c"])
+    assert opt.iteration == 0  # rejected tells change nothing
+    opt.tell([1.0, 2.0, 3.0])
+    with pytest.raises(ValueError, match="once per iteration"):
+        opt.tell([1.0, 2.0, 3.0])  # tell twice
+    opt.ask()
+    opt.tell(0.5 * np.ones(3))
+    assert opt.done
+    with pytest.raises(ValueError, match="done"):
+        opt.ask()
+    with pytest.raises(ValueError, match="done"):
+        opt.tell([1.0, 2.0, 3.0])
+
+
+def test_fitness_function_of_wrong_shape_raises():
+    with pytest.raises(ValueError, match="one value per wolf"):
+        gwo(lambda X: X, 0.0, np.ones(2), wolves=4, iterations=3)
+    with pytest.raises(ValueError, match="callable"):
+        gwo(None, 0.0, 1.0)
