@@ -2,9 +2,9 @@
 
 import gymnasium as gym
 
-from envs.make import EnvError, PAPER_ENVS, make_env, check_env_id
+from envs.make import EnvError, PAPER_ENVS, check_env_id, check_env_usable, make_env
 
 if "RobotArm-v0" not in gym.envs.registry:
     gym.register(id="RobotArm-v0", entry_point="envs.robot_arm:RobotArmEnv", max_episode_steps=500)
 
-__all__ = ["EnvError", "PAPER_ENVS", "make_env", "check_env_id"]
+__all__ = ["EnvError", "PAPER_ENVS", "check_env_id", "check_env_usable", "make_env"]

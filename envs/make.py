@@ -29,6 +29,11 @@ def check_env_id(env_id: str) -> None:
     )
 
 
+def check_env_usable(env_id: str, env_options: dict | None = None) -> None:
+    """Raise EnvError unless `env_id` can be made and has Box actions and observations."""
+    make_env(env_id, 1, env_options=env_options).close()
+
+
 def make_env(env_id: str, time_steps: int, render_mode: str | None = None,
              env_options: dict | None = None) -> gym.Env:
     """Make `env_id` with episodes capped at `time_steps` steps (gymnasium TimeLimit).

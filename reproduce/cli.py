@@ -67,11 +67,11 @@ def build_parser() -> Parser:
 
 
 def cmd_train(args, argv) -> int:
-    from envs.make import check_env_id
+    from envs.make import check_env_usable
     from reproduce.config import resolve
     from reproduce.run import train_run
 
-    check_env_id(args.env)
+    check_env_usable(args.env)
     cfg = resolve(args.env, preset=args.preset, config_path=args.config, sets=args.set,
                   episodes=args.episodes, time_steps=args.time_steps)
     try:

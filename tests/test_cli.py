@@ -1,0 +1,182 @@
+"""The command line end to end: train and evaluate runs, determinism, and bad input."""
+
+import csv
+import re
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from reproduce.cli import main
+from reproduce.run import CSV_COLUMNS
+
+ROOT = Path(__file__).resolve().parent.parent
+SHORT = ["--episodes", "3", "--time-steps", "30", "--quiet"]
+
+
+def read_csv(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def run_cli(*args):
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    return subprocess.run([sys.executable, "-m", "reproduce", *args], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def robot_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs") / "robot"
+    assert main(["train", "--env", "RobotArm-v0", "--preset", "ddpg", *SHORT, "--seed", "7",
+                 "--set", "batch_size=16", "--out", str(out)]) == 0
+    return out
+
+
+def test_train_writes_csv_config_manifest_and_weights(robot_run):
+    rows = read_csv(robot_run / "episodes.csv")
+    assert len(rows) == 3 and tuple(rows[0]) == CSV_COLUMNS
+    assert [int(r["episode"]) for r in rows] == [0, 1, 2]
+    assert all(int(r["steps"]) == 30 and r["terminated"] == "0" for r in rows)
+    returns = [float(r["return"]) for r in rows]
+    assert all(-30 <= x <= 30 for x in returns)
+    # running average over the last (up to) 100 episodes
+    assert float(rows[2]["running_avg_100"]) == pytest.approx(sum(returns) / 3)
+    assert rows[0]["critic_loss"] != "nan" or rows[1]["critic_loss"] != "nan"
+    manifest = json.loads((robot_run / "run.json").read_text())
+    for key in ("command", "env_id", "preset", "seed", "git", "versions", "machine",
+                "start_time", "end_time", "status", "wall_s", "engine"):
+        assert key in manifest, key
+    assert manifest["status"] == "completed" and manifest["seed"] == 7
+    assert manifest["env_id"] == "RobotArm-v0" and manifest["preset"] == "ddpg"
+    assert manifest["episodes_done"] == 3 and manifest["total_steps"] == 90
+    assert "--set batch_size=16" in manifest["command"]
+    assert {"python", "keras", "gymnasium", "numpy"} <= set(manifest["versions"])
+    assert manifest["mean_return"] == pytest.approx(sum(returns) / 3)
+    config = (robot_run / "config.toml").read_text()
+    assert "batch_size = 16" in config and "episodes = 3" in config and 'score_limit = "none"' in config
+    assert (robot_run / "actor.weights.h5").stat().st_size > 0
+    assert (robot_run / "critic.weights.h5").stat().st_size > 0
+
+
+def test_same_seed_gives_the_same_episodes_in_a_new_process(robot_run, tmp_path):
+    out = tmp_path / "again"
+    done = run_cli("train", "--env", "RobotArm-v0", "--preset", "ddpg", *SHORT, "--seed", "7",
+                   "--set", "batch_size=16", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]  # noqa: E731
+    assert strip(read_csv(out / "episodes.csv")) == strip(read_csv(robot_run / "episodes.csv"))
+
+
+def test_other_seed_differs(robot_run, tmp_path):
+    out = tmp_path / "seed8"
+    assert main(["train", "--env", "RobotArm-v0", "--preset", "ddpg", *SHORT, "--seed", "8",
+                 "--set", "batch_size=16", "--out", str(out)]) == 0
+    assert [r["return"] for r in read_csv(out / "episodes.csv")] != \
+        [r["return"] for r in read_csv(robot_run / "episodes.csv")]
+
+
+def test_mountain_car_run_and_evaluate(tmp_path):
+    out = tmp_path / "car"
+    assert main(["train", "--env", "MountainCarContinuous-v0", "--preset", "ddpg-gwo-paper",
+                 *SHORT, "--set", "batch_size=16", "--out", str(out)]) == 0
+    rows = read_csv(out / "episodes.csv")
+    assert len(rows) == 3 and all(int(r["steps"]) == 30 for r in rows)
+    assert json.loads((out / "run.json").read_text())["status"] == "completed"
+    assert main(["evaluate", str(out), "--episodes", "2", "--quiet"]) == 0
+    first = read_csv(out / "eval.csv")
+    assert [int(r["seed"]) for r in first] == [10_000, 10_001]
+    assert all(int(r["steps"]) == 30 for r in first)
+    # noiseless and seeded: evaluating again gives the same returns; no overwrite without --force
+    assert main(["evaluate", str(out), "--episodes", "2", "--quiet"]) == 2
+    assert main(["evaluate", str(out), "--episodes", "2", "--quiet", "--force"]) == 0
+    assert [r["return"] for r in read_csv(out / "eval.csv")] == [r["return"] for r in first]
+
+
+def test_config_file_works_with_another_gymnasium_env(tmp_path):
+    config = tmp_path / "pendulum.toml"
+    config.write_text("\n".join([
+        "episodes = 2", "time_steps = 20", "exploration = 0.1", "critic_lr = 0.001",
+        "actor_lr = 0.001", "gamma = 0.99", "memory_size = 1000", "tau = 0.005",
+        "critic_layers = [8, 8]", "actor_layers = [8, 8]", "batch_size = 8", "noise_std = 0.2"]))
+    out = tmp_path / "pendulum"
+    assert main(["train", "--env", "Pendulum-v1", "--config", str(config), "--quiet",
+                 "--out", str(out)]) == 0
+    rows = read_csv(out / "episodes.csv")
+    assert len(rows) == 2 and all(float(r["return"]) < 0 for r in rows)
+
+
+def test_non_empty_run_dir_is_refused_without_force(robot_run, capsys):
+    before = (robot_run / "episodes.csv").read_text()
+    code = main(["train", "--env", "RobotArm-v0", "--preset", "ddpg", *SHORT, "--out", str(robot_run)])
+    err = capsys.readouterr().err
+    assert code == 2 and "not empty" in err and "--force" in err
+    assert (robot_run / "episodes.csv").read_text() == before
+
+
+@pytest.mark.parametrize("args, message", [
+    (["train", "--env", "NoSuch-v0", "--preset", "ddpg", "--out", "X"], "unknown env id 'NoSuch-v0'"),
+    (["train", "--env", "CartPole-v1", "--preset", "ddpg", "--out", "X"], "Discrete action space"),
+    (["train", "--env", "RobotArm-v0", "--preset", "dqn", "--out", "X"], "unknown preset 'dqn'; valid presets: ddpg"),
+    (["train", "--env", "RobotArm-v0", "--preset", "ddpg", "--set", "gama=0.9", "--out", "X"],
+     "unknown config key 'gama' in --set; valid keys"),
+    (["train", "--env", "RobotArm-v0", "--preset", "ddpg", "--set", "gamma=2", "--out", "X"],
+     "gamma = 2.0 .*out of range"),
+    (["train", "--env", "RobotArm-v0", "--preset", "ddpg", "--set", "batch_size=1.5", "--out", "X"],
+     "batch_size="),
+    (["train", "--env", "RobotArm-v0", "--preset", "ddpg", "--episodes", "0", "--out", "X"],
+     "episodes = 0 .*out of range"),
+    (["train", "--env", "RobotArm-v0", "--preset", "ddpg", "--seed", "-1", "--out", "X"], "seed must be in"),
+    (["train", "--env", "RobotArm-v0", "--config", "missing.toml", "--out", "X"], "config file not found"),
+    (["train", "--env", "RobotArm-v0", "--out", "X"], "one of the arguments --preset --config is required"),
+    (["evaluate", "no/such/run"], "run directory not found: no/such/run"),
+    (["bogus"], "invalid choice: 'bogus'"),
+])
+def test_bad_input_exits_2_with_one_line(args, message, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert len(err.strip().splitlines()) == 1, err
+    assert err.startswith("error: ")
+
+    assert re.search(message, err), err
+    assert not (tmp_path / "X").exists()
+
+
+def test_bad_input_in_a_real_process_has_no_traceback():
+    done = run_cli("train", "--env", "RobotArm-v0", "--preset", "nope", "--out", "X")
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        "error: unknown preset 'nope'; valid presets: ddpg, ddpg-gwo-paper"]
+    assert "Traceback" not in done.stderr
+
+
+def test_ctrl_c_keeps_the_finished_episodes(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "interrupted"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-m", "reproduce", "train", "--env", "RobotArm-v0",
+                             "--preset", "ddpg", "--episodes", "1000", "--time-steps", "20",
+                             "--set", "batch_size=8", "--out", str(out)],
+                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    csv_path = out / "episodes.csv"
+    while time.time() < deadline:
+        if csv_path.exists() and len(csv_path.read_text().splitlines()) >= 3:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "interrupted" in err
+    manifest = json.loads((out / "run.json").read_text())
+    rows = read_csv(csv_path)
+    assert manifest["status"] == "interrupted"
+    assert 2 <= manifest["episodes_done"] == len(rows) < 1000
+    assert [int(r["episode"]) for r in rows] == list(range(len(rows)))
+    assert (out / "actor.weights.h5").exists()
