@@ -1,0 +1,169 @@
+"""Read a results tree (stored run directories and searches) into arrays, with a one-line
+error naming the file for anything missing or malformed."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+ENVS = ("RobotArm-v0", "MountainCarContinuous-v0")
+# preset -> (label, key of the published numbers it is compared with)
+ALGORITHMS = {
+    "ddpg": ("DDPG", "ddpg"),
+    "ddpg-gwo-paper": ("DDPG-GWO (paper's values)", "ddpg-gwo"),
+    "ddpg-gwo": ("DDPG-GWO (our search)", "ddpg-gwo"),
+}
+EPISODE_COLUMNS = ("episode", "return", "steps", "running_avg_100")
+PUBLISHED_FILE = Path(__file__).with_name("published.toml")
+
+
+class ResultsError(ValueError):
+    """A results file that is missing or cannot be read."""
+
+
+def published() -> dict:
+    with open(PUBLISHED_FILE, "rb") as fh:
+        return tomllib.load(fh)
+
+
+def read_episodes(path) -> dict[str, np.ndarray]:
+    """Columns of an episodes.csv as float arrays; checks the header, numbers and order."""
+    path = Path(path)
+    if not path.is_file():
+        raise ResultsError(f"missing results file: {path}")
+    try:
+        with open(path, newline="") as fh:
+            reader = csv.DictReader(fh)
+            missing = [c for c in EPISODE_COLUMNS if c not in (reader.fieldnames or [])]
+            if missing:
+                raise ResultsError(f"malformed {path}: no column {missing[0]!r}")
+            rows = list(reader)
+        cols = {c: np.array([float(r[c]) for r in rows]) for c in reader.fieldnames}
+    except (ValueError, TypeError, csv.Error, KeyError) as exc:
+        if isinstance(exc, ResultsError):
+            raise
+        raise ResultsError(f"malformed {path}: {exc}") from None
+    if not rows:
+        raise ResultsError(f"malformed {path}: no episodes")
+    if not np.array_equal(cols["episode"], np.arange(len(rows))):
+        raise ResultsError(f"malformed {path}: episodes are not numbered 0..{len(rows) - 1}")
+    if not np.all(np.isfinite(cols["return"])):
+        raise ResultsError(f"malformed {path}: a return is not a finite number")
+    return cols
+
+
+@dataclass
+class RunSet:
+    """The stored runs of one env and preset: one array per seed."""
+
+    env_id: str
+    preset: str
+    seeds: list[int] = field(default_factory=list)
+    returns: list[np.ndarray] = field(default_factory=list)
+    running_avg: list[np.ndarray] = field(default_factory=list)
+    steps: list[np.ndarray] = field(default_factory=list)
+    dirs: list[Path] = field(default_factory=list)
+
+    @property
+    def label(self) -> str:
+        return ALGORITHMS.get(self.preset, (self.preset, None))[0]
+
+    def final_means(self, last: int = 100) -> np.ndarray:
+        """Per seed, the mean return of its last `last` episodes."""
+        return np.array([r[-last:].mean() for r in self.returns])
+
+
+def load_runs(root, env_id: str, preset: str) -> RunSet | None:
+    """Runs under root/runs/<env>/<preset>/seed<k>/; None if that folder does not exist."""
+    base = Path(root) / "runs" / env_id / preset
+    if not base.is_dir():
+        return None
+    runs = RunSet(env_id, preset)
+    seed_dirs = sorted((d for d in base.iterdir() if d.is_dir() and d.name.startswith("seed")),
+                       key=lambda d: int(d.name[4:]) if d.name[4:].isdigit() else math.inf)
+    for d in seed_dirs:
+        if not d.name[4:].isdigit():
+            raise ResultsError(f"unexpected folder {d}: run folders are named seed<k>")
+        cols = read_episodes(d / "episodes.csv")
+        runs.seeds.append(int(d.name[4:]))
+        runs.returns.append(cols["return"])
+        runs.running_avg.append(cols["running_avg_100"])
+        runs.steps.append(cols["steps"])
+        runs.dirs.append(d)
+    if not runs.seeds:
+        raise ResultsError(f"{base} holds no seed<k> run folders")
+    return runs
+
+
+def load_all_runs(root) -> dict[tuple[str, str], RunSet]:
+    """Every (env, preset) of ENVS x ALGORITHMS that the tree holds."""
+    found = {}
+    for env_id in ENVS:
+        for preset in ALGORITHMS:
+            runs = load_runs(root, env_id, preset)
+            if runs is not None:
+                found[(env_id, preset)] = runs
+    if not found:
+        raise ResultsError(f"no stored runs under {Path(root) / 'runs'} "
+                           "(expected runs/<env>/<preset>/seed<k>/episodes.csv)")
+    return found
+
+
+@dataclass
+class SearchLog:
+    """One stored search: its manifest and the fitness of every evaluation."""
+
+    env_id: str
+    method: str
+    path: Path
+    manifest: dict
+    iterations: np.ndarray
+    fitness: np.ndarray
+
+    def best_per_iteration(self) -> np.ndarray:
+        """Best fitness found so far after each iteration."""
+        its = np.unique(self.iterations)
+        best = [np.max(np.where(np.isfinite(self.fitness[self.iterations <= i]),
+                                self.fitness[self.iterations <= i], -np.inf)) for i in its]
+        return np.array(best)
+
+    def best_config(self) -> dict | None:
+        path = self.path / "best.toml"
+        if not path.is_file():
+            return None
+        try:
+            with open(path, "rb") as fh:
+                return tomllib.load(fh)
+        except tomllib.TOMLDecodeError as exc:
+            raise ResultsError(f"malformed {path}: {exc}") from None
+
+
+def load_search(root, env_id: str, method: str) -> SearchLog | None:
+    """The search under root/search/<env>/<method>/; None if it does not exist."""
+    path = Path(root) / "search" / env_id / method
+    if not path.is_dir():
+        return None
+    wolves = path / "wolves.csv"
+    if not wolves.is_file():
+        raise ResultsError(f"missing results file: {wolves}")
+    try:
+        with open(wolves, newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        iterations = np.array([int(r["iteration"]) for r in rows])
+        fitness = np.array([float(r["fitness"]) for r in rows])
+    except (ValueError, KeyError, TypeError, csv.Error) as exc:
+        raise ResultsError(f"malformed {wolves}: {exc}") from None
+    if not rows:
+        raise ResultsError(f"malformed {wolves}: no evaluations")
+    manifest_path = path / "search.json"
+    try:
+        manifest = json.loads(manifest_path.read_text()) if manifest_path.is_file() else {}
+    except json.JSONDecodeError as exc:
+        raise ResultsError(f"malformed {manifest_path}: {exc}") from None
+    return SearchLog(env_id, method, path, manifest, iterations, fitness)
