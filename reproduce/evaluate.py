@@ -29,9 +29,23 @@ def load_run(run_dir) -> tuple[dict, dict]:
     return manifest, cfg
 
 
+def save_gif(frames, path, fps: int = 25) -> None:
+    """Write RGB frames (H x W x 3 uint8) as an animated GIF with Pillow."""
+    from PIL import Image
+
+    images = [Image.fromarray(f).convert("P", palette=Image.Palette.ADAPTIVE, colors=32)
+              for f in frames]
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    images[0].save(path, save_all=True, append_images=images[1:], duration=int(1000 / fps),
+                   loop=0, optimize=True)
+
+
 def evaluate_run(run_dir, episodes: int = 10, render: bool = False, seed: int | None = None,
-                 force: bool = False, quiet: bool = False) -> list[dict]:
-    """Run `episodes` noiseless episodes of the run's actor; write eval.csv; return its rows."""
+                 force: bool = False, quiet: bool = False, gif=None,
+                 gif_every: int = 2) -> list[dict]:
+    """Run `episodes` noiseless episodes of the run's actor; write eval.csv; return its rows.
+
+    `render` shows a window; `gif` writes the episodes (every `gif_every`-th frame) to a GIF."""
     from reproduce.run import build
 
     run_dir = Path(run_dir)
@@ -45,14 +59,19 @@ def evaluate_run(run_dir, episodes: int = 10, render: bool = False, seed: int | 
     if episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {episodes}")
     base = int(manifest.get("seed", 0)) + EVAL_SEED_OFFSET if seed is None else int(seed)
-    env, agent = build(manifest["env_id"], cfg, base, render_mode="human" if render else None)
+    if gif is not None and Path(gif).exists() and not force:
+        raise ConfigError(f"{gif} exists; pass --force to replace it")
+    mode = "rgb_array" if gif is not None else ("human" if render else None)
+    env, agent = build(manifest["env_id"], cfg, base, render_mode=mode)
     agent.actor.load_weights(weights)
-    rows = []
+    rows, frames = [], []
     try:
         for k in range(episodes):
             obs, _ = env.reset(seed=base + k)
             total, steps, terminated, truncated = 0.0, 0, False, False
             while not (terminated or truncated):
+                if gif is not None and steps % gif_every == 0:
+                    frames.append(env.render())
                 obs, reward, terminated, truncated, _ = env.step(agent.act(obs))
                 total += float(reward)
                 steps += 1
@@ -66,4 +85,6 @@ def evaluate_run(run_dir, episodes: int = 10, render: bool = False, seed: int | 
         writer = csv.DictWriter(fh, fieldnames=EVAL_COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
+    if gif is not None:
+        save_gif(frames, gif)
     return rows
