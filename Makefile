@@ -6,6 +6,7 @@ export PYTHONPATH := $(CURDIR)
 export SDL_VIDEODRIVER ?= dummy
 export SDL_AUDIODRIVER ?= dummy
 DEMO_DIR ?= runs/demo
+SEARCH_DEMO_DIR ?= runs/search-demo
 
 .PHONY: all demo test venv clean-demo
 
@@ -24,6 +25,13 @@ demo: venv
 	$(PY) -m reproduce evaluate $(DEMO_DIR)/RobotArm-v0 --episodes 2 --force
 	$(PY) -m reproduce train --env MountainCarContinuous-v0 --preset ddpg-gwo-paper --episodes 3 --time-steps 200 --out $(DEMO_DIR)/MountainCarContinuous-v0 --force
 	$(PY) -m reproduce evaluate $(DEMO_DIR)/MountainCarContinuous-v0 --episodes 2 --force
+
+# A small real GWO search on both envs (4 wolves, 3 iterations, 4 episodes of 100 steps
+# per wolf); see docs/SEARCH.md. Rerunning it resumes (a finished search is left as it is).
+.PHONY: search-demo
+search-demo: venv
+	$(PY) -m reproduce search --env RobotArm-v0 --wolves 4 --iterations 3 --max-episodes 4 --max-time-steps 100 --out $(SEARCH_DEMO_DIR)/RobotArm-v0 --resume
+	$(PY) -m reproduce search --env MountainCarContinuous-v0 --wolves 4 --iterations 3 --max-episodes 4 --max-time-steps 100 --out $(SEARCH_DEMO_DIR)/MountainCarContinuous-v0 --resume
 
 test: venv
 	$(PY) -m pytest -n 2 -q

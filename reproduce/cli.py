@@ -1,4 +1,5 @@
-"""The command line: `python -m reproduce train | evaluate ...`.
+"""The command line: `python -m reproduce train | evaluate | search | table3 | table4 |
+figures | compare | verify ...`.
 
 Bad input exits 2 with one line on stderr; a failed training exits 1; Ctrl-C exits 130.
 """
@@ -63,6 +64,26 @@ def build_parser() -> Parser:
     ev.add_argument("--render", action="store_true", help="show the episodes in a window")
     ev.add_argument("--force", action="store_true", help="replace an existing eval.csv")
     ev.add_argument("--quiet", action="store_true", help="print only the summary")
+    ev.add_argument("--gif", metavar="PATH", help="also write the episodes as an animated GIF")
+
+    for name, text in (("table3", "Table 3: published against rerun reward ranges"),
+                       ("table4", "Table 4: hyperparameters, published and found"),
+                       ("figures", "Figures 4-8 and the search convergence plot"),
+                       ("compare", "compare a results tree with the published numbers")):
+        art = sub.add_parser(name, help=text)
+        art.add_argument("--results", default="results", metavar="DIR",
+                         help="results tree to read (default: results)")
+        art.add_argument("--out", metavar="PATH",
+                         help="where to write (default: DIR/tables, figures/ for figures)")
+
+    ver = sub.add_parser("verify", help="re-execute a stored run's first episodes and compare")
+    ver.add_argument("run_dir", metavar="RUN_DIR")
+    ver.add_argument("--episodes", type=int, default=3, metavar="N", help="episodes (default 3)")
+
+    from reproduce.search import add_arguments as add_search_arguments
+
+    add_search_arguments(sub.add_parser(
+        "search", help="GWO hyperparameter search: one DDPG training per wolf (docs/SEARCH.md)"))
     return parser
 
 
@@ -91,7 +112,7 @@ def cmd_evaluate(args, argv) -> int:
     from reproduce.evaluate import evaluate_run
 
     rows = evaluate_run(args.run_dir, episodes=args.episodes, render=args.render, seed=args.seed,
-                        force=args.force, quiet=args.quiet)
+                        force=args.force, quiet=args.quiet, gif=args.gif)
     returns = [r["return"] for r in rows]
     mean = sum(returns) / len(returns)
     print(f"{len(rows)} evaluation episodes: mean return {mean:.3f}, min {min(returns):.3f}, "
@@ -99,18 +120,61 @@ def cmd_evaluate(args, argv) -> int:
     return 0
 
 
-COMMANDS = {"train": cmd_train, "evaluate": cmd_evaluate}
+def cmd_search(args, argv) -> int:
+    from reproduce.search import run_search
+
+    return run_search(args, argv)
+
+
+def cmd_artefact(args, argv) -> int:
+    from pathlib import Path
+
+    results = Path(args.results)
+    if not results.is_dir():
+        raise ConfigError(f"results directory not found: {results}")
+    if args.command == "figures":
+        from reproduce.figures import figures
+
+        for path in figures(results, args.out or "figures"):
+            print(f"wrote {path}")
+    elif args.command == "compare":
+        from reproduce.compare import compare
+
+        out = Path(args.out) if args.out else results / "tables" / "compare.md"
+        print(compare(results, out), end="")
+        print(f"\nwrote {out}")
+    else:
+        from reproduce import tables
+
+        make = tables.table3 if args.command == "table3" else tables.table4
+        for path in make(results, args.out or results / "tables"):
+            print(f"wrote {path}")
+    return 0
+
+
+def cmd_verify(args, argv) -> int:
+    from reproduce.verify import verify_run
+
+    ok, message = verify_run(args.run_dir, episodes=args.episodes)
+    print(("verified: " if ok else "MISMATCH: ") + message, file=sys.stdout if ok else sys.stderr)
+    return 0 if ok else 1
+
+
+COMMANDS = {"train": cmd_train, "evaluate": cmd_evaluate, "search": cmd_search,
+            "table3": cmd_artefact, "table4": cmd_artefact, "figures": cmd_artefact,
+            "compare": cmd_artefact, "verify": cmd_verify}
 
 
 def main(argv=None) -> int:
     from envs.make import EnvError
+    from reproduce.results import ResultsError
     from reproduce.run import RunFailed
 
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args = build_parser().parse_args(argv)
         return COMMANDS[args.command](args, argv)
-    except (UsageError, ConfigError, EnvError) as exc:
+    except (UsageError, ConfigError, EnvError, ResultsError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except RunFailed as exc:

@@ -1,0 +1,679 @@
+"""`python -m reproduce search`: a GWO (or random) hyperparameter search into a search directory.
+
+This module's one job is driving a search: it checks the arguments, asks the optimizer
+(``optimizer.gwo``) for a pack of positions, decodes them (``optimizer.space``), has a
+backend (``optimizer.backends``) evaluate each wolf with ``reproduce.wolf.evaluate_wolf``
+and records everything in SEARCH_DIR:
+
+* ``wolves.csv``  -- one row per evaluation, appended (and fsynced) as each finishes:
+  iteration, wolf, seed, every decoded hyperparameter (layer pairs as "64,128"), the
+  budget used (episodes_used, time_steps_used, env_steps), fitness, status, wall_s;
+* ``state.json``  -- the optimizer's state (RNG included), written atomically at the
+  start and after every completed iteration;
+* ``best.toml``   -- the best wolf so far as a config for ``reproduce train --config``;
+* ``search.json`` -- the manifest: settings, the budget stated plainly, progress and
+  one entry per session (start or resume).
+
+``--resume`` rebuilds the optimizer from state.json and reuses every row of
+wolves.csv, so a search killed at any moment redoes only the evaluations it had not
+finished, and ends with the same rows, fitness values and best.toml as an
+uninterrupted one. Wolf seeds come from (search seed, iteration, wolf), so results do
+not depend on the backend, the worker count or the order evaluations finish in.
+
+Test hook: ``REPRODUCE_SEARCH_FAULTS="ITER:WOLF=KIND,..."`` (KIND one of raise, nan,
+die, die-once) injects faults into those wolves; see ``reproduce.wolf``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import os
+import signal
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from optimizer.backends import make_backend, ray_working_dir_excludes
+from optimizer.gwo import GWO, RandomSearch
+from reproduce.config import SCHEMA, ConfigError, to_toml
+from reproduce.manifest import REPO_ROOT, base_manifest, command_line, now, write_json_atomic
+from reproduce.wolf import (FAULTS, THREAD_ENV, WORST_FITNESS, base_config, evaluate_wolf,
+                            wolf_config, wolf_seed)
+
+WOLVES_CSV, STATE_JSON, BEST_TOML, SEARCH_JSON = ("wolves.csv", "state.json", "best.toml",
+                                                  "search.json")
+METHODS = {"gwo": "GWO", "random": "RandomSearch"}
+DEFAULTS = {"wolves": 20, "iterations": 100, "seed": 0, "method": "gwo",
+            "max_episodes": None, "max_time_steps": None}
+USED_COLUMNS = ("episodes_used", "time_steps_used", "env_steps", "fitness", "status", "wall_s")
+FAULTS_VAR = "REPRODUCE_SEARCH_FAULTS"
+
+#: Documented speed of one search worker (one TF thread) on the development machine
+#: (docs/SEARCH.md): env steps per second while training, and set-up seconds per wolf
+#: (building the networks, tracing the TF functions). Used for the ETA printed before a
+#: new search starts, until evaluations have been measured.
+DOC_STEPS_PER_S = 500.0
+DOC_SETUP_S = 1.0
+DOC_WORKER_START_S = 5.0  # a new worker process loading TensorFlow
+
+
+# ------------------------------------------------------------------ arguments
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seed must be an integer, got {text!r}") from None
+    if not 0 <= value < 2**32:
+        raise argparse.ArgumentTypeError(f"seed must be in [0, 2**32), got {value}")
+    return value
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The `search` subcommand's options (defaults None: a resumed search keeps its own)."""
+    p.add_argument("--env", required=True, metavar="ENV_ID", help="env id, e.g. RobotArm-v0")
+    p.add_argument("--space", metavar="FILE", help="search space TOML (default: optimizer/space.toml)")
+    p.add_argument("--wolves", type=_count, metavar="N", help="pack size (default 20)")
+    p.add_argument("--iterations", type=_count, metavar="N", help="iterations (default 100)")
+    p.add_argument("--max-episodes", type=_count, metavar="N",
+                   help="cap on each wolf's training episodes (default: none)")
+    p.add_argument("--max-time-steps", type=_count, metavar="T",
+                   help="cap on each wolf's time steps per episode (default: none)")
+    p.add_argument("--seed", type=_seed, metavar="S", help="search seed (default 0)")
+    p.add_argument("--workers", type=_count, metavar="N",
+                   help="parallel evaluations (default: the CPU count; ray with --address: "
+                        "the cluster's CPUs)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="local process pool (default) or Ray tasks")
+    p.add_argument("--address", metavar="ADDR", help="Ray cluster to join, e.g. HOST:6379")
+    p.add_argument("--method", choices=tuple(METHODS), help="gwo (default) or random")
+    p.add_argument("--out", required=True, metavar="SEARCH_DIR", help="search directory")
+    p.add_argument("--resume", action="store_true", help="continue the search in SEARCH_DIR")
+    p.add_argument("--quiet", action="store_true", help="no budget line, progress or summary")
+
+
+# ------------------------------------------------------------------ settings
+
+
+def _load_space(path):
+    from optimizer.space import SearchSpace
+
+    try:
+        space = SearchSpace.load(path)
+    except ValueError as exc:
+        raise ConfigError(" ".join(str(exc).split())) from None
+    unknown = [n for n in space.names if n not in SCHEMA]
+    if unknown:
+        raise ConfigError(f"{space.source}: {unknown[0]!r} is not a config key; a search space "
+                          f"may only name {', '.join(SCHEMA)}")
+    return space
+
+
+def _space_from_dict(data: dict):
+    from optimizer.space import SearchSpace
+
+    try:
+        return SearchSpace.from_dict(data, source="search.json")
+    except ValueError as exc:
+        raise ConfigError(" ".join(str(exc).split())) from None
+
+
+def _settings(args, stored: dict | None) -> tuple[dict, Any]:
+    """The search's settings and space: from the arguments, or (resume) the stored ones."""
+    given = {k: getattr(args, k) for k in DEFAULTS}
+    given["env_id"] = args.env
+    if stored is None:
+        settings = {k: (DEFAULTS[k] if v is None else v) for k, v in given.items()
+                    if k != "env_id"}
+        settings["env_id"] = args.env
+        space = _load_space(args.space)
+        settings["space_file"] = str(args.space) if args.space else "optimizer/space.toml"
+        settings["space"] = space.to_dict()
+        return settings, space
+    settings = dict(stored)
+    for key, value in given.items():
+        if value is not None and value != stored.get(key):
+            flag = "--env" if key == "env_id" else "--" + key.replace("_", "-")
+            raise ConfigError(f"{flag} {value} differs from the search being resumed "
+                              f"({stored.get(key)}); leave it out or start a new --out")
+    space = _space_from_dict(stored["space"])
+    if args.space is not None and _load_space(args.space).to_dict() != stored["space"]:
+        raise ConfigError(f"--space {args.space} differs from the space of the search being "
+                          "resumed (stored in search.json); leave it out or start a new --out")
+    return settings, space
+
+
+def parse_faults(text: str | None, out: Path) -> dict:
+    """{(iteration, wolf): fault} from the test hook's ``ITER:WOLF=KIND,...``."""
+    faults: dict = {}
+    for item in (text or "").replace(" ", "").split(","):
+        if not item:
+            continue
+        try:
+            where, kind = item.split("=")
+            it, w = (int(v) for v in where.split(":"))
+        except ValueError:
+            raise ConfigError(f"{FAULTS_VAR}: {item!r} must look like ITER:WOLF=KIND") from None
+        if kind not in FAULTS:
+            raise ConfigError(f"{FAULTS_VAR}: unknown fault {kind!r}; one of {', '.join(FAULTS)}")
+        if kind == "die-once":
+            kind = f"die-once:{(out / f'.fault-died-{it}-{w}').resolve()}"
+        faults[(it, w)] = kind
+    return faults
+
+
+# ------------------------------------------------------------------ budget
+
+
+def _capped(space, name: str, base: dict, cap: int | None) -> tuple[int, int, float]:
+    """(min, max, mean over the unit interval) of a budget key after the cap."""
+    if name in space.names:
+        p = space[name]
+        u = (np.arange(20000) + 0.5) / 20000
+        values = np.array([p.decode([x]) for x in u], dtype=float)
+    elif isinstance(base.get(name), int):
+        values = np.array([base[name]], dtype=float)
+    elif cap is not None:
+        values = np.array([cap], dtype=float)
+    else:
+        return 0, 0, 0.0
+    if cap is not None:
+        values = np.minimum(values, cap)
+    return int(values.min()), int(values.max()), float(values.mean())
+
+
+def budget(settings: dict, space, base: dict) -> dict:
+    """The budget a search implies, in numbers and in one plain sentence."""
+    wolves, iterations = settings["wolves"], settings["iterations"]
+    e_lo, e_hi, e_mean = _capped(space, "episodes", base, settings["max_episodes"])
+    t_lo, t_hi, t_mean = _capped(space, "time_steps", base, settings["max_time_steps"])
+    n = wolves * iterations
+    per_max, per_mean = e_hi * t_hi, e_mean * t_mean
+    caps = [f"--{k.replace('_', '-')} {settings[k]}" for k in ("max_episodes", "max_time_steps")
+            if settings[k] is not None]
+    text = (f"{wolves} wolves x {iterations} iterations = {n} DDPG trainings of "
+            f"{e_lo}..{e_hi} episodes x {t_lo}..{t_hi} steps"
+            f" ({'capped by ' + ', '.join(caps) if caps else 'uncapped'}): at most "
+            f"{n * per_max:,} env steps, about {n * per_mean:,.0f} for wolves spread "
+            "uniformly over the space")
+    return {"wolves": wolves, "iterations": iterations, "evaluations": n,
+            "max_episodes": settings["max_episodes"], "max_time_steps": settings["max_time_steps"],
+            "episodes_per_wolf": [e_lo, e_hi], "time_steps_per_episode": [t_lo, t_hi],
+            "env_steps_per_wolf_max": per_max, "env_steps_per_wolf_mean": per_mean,
+            "env_steps_max": n * per_max, "env_steps_expected": n * per_mean, "text": text}
+
+
+def _fmt_eta(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    seconds = int(round(seconds))
+    days, rest = divmod(seconds, 86400)
+    h, rest = divmod(rest, 3600)
+    m, s = divmod(rest, 60)
+    return (f"{days}d " if days else "") + f"{h}:{m:02d}:{s:02d}"
+
+
+class _Rate:
+    """Seconds per evaluation: measured from finished rows, else the documented rate."""
+
+    def __init__(self, concurrency: int) -> None:
+        self.concurrency = max(1, concurrency)
+        self.steps = 0
+        self.wall = 0.0
+        self.count = 0
+
+    def add(self, env_steps: int, wall_s: float) -> None:
+        if math.isfinite(wall_s) and wall_s > 0 and env_steps > 0:
+            self.steps += env_steps
+            self.wall += wall_s
+            self.count += 1
+
+    def eta(self, evals: float, steps: float) -> float:
+        """Wall seconds for ``evals`` more evaluations totalling ``steps`` env steps."""
+        if self.count:
+            worker_s = steps * self.wall / self.steps
+        else:
+            worker_s = evals * DOC_SETUP_S + steps / DOC_STEPS_PER_S
+            worker_s += DOC_WORKER_START_S * self.concurrency if evals else 0.0
+        return worker_s / self.concurrency
+
+    def source(self) -> str:
+        if self.count:
+            return (f"rate measured on {self.count} finished evaluation(s): "
+                    f"{self.steps / self.wall:.0f} env steps/s per worker, set-up included")
+        return (f"documented rate of {DOC_STEPS_PER_S:.0f} env steps/s per worker plus "
+                f"{DOC_SETUP_S:g} s set-up per wolf and {DOC_WORKER_START_S:g} s per worker "
+                "start (docs/SEARCH.md); replaced by the measured rate once evaluations finish")
+
+
+class _Progress:
+    """tqdm bar on a terminal, one line per finished evaluation otherwise, or nothing."""
+
+    def __init__(self, total: int, done: int, quiet: bool) -> None:
+        self.quiet, self.total, self.bar = quiet, total, None
+        if not quiet and sys.stderr.isatty():
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=total, initial=done, desc="search", unit="wolf",
+                            file=sys.stderr, dynamic_ncols=True,
+                            bar_format="{desc}: {n_fmt}/{total_fmt} wolves |{bar}| "
+                                       "[{elapsed}{postfix}]")
+
+    def update(self, iteration: int, iterations: int, done: int, row: dict, best: float,
+               eta: float) -> None:
+        best_s = f"{best:.3f}" if math.isfinite(best) else "none"
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix_str(f"iteration {iteration + 1}/{iterations}, best {best_s}, "
+                                     f"ETA {_fmt_eta(eta)}")
+        elif not self.quiet:
+            fit = row["fitness"]
+            print(f"search: iteration {iteration + 1}/{iterations}, {done}/{self.total} "
+                  f"evaluations, wolf {row['wolf']} fitness {fit:.3f} ({row['status']}, "
+                  f"{row['wall_s']:.1f} s), best {best_s}, ETA {_fmt_eta(eta)}",
+                  file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+# ------------------------------------------------------------------ the search directory
+
+
+def _columns(space) -> list[str]:
+    return ["iteration", "wolf", "seed", *space.names, *USED_COLUMNS]
+
+
+def _fmt(value) -> str:
+    if isinstance(value, (list, tuple)):
+        return ",".join(str(int(v)) for v in value)
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def _row_line(columns: list[str], row: dict) -> str:
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow([_fmt(row[c]) for c in columns])
+    return buf.getvalue()
+
+
+def _read_rows(path: Path, columns: list[str]) -> tuple[dict, int | None]:
+    """({(iteration, wolf): row} of wolves.csv, where to cut an unfinished last line or None).
+
+    A line without its newline was being written when the search was killed; it is not
+    read (the caller drops it with :func:`_drop_unfinished_line` once resuming is safe).
+    """
+    data = path.read_bytes()
+    cut = None
+    if data and not data.endswith(b"\n"):
+        cut = data.rfind(b"\n") + 1
+        data = data[:cut]
+    reader = csv.DictReader(io.StringIO(data.decode("utf-8")))
+    if reader.fieldnames != columns:
+        raise ConfigError(f"{path} does not have this search's columns; cannot resume")
+    rows: dict = {}
+    for n, raw in enumerate(reader, start=2):
+        try:
+            row = dict(raw)
+            row["iteration"], row["wolf"] = int(raw["iteration"]), int(raw["wolf"])
+            row["seed"] = int(raw["seed"])
+            row["fitness"] = float(raw["fitness"])
+            row["wall_s"] = float(raw["wall_s"])
+            for key in ("episodes_used", "time_steps_used", "env_steps"):
+                row[key] = int(raw[key])
+        except (TypeError, ValueError):
+            raise ConfigError(f"{path} line {n} is malformed; cannot resume") from None
+        key = (row["iteration"], row["wolf"])
+        if key in rows:
+            raise ConfigError(f"{path} has two rows for iteration {key[0]}, wolf {key[1]}")
+        rows[key] = row
+    return rows, cut
+
+
+def _drop_unfinished_line(path: Path, cut: int) -> None:
+    with open(path, "r+b") as fh:
+        fh.truncate(cut)
+    print(f"note: dropped the unfinished last line of {path} (written when the search was "
+          "stopped); that evaluation is redone", file=sys.stderr)
+
+
+def _write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _best(rows: dict):
+    """The best finished row: highest finite fitness, the first one in (iteration, wolf) order."""
+    best = None
+    for key in sorted(rows):
+        row = rows[key]
+        if row["status"] == "ok" and math.isfinite(row["fitness"]):
+            if best is None or row["fitness"] > best["fitness"]:
+                best = row
+    return best
+
+
+# ------------------------------------------------------------------ the command
+
+
+def _prepare(out: Path, resume: bool) -> dict | None:
+    """Check SEARCH_DIR; return the stored manifest when resuming one, else None."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"--out {out} exists and is not a directory")
+    if not out.exists() or not any(out.iterdir()):
+        return None
+    if not resume:
+        raise ConfigError(f"search directory {out} is not empty; pass --resume to continue the "
+                          "search in it, or choose another --out")
+    for name in (SEARCH_JSON, STATE_JSON, WOLVES_CSV):
+        if not (out / name).is_file():
+            raise ConfigError(f"{out} is not a resumable search directory: it has no {name}")
+    try:
+        manifest = json.loads((out / SEARCH_JSON).read_text())
+        manifest["settings"]["space"], manifest["base_config"]["values"]
+    except (json.JSONDecodeError, KeyError, TypeError):
+        raise ConfigError(f"{out / SEARCH_JSON} is not a search manifest; cannot resume") from None
+    return manifest
+
+
+def _load_optimizer(out: Path, settings: dict, space):
+    cls = GWO if settings["method"] == "gwo" else RandomSearch
+    try:
+        state = json.loads((out / STATE_JSON).read_text())
+        opt = cls.from_state(state)
+    except (json.JSONDecodeError, ValueError) as exc:
+        raise ConfigError(f"{out / STATE_JSON}: cannot restore the optimizer ("
+                          f"{' '.join(str(exc).split())})") from None
+    if (opt.wolves, opt.iterations, opt.seed, opt.dims) != (
+            settings["wolves"], settings["iterations"], settings["seed"], space.dims):
+        raise ConfigError(f"{out / STATE_JSON} does not belong to the search in search.json")
+    return opt
+
+
+def _check_rows(rows: dict, opt, space, path: Path) -> None:
+    """Rows of completed iterations must match the optimizer's history; none may be ahead."""
+    hist = opt.result().history
+    missing = [(it, w) for it in range(opt.iteration) for w in range(opt.wolves)
+               if (it, w) not in rows]
+    if missing:
+        raise ConfigError(f"{path} lacks the row of iteration {missing[0][0]}, wolf "
+                          f"{missing[0][1]}, which {STATE_JSON} counts as done; cannot resume")
+    for (it, w), row in rows.items():
+        if it > opt.iteration or w >= opt.wolves:
+            raise ConfigError(f"{path} has a row for iteration {it}, wolf {w}, beyond the "
+                              f"optimizer state (iteration {opt.iteration}); cannot resume")
+        if it < opt.iteration:
+            same = (row["fitness"] == hist.fitness[it, w]
+                    or (math.isnan(row["fitness"]) and math.isnan(hist.fitness[it, w])))
+            decoded = space.decode(hist.positions[it, w])
+            if not same or any(_fmt(decoded[n]) != row[n] for n in space.names):
+                raise ConfigError(f"{path} and {STATE_JSON} disagree about iteration {it}, wolf "
+                                  f"{w}; cannot resume")
+
+
+def run_search(args, argv) -> int:
+    """Run or resume the search described by the parsed arguments; return the exit status."""
+    from envs.make import check_env_id, make_env
+
+    check_env_id(args.env)
+    out = Path(args.out)
+    stored = _prepare(out, args.resume)
+    settings, space = _settings(args, stored["settings"] if stored else None)
+    env_id = settings["env_id"]
+    if stored is None:
+        base, base_source = base_config(env_id)
+        if args.resume and not args.quiet:
+            print(f"note: nothing to resume in {out}; starting a new search", file=sys.stderr)
+    else:  # the base the search started with, even if the preset changed since
+        base, base_source = stored["base_config"]["values"], stored["base_config"]["source"]
+    caps = (settings["max_episodes"], settings["max_time_steps"])
+    try:  # the space and base config must make valid configs (e.g. no missing keys)
+        probe = wolf_config(space.decode(np.full(space.dims, 0.5)), base, *caps)
+    except ConfigError as exc:
+        raise ConfigError(f"the search space and the base config ({base_source or 'none'}) do "
+                          f"not make a valid config: {exc}") from None
+    make_env(env_id, 1, env_options=probe["env_options"]).close()  # EnvError -> exit 2
+    faults = parse_faults(os.environ.get(FAULTS_VAR), out)
+    plan = budget(settings, space, base)
+
+    worker_env = dict(THREAD_ENV)
+    if not args.address:
+        paths = [str(REPO_ROOT)] + os.environ.get("PYTHONPATH", "").split(os.pathsep)
+        worker_env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(p for p in paths if p))
+    try:
+        backend = make_backend(args.backend, args.workers, args.address, worker_env,
+                               initializer="reproduce.wolf:init_worker", working_dir=REPO_ROOT,
+                               excludes=ray_working_dir_excludes(REPO_ROOT, [out]))
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+
+    try:
+        return _drive(args, argv, out, stored, settings, space, base, base_source, faults, plan,
+                      backend)
+    finally:
+        backend.close()
+
+
+def _drive(args, argv, out, stored, settings, space, base, base_source, faults, plan,
+           backend) -> int:
+    """The search loop proper, on a checked SEARCH_DIR and a started backend."""
+    quiet, worst = args.quiet, WORST_FITNESS
+    caps = (settings["max_episodes"], settings["max_time_steps"])
+    columns = _columns(space)
+    env_id = settings["env_id"]
+    if stored is None:
+        out.mkdir(parents=True, exist_ok=True)
+        cls = GWO if settings["method"] == "gwo" else RandomSearch
+        opt = cls(space.lower, space.upper, wolves=settings["wolves"],
+                  iterations=settings["iterations"], seed=settings["seed"], maximize=True)
+        manifest = base_manifest(list(argv))
+        manifest.update({"kind": "search", "status": "starting", "settings": settings,
+                         "base_config": {"source": base_source, "values": base},
+                         "budget": plan,
+                         "fitness": "mean episode return over the wolf's whole DDPG training; "
+                                    "a failed wolf gets -inf", "sessions": []})
+        write_json_atomic(out / SEARCH_JSON, manifest)
+        write_json_atomic(out / STATE_JSON, opt.state_dict())
+        with open(out / WOLVES_CSV, "w") as fh:
+            fh.write(_row_line(columns, {c: c for c in columns}))
+            fh.flush()
+            os.fsync(fh.fileno())
+        rows: dict = {}
+        cut = None
+    else:
+        manifest = stored
+        for old in manifest.get("sessions", []):
+            if old.get("status") in ("starting", "running"):
+                old["status"] = "stopped without a word (killed?)"
+        opt = _load_optimizer(out, settings, space)
+        rows, cut = _read_rows(out / WOLVES_CSV, columns)
+        _check_rows(rows, opt, space, out / WOLVES_CSV)
+    session = {"start_time": now(), "command": command_line(list(argv)), **backend.describe(),
+               "evaluations_run": 0, "status": "running"}
+
+    total = settings["wolves"] * settings["iterations"]
+    concurrency = min(backend.concurrency, settings["wolves"])
+    rate = _Rate(concurrency)
+    for row in rows.values():
+        rate.add(row["env_steps"], row["wall_s"])
+
+    def remaining(pending_steps: float, pending: int) -> tuple[float, float]:
+        later = (settings["iterations"] - opt.iteration - 1) * settings["wolves"]
+        return pending + later, pending_steps + later * plan["env_steps_per_wolf_mean"]
+
+    def update_manifest(status: str) -> None:
+        best = _best(rows)
+        manifest.update({
+            "status": status, "iterations_done": opt.iteration,
+            "evaluations_done": len(rows),
+            "evaluations_failed": sum(1 for r in rows.values() if r["status"] != "ok"),
+            "env_steps_done": sum(r["env_steps"] for r in rows.values()),
+            "best": None if best is None else {
+                "iteration": best["iteration"], "wolf": best["wolf"], "seed": best["seed"],
+                "fitness": best["fitness"], "config": BEST_TOML}})
+        session.update({"status": status, "end_time": now()})
+        write_json_atomic(out / SEARCH_JSON, manifest)
+
+    if not opt.done:  # rows of the unfinished iteration must be this search's wolves
+        for w, hp in enumerate(space.decode_population(opt.ask())):
+            row = rows.get((opt.iteration, w))
+            if row is not None and any(_fmt(hp[n]) != row[n] for n in space.names):
+                raise ConfigError(f"{out / WOLVES_CSV}: the row of iteration {opt.iteration}, "
+                                  f"wolf {w} is not this search's wolf; cannot resume")
+    if cut is not None:
+        _drop_unfinished_line(out / WOLVES_CSV, cut)
+    manifest["sessions"].append(session)
+    update_manifest("running")
+    if not quiet:
+        left = total - len(rows)
+        eta = rate.eta(left, left * plan["env_steps_per_wolf_mean"])
+        print(f"search budget: {plan['text']}", file=sys.stderr)
+        if rows:
+            print(f"resuming: {len(rows)} of {total} evaluations are already in "
+                  f"{out / WOLVES_CSV}", file=sys.stderr)
+        print(f"ETA: about {_fmt_eta(eta)} for {left} evaluation(s) with {concurrency} "
+              f"{backend.name} worker(s), from the {rate.source()}", file=sys.stderr, flush=True)
+
+    progress = _Progress(total, len(rows), quiet)
+    previous = {}
+    for sig in (signal.SIGTERM,):
+        try:
+            previous[sig] = signal.signal(sig, _raise_interrupt)
+        except ValueError:  # not the main thread
+            pass
+    status = "running"
+    try:
+        with open(out / WOLVES_CSV, "a") as fh:
+            while not opt.done:
+                t = opt.iteration
+                decoded = space.decode_population(opt.ask())
+                fitness = np.full(settings["wolves"], np.nan)
+                tasks, meta = [], []
+                for w, hp in enumerate(decoded):
+                    if (t, w) in rows:  # finished before a kill: reused, not redone
+                        fitness[w] = rows[(t, w)]["fitness"]
+                        continue
+                    seed = wolf_seed(settings["seed"], t, w)
+                    row = {"iteration": t, "wolf": w, "seed": seed, **hp}
+                    try:
+                        cfg = wolf_config(hp, base, *caps)
+                    except ConfigError as exc:
+                        row.update({"episodes_used": 0, "time_steps_used": 0, "env_steps": 0,
+                                    "fitness": worst, "status": f"failed: ConfigError: {exc}",
+                                    "wall_s": 0.0})
+                        fitness[w] = worst
+                        _append(fh, columns, row, rows, space.names)
+                        continue
+                    tasks.append({"env_id": env_id, "config": cfg, "seed": seed,
+                                  "fault": faults.get((t, w))})
+                    meta.append(row)
+                pend_steps = float(sum(task["config"]["episodes"] * task["config"]["time_steps"]
+                                       for task in tasks))
+                for i, outcome in backend.map_unordered(evaluate_wolf, tasks):
+                    row, cfg = meta[i], tasks[i]["config"]
+                    if outcome.ok:
+                        res = outcome.value
+                    else:
+                        res = {"status": f"failed: {outcome.error}", "fitness": worst,
+                               "episodes": 0, "env_steps": 0, "wall_s": math.nan}
+                    row.update({"episodes_used": res["episodes"],
+                                "time_steps_used": cfg["time_steps"],
+                                "env_steps": res["env_steps"], "fitness": float(res["fitness"]),
+                                "status": res["status"], "wall_s": round(res["wall_s"], 4)})
+                    fitness[row["wolf"]] = row["fitness"]
+                    _append(fh, columns, row, rows, space.names)
+                    session["evaluations_run"] += 1
+                    rate.add(row["env_steps"], row["wall_s"])
+                    pend_steps -= cfg["episodes"] * cfg["time_steps"]
+                    best = _best(rows)
+                    n_left, steps_left = remaining(max(pend_steps, 0.0),
+                                                   int(np.isnan(fitness).sum()))
+                    progress.update(t, settings["iterations"], len(rows), row,
+                                    best["fitness"] if best else -math.inf,
+                                    rate.eta(n_left, steps_left))
+                opt.tell(fitness)
+                write_json_atomic(out / STATE_JSON, opt.state_dict())
+                _write_best(out, rows, opt, space, base, caps, env_id, settings)
+                update_manifest("running")
+        status = "completed"
+    except KeyboardInterrupt:
+        status = "interrupted"
+    finally:
+        progress.close()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        if status != "running":
+            update_manifest(status)
+        else:  # an unexpected error: say so in the manifest, then let it propagate
+            update_manifest("failed")
+    if status == "interrupted":
+        print(f"interrupted: {len(rows)} of {total} evaluations are in {out / WOLVES_CSV}; "
+              f"continue with the same command and --resume", file=sys.stderr)
+        return 130
+    best = _best(rows)
+    if best is None:
+        print(f"error: every evaluation failed; see {out / WOLVES_CSV}", file=sys.stderr)
+        return 1
+    if not quiet:
+        failed = sum(1 for r in rows.values() if r["status"] != "ok")
+        print(f"{env_id}: {len(rows)} evaluations ({failed} failed), best fitness "
+              f"{best['fitness']:.3f} (iteration {best['iteration']}, wolf {best['wolf']}, "
+              f"seed {best['seed']}) -> {out / BEST_TOML}")
+    return 0
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
+def _append(fh, columns, row, rows, names) -> None:
+    """Write one finished evaluation to wolves.csv (flushed, fsynced) and remember it."""
+    fh.write(_row_line(columns, row))
+    fh.flush()
+    os.fsync(fh.fileno())
+    stored = dict(row)
+    for name in names:  # hyperparameters kept as written, like rows read back on resume
+        stored[name] = _fmt(row[name])
+    rows[(row["iteration"], row["wolf"])] = stored
+
+
+def _write_best(out, rows, opt, space, base, caps, env_id, settings) -> None:
+    """best.toml: the best finished wolf's config as it trained (atomically replaced)."""
+    best = _best(rows)
+    if best is None:
+        return
+    position = opt.result().history.positions[best["iteration"], best["wolf"]]
+    decoded = space.decode(position)
+    cfg = wolf_config(decoded, base, *caps)
+    header = (f"best wolf of this {settings['method']} search on {env_id}: iteration "
+              f"{best['iteration']}, wolf {best['wolf']}, seed {best['seed']}\n"
+              f"fitness {best['fitness']!r} = mean episode return over its training\n"
+              f"decoded episodes {decoded.get('episodes')}, time_steps "
+              f"{decoded.get('time_steps')}; search caps --max-episodes {caps[0]}, "
+              f"--max-time-steps {caps[1]} (the values below are the ones it trained with)\n"
+              f"reproduce: python -m reproduce train --env {env_id} --config {BEST_TOML} "
+              f"--seed {best['seed']} --out RUN_DIR")
+    _write_text_atomic(out / BEST_TOML, to_toml(cfg, header=header))

@@ -1,0 +1,164 @@
+"""One wolf of a hyperparameter search: its config, its seed, and its fitness.
+
+This module's one job is evaluating a single wolf, the same way in every backend and
+worker process: the decoded hyperparameters are merged into a base config, capped by
+the search's budget and validated (:func:`wolf_config`); then :func:`evaluate_wolf`
+trains DDPG with ``reproduce.run.build`` and ``agents.loop.train`` -- the code of
+``reproduce train`` -- and returns the fitness, the mean episode return over the
+whole training (SPEC section 4).
+
+A training that raises, or whose losses turn NaN/inf (``TrainingDiverged``), or whose
+mean return is not finite, is a failed evaluation: ``status`` is ``"failed: <reason>"``
+and ``fitness`` is ``-inf``, the worst value for a maximisation (GWO never picks it as a
+leader). Nothing here writes files; the driver (``reproduce.search``) records results.
+
+TensorFlow is imported lazily, so a worker can limit TF's threads (:data:`THREAD_ENV`,
+:func:`init_worker`) before TF loads.
+
+Test hook (faults): a task's ``fault`` field, which the driver fills from the
+``REPRODUCE_SEARCH_FAULTS`` environment variable (see ``reproduce.search``), makes the
+evaluation ``raise`` an exception, ``nan`` (every reward is NaN, so the training
+diverges for real), ``die`` (the worker process exits at once, every attempt), or
+``die-once:PATH`` (exits the first time, creating PATH; succeeds on the retry).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+from typing import Any, Mapping
+
+import numpy as np
+
+from reproduce.config import ConfigError, load_preset, preset_names, validate
+
+#: Environment of every search worker, applied before TensorFlow loads: one thread
+#: each for TF's intra- and inter-op pools (and for BLAS/OpenMP), so that parallel
+#: workers don't fight over the cores.
+THREAD_ENV = {
+    "TF_NUM_INTRAOP_THREADS": "1",
+    "TF_NUM_INTEROP_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "TF_ENABLE_ONEDNN_OPTS": "0",
+    "TF_CPP_MIN_LOG_LEVEL": "2",
+    "PYGAME_HIDE_SUPPORT_PROMPT": "1",
+    "SDL_VIDEODRIVER": "dummy",
+    "SDL_AUDIODRIVER": "dummy",
+}
+
+BASE_PRESET = "ddpg"
+FAULTS = ("raise", "nan", "die", "die-once")
+WORST_FITNESS = -math.inf
+
+
+def init_worker() -> None:
+    """Once per worker process: apply THREAD_ENV defaults, load TF with 1+1 threads."""
+    for key, value in THREAD_ENV.items():
+        os.environ.setdefault(key, value)
+    import agents  # noqa: F401  (TF environment defaults)
+    import tensorflow as tf
+
+    tf.config.threading.set_intra_op_parallelism_threads(1)
+    tf.config.threading.set_inter_op_parallelism_threads(1)
+    # a reused worker builds many agents; TF's retracing warning about it is expected
+    tf.get_logger().setLevel("ERROR")
+
+
+def wolf_seed(search_seed: int, iteration: int, wolf: int) -> int:
+    """The training seed of wolf ``wolf`` in ``iteration`` (any backend, any worker)."""
+    state = np.random.SeedSequence([int(search_seed), int(iteration), int(wolf)])
+    return int(state.generate_state(1)[0])
+
+
+def base_config(env_id: str) -> tuple[dict, str | None]:
+    """(raw base config, its source): the env's ``ddpg`` preset when it has one, else {}.
+
+    The base supplies what the search space does not decode -- with the packaged
+    space only ``env_options`` (RobotArm-v0's ``score_limit = "none"``) -- while the
+    non-searched keys with schema defaults (noise_type, ou_theta, ou_dt) keep them.
+    """
+    if BASE_PRESET in preset_names():
+        try:
+            return load_preset(BASE_PRESET, env_id), f"preset {BASE_PRESET!r}"
+        except ConfigError:
+            pass
+    return {}, None
+
+
+def wolf_config(hparams: Mapping[str, Any], base: Mapping[str, Any],
+                max_episodes: int | None = None, max_time_steps: int | None = None,
+                source: str = "the search") -> dict:
+    """Validated run config: ``base`` updated with ``hparams``, then capped by the budget.
+
+    Raises ConfigError (from ``reproduce.config.validate``) for an unusable config.
+    """
+    raw = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
+    for key, value in hparams.items():
+        raw[key] = list(value) if isinstance(value, (list, tuple)) else value
+    for key, cap in (("episodes", max_episodes), ("time_steps", max_time_steps)):
+        if cap is not None and key in raw and isinstance(raw[key], int):
+            raw[key] = min(raw[key], int(cap))
+        elif cap is not None and key not in raw:
+            raw[key] = int(cap)
+    return validate(raw, source)
+
+
+def _apply_fault(fault: str | None) -> None:
+    if not fault:
+        return
+    kind, _, arg = fault.partition(":")
+    if kind == "die":
+        os._exit(70)
+    if kind == "die-once" and arg and not os.path.exists(arg):
+        with open(arg, "w") as fh:
+            fh.write("died once\n")
+        os._exit(70)
+    if kind == "raise":
+        raise RuntimeError("injected fault (REPRODUCE_SEARCH_FAULTS)")
+
+
+def evaluate_wolf(task: Mapping[str, Any]) -> dict:
+    """Train DDPG for one wolf and return its fitness and the budget it used.
+
+    ``task``: ``env_id``, ``config`` (validated, from :func:`wolf_config`), ``seed``,
+    optional ``fault`` (test hook). Returns a dict with ``status`` ("ok" or
+    "failed: ..."), ``fitness`` (mean episode return, -inf when failed), ``episodes``
+    (completed), ``env_steps`` (total), ``wall_s``.
+    """
+    import keras
+
+    from agents.loop import train
+    from reproduce.run import build
+
+    started = time.perf_counter()
+    cfg, seed, fault = task["config"], int(task["seed"]), task.get("fault")
+    episodes, steps, total = 0, 0, 0.0
+    status = "ok"
+    env = None
+    try:
+        _apply_fault(fault)
+        keras.backend.clear_session()  # free the previous wolf's models in this worker
+        env, agent = build(task["env_id"], cfg, seed)
+        if fault == "nan":
+            from gymnasium.wrappers import TransformReward
+
+            env = TransformReward(env, lambda r: float("nan"))
+        for result in train(env, agent, cfg["episodes"], seed):
+            episodes += 1
+            steps += result.steps
+            total += float(result.ret)
+        fitness = total / episodes if episodes else math.nan
+        if not math.isfinite(fitness):
+            status = f"failed: non-finite mean return ({fitness})"
+    except Exception as exc:  # recorded as a failed wolf; the search goes on
+        status = "failed: " + " ".join(f"{type(exc).__name__}: {exc}".split())
+    finally:
+        if env is not None:
+            env.close()
+    if status != "ok":
+        fitness = WORST_FITNESS
+    return {"status": status, "fitness": float(fitness), "episodes": episodes,
+            "env_steps": steps, "wall_s": time.perf_counter() - started}

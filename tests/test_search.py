@@ -1,0 +1,483 @@
+"""Tests of `reproduce search`: tiny real searches on both envs write every file with the
+right contents; a killed search resumes to the same result; workers=1, workers=2 and
+Ray agree; failed and dying wolves don't stop the search; bad arguments exit 2 with one
+line; and the pieces (wolf seed and config, budget, fault hook, process pool).
+
+The tiny searches (4 wolves, 2 iterations, 2 episodes of 50 steps) use the packaged
+space with batch_size narrowed to [16, 48], so that every wolf takes gradient steps and
+agreement between backends is a real check of the training, not of empty runs. The
+reference searches are built once per test session, shared by the xdist workers.
+"""
+
+import csv
+import fcntl
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from optimizer.backends import LocalPool
+from optimizer.gwo import GWO
+from optimizer.space import DEFAULT_SPACE_PATH, SearchSpace
+from reproduce.cli import main
+from reproduce.config import load_config_file, validate
+from reproduce.search import budget, parse_faults
+from reproduce.wolf import _apply_fault, base_config, wolf_config, wolf_seed
+
+ROOT = Path(__file__).resolve().parent.parent
+ENVS = ("RobotArm-v0", "MountainCarContinuous-v0")
+SEED = 3
+TINY = ["--wolves", "4", "--iterations", "2", "--max-episodes", "2", "--max-time-steps", "50",
+        "--seed", str(SEED)]
+FAULTS = "0:1=raise,0:2=die,0:3=die-once,1:0=nan"
+
+
+def _test_space(path: Path) -> Path:
+    text = DEFAULT_SPACE_PATH.read_text()
+    start = text.index("[batch_size]")
+    end = text.index("[noise_std]")
+    text = text[:start] + '[batch_size]\nkind = "int"\nlow = 16\nhigh = 48\n\n' + text[end:]
+    path.write_text(text)
+    return path
+
+
+def search(env_id, out, *extra, quiet=True):
+    args = ["search", "--env", env_id, *TINY, "--space", str(SPACE_FILE), "--out", str(out),
+            *extra]
+    return main(args + (["--quiet"] if quiet else []))
+
+
+def read_rows(out):
+    with open(Path(out) / "wolves.csv", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def by_key(rows):
+    return {(int(r["iteration"]), int(r["wolf"])): r for r in rows}
+
+
+def without_wall(rows):
+    """Every column except wall_s (the only one that may differ between runs), by wolf."""
+    return {k: {c: v for c, v in r.items() if c != "wall_s"} for k, r in by_key(rows).items()}
+
+
+def read_json(path):
+    return json.loads(Path(path).read_text())
+
+
+# ------------------------------------------------------------------ shared reference searches
+
+SPACE_FILE = None
+
+
+@pytest.fixture(scope="session")
+def shared_dir(tmp_path_factory):
+    """A directory shared by all xdist workers of this session (the xdist recipe)."""
+    global SPACE_FILE
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent
+    shared = root / "search-shared"
+    shared.mkdir(exist_ok=True)
+    SPACE_FILE = _test_space(root / f"space-{os.getpid()}.toml")
+    return shared
+
+
+def _once(shared: Path, name: str, build) -> Path:
+    """``build(dir)`` once per session across processes; later callers reuse its result."""
+    target = shared / name
+    with open(shared / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not (target / "done").exists():
+            if target.exists():
+                shutil.rmtree(target)
+            build(target)
+            (target / "done").write_text("ok\n")
+    return target
+
+
+@pytest.fixture(scope="session")
+def reference(shared_dir):
+    """The uninterrupted tiny search on each env (local backend, 2 workers)."""
+    def build(env_id):
+        def _build(target):
+            assert search(env_id, target / "search", "--workers", "2") == 0
+        return _build
+
+    return {env: _once(shared_dir, f"ref-{env}", build(env)) / "search" for env in ENVS}
+
+
+# ------------------------------------------------------------------ every file, right contents
+
+
+@pytest.mark.parametrize("env_id", ENVS)
+def test_tiny_search_writes_every_file_with_its_contents(reference, env_id):
+    out = reference[env_id]
+    assert sorted(p.name for p in out.iterdir()) == ["best.toml", "search.json", "state.json",
+                                                     "wolves.csv"]
+    rows = read_rows(out)
+    space = SearchSpace.load(SPACE_FILE)
+    assert list(rows[0]) == ["iteration", "wolf", "seed", *space.names, "episodes_used",
+                             "time_steps_used", "env_steps", "fitness", "status", "wall_s"]
+    assert sorted(by_key(rows)) == [(i, w) for i in range(2) for w in range(4)]
+    for r in rows:
+        assert r["status"] == "ok"
+        assert int(r["seed"]) == wolf_seed(SEED, int(r["iteration"]), int(r["wolf"]))
+        assert int(r["episodes_used"]) == 2 and int(r["time_steps_used"]) == 50
+        steps = int(r["env_steps"])
+        assert steps == 100 if env_id == "RobotArm-v0" else 2 <= steps <= 100
+        assert math.isfinite(float(r["fitness"])) and float(r["wall_s"]) > 0
+        assert 100 <= int(r["episodes"]) <= 1000 and 100 <= int(r["time_steps"]) <= 500
+        assert 16 <= int(r["batch_size"]) <= 48
+        pair = [int(v) for v in r["critic_layers"].split(",")]
+        assert len(pair) == 2 and all(8 <= v <= 128 for v in pair)
+    assert len({r["fitness"] for r in rows}) > 1  # the wolves really differ
+
+    # state.json: the finished optimizer, whose history is exactly the rows
+    opt = GWO.from_state(read_json(out / "state.json"))
+    assert opt.done and opt.iteration == 2 and (opt.wolves, opt.seed) == (4, SEED)
+    hist = opt.result().history
+    table = by_key(rows)
+    for (i, w), r in table.items():
+        assert hist.fitness[i, w] == float(r["fitness"])
+        decoded = space.decode(hist.positions[i, w])
+        assert repr(decoded["critic_lr"]) == r["critic_lr"]
+        assert ",".join(map(str, decoded["actor_layers"])) == r["actor_layers"]
+
+    # best.toml: the best wolf's config as it trained, usable with --config
+    best_key = max(table, key=lambda k: (float(table[k]["fitness"]), -k[0], -k[1]))
+    best = table[best_key]
+    assert opt.best_fitness == float(best["fitness"])
+    cfg = validate(load_config_file(out / "best.toml"))
+    expected = wolf_config(space.decode(hist.positions[best_key]), base_config(env_id)[0], 2, 50)
+    assert cfg == expected
+    assert (cfg["episodes"], cfg["time_steps"]) == (2, 50)
+    assert cfg["batch_size"] == int(best["batch_size"])
+    if env_id == "RobotArm-v0":
+        assert cfg["env_options"] == {"score_limit": None}
+    assert f"seed {best['seed']}" in (out / "best.toml").read_text().splitlines()[0]
+
+    # search.json: settings, the budget stated plainly, progress, the best wolf
+    m = read_json(out / "search.json")
+    assert m["status"] == "completed" and m["settings"]["env_id"] == env_id
+    b = m["budget"]
+    assert (b["wolves"], b["iterations"], b["evaluations"]) == (4, 2, 8)
+    assert (b["max_episodes"], b["max_time_steps"], b["env_steps_max"]) == (2, 50, 800)
+    assert "at most 800 env steps" in b["text"]
+    assert m["settings"]["space"] == space.to_dict()
+    assert m["base_config"]["source"] == "preset 'ddpg'"
+    assert (m["evaluations_done"], m["evaluations_failed"], m["iterations_done"]) == (8, 0, 2)
+    assert m["best"]["fitness"] == float(best["fitness"])
+    assert (m["best"]["iteration"], m["best"]["wolf"]) == best_key
+    assert m["env_steps_done"] == sum(int(r["env_steps"]) for r in rows)
+    assert m["sessions"][0]["backend"] == "local" and m["sessions"][0]["evaluations_run"] == 8
+
+
+def test_best_toml_trains_to_its_fitness_with_reproduce_train(reference, tmp_path):
+    out = reference["RobotArm-v0"]
+    m = read_json(out / "search.json")
+    run = tmp_path / "run"
+    assert main(["train", "--env", "RobotArm-v0", "--config", str(out / "best.toml"),
+                 "--seed", str(m["best"]["seed"]), "--out", str(run), "--quiet"]) == 0
+    assert read_json(run / "run.json")["mean_return"] == m["best"]["fitness"]
+
+
+# ------------------------------------------------------------------ workers and backends agree
+
+
+def test_one_worker_gives_the_same_results_as_two(reference, tmp_path):
+    env_id = "MountainCarContinuous-v0"
+    assert search(env_id, tmp_path / "s", "--workers", "1") == 0
+    assert without_wall(read_rows(tmp_path / "s")) == without_wall(read_rows(reference[env_id]))
+    assert ((tmp_path / "s" / "best.toml").read_text()
+            == (reference[env_id] / "best.toml").read_text())
+
+
+@pytest.mark.ray
+def test_ray_backend_gives_the_same_results(reference, tmp_path):
+    ray = pytest.importorskip("ray")
+    env_id = "RobotArm-v0"
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        assert search(env_id, tmp_path / "s", "--backend", "ray", "--workers", "2") == 0
+    finally:
+        ray.shutdown()
+    assert without_wall(read_rows(tmp_path / "s")) == without_wall(read_rows(reference[env_id]))
+    assert ((tmp_path / "s" / "best.toml").read_text()
+            == (reference[env_id] / "best.toml").read_text())
+    assert read_json(tmp_path / "s" / "search.json")["sessions"][0]["backend"] == "ray"
+
+
+def test_random_search_baseline_runs_with_the_same_budget(reference, tmp_path):
+    env_id = "RobotArm-v0"
+    out = tmp_path / "s"
+    assert main(["search", "--env", env_id, "--wolves", "2", "--iterations", "2",
+                 "--max-episodes", "2", "--max-time-steps", "50", "--seed", str(SEED),
+                 "--space", str(SPACE_FILE), "--method", "random", "--workers", "1",
+                 "--out", str(out), "--quiet"]) == 0
+    state = read_json(out / "state.json")
+    assert state["kind"] == "RandomSearch" and state["iteration"] == 2
+    rows, ref = without_wall(read_rows(out)), without_wall(read_rows(reference[env_id]))
+    assert sorted(rows) == [(0, 0), (0, 1), (1, 0), (1, 1)]
+    # its first pack is GWO's initial pack (same seed), so those wolves match exactly
+    assert rows[(0, 0)] == ref[(0, 0)] and rows[(0, 1)] == ref[(0, 1)]
+    assert rows[(1, 0)]["critic_lr"] != ref[(1, 0)]["critic_lr"]
+    assert all(int(r["env_steps"]) == 100 for r in rows.values())
+
+
+# ------------------------------------------------------------------ kill and resume
+
+
+def test_search_killed_mid_iteration_resumes_to_the_same_result(reference, tmp_path):
+    env_id = "RobotArm-v0"
+    out = tmp_path / "s"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    cmd = [sys.executable, "-m", "reproduce", "search", "--env", env_id, *TINY, "--space",
+           str(SPACE_FILE), "--workers", "1", "--out", str(out)]
+    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 180
+    done = 0
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if (out / "wolves.csv").exists():
+                done = len((out / "wolves.csv").read_text().splitlines()) - 1
+                if done >= 5:  # the second iteration has begun
+                    break
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        _, err = proc.communicate(timeout=60)
+    assert 5 <= done < 8, f"the kill missed the middle of the search ({done} rows)\n{err}"
+    # what the killed run printed before its evaluations: the budget and an ETA
+    assert "at most 800 env steps" in err and "ETA: about" in err
+    assert "search: iteration 1/2, 4/8 evaluations" in err and "best" in err
+    assert read_json(out / "state.json")["iteration"] == 1
+    rows_at_kill = len(read_rows(out))
+
+    assert search(env_id, out, "--resume", "--workers", "2") == 0
+    assert without_wall(read_rows(out)) == without_wall(read_rows(reference[env_id]))
+    assert (out / "best.toml").read_text() == (reference[env_id] / "best.toml").read_text()
+    sessions = read_json(out / "search.json")["sessions"]
+    assert sessions[0]["status"].startswith("stopped without a word")
+    assert sessions[1]["status"] == "completed"
+    assert sessions[1]["evaluations_run"] == 8 - rows_at_kill
+
+
+def test_resume_redoes_only_the_missing_wolves(reference, tmp_path, capsys):
+    """Cut a finished search back to mid-iteration 1 (2 of 4 wolves done, a half-written
+    row after them): resuming evaluates exactly the 2 missing wolves."""
+    env_id = "MountainCarContinuous-v0"
+    out = tmp_path / "s"
+    shutil.copytree(reference[env_id], out)
+    lines = (out / "wolves.csv").read_text().splitlines(keepends=True)
+    keep = [lines[0]] + [ln for ln in lines[1:] if ln.startswith("0,")]
+    keep += [ln for ln in lines[1:] if ln.startswith("1,")][:2]
+    (out / "wolves.csv").write_text("".join(keep) + "1,3,2968")  # killed while writing
+    opt = GWO(np.zeros(14), np.ones(14), wolves=4, iterations=2, seed=SEED)
+    opt.ask()
+    table = by_key(read_rows(reference[env_id]))
+    opt.tell([float(table[(0, w)]["fitness"]) for w in range(4)])
+    (out / "state.json").write_text(json.dumps(opt.state_dict()))
+    (out / "best.toml").unlink()
+    capsys.readouterr()
+
+    assert search(env_id, out, "--resume") == 0
+    assert "dropped the unfinished last line" in capsys.readouterr().err
+    assert without_wall(read_rows(out)) == without_wall(read_rows(reference[env_id]))
+    assert (out / "best.toml").read_text() == (reference[env_id] / "best.toml").read_text()
+    assert read_json(out / "search.json")["sessions"][-1]["evaluations_run"] == 2
+
+    # resuming a finished search evaluates nothing and changes no result
+    before = (out / "wolves.csv").read_bytes()
+    assert search(env_id, out, "--resume") == 0
+    assert (out / "wolves.csv").read_bytes() == before
+    assert read_json(out / "search.json")["sessions"][-1]["evaluations_run"] == 0
+
+
+# ------------------------------------------------------------------ faults
+
+
+def test_failing_and_dying_wolves_do_not_stop_the_search(reference, tmp_path, monkeypatch):
+    env_id = "MountainCarContinuous-v0"
+    monkeypatch.setenv("REPRODUCE_SEARCH_FAULTS", FAULTS)
+    out = tmp_path / "s"
+    assert search(env_id, out, "--workers", "2") == 0
+    table = by_key(read_rows(out))
+    ref = by_key(read_rows(reference[env_id]))
+    assert sorted(table) == [(i, w) for i in range(2) for w in range(4)]
+    assert table[(0, 1)]["status"] == "failed: RuntimeError: injected fault (REPRODUCE_SEARCH_FAULTS)"
+    assert table[(0, 2)]["status"].startswith("failed: worker process died")
+    assert "2 attempts" in table[(0, 2)]["status"]
+    assert table[(1, 0)]["status"].startswith("failed: TrainingDiverged")
+    for key in [(0, 1), (0, 2), (1, 0)]:
+        assert float(table[key]["fitness"]) == -math.inf
+    # the worker that died once was retried and got the undisturbed wolf's result
+    assert table[(0, 3)]["status"] == "ok"
+    assert table[(0, 3)]["fitness"] == ref[(0, 3)]["fitness"]
+    assert table[(0, 0)]["fitness"] == ref[(0, 0)]["fitness"]
+    ok = [k for k, r in table.items() if r["status"] == "ok"]
+    assert len(ok) == 5
+    opt = GWO.from_state(read_json(out / "state.json"))
+    assert opt.done and opt.result().history.fitness[0, 1] == -math.inf
+    m = read_json(out / "search.json")
+    assert m["status"] == "completed" and m["evaluations_failed"] == 3
+    assert table[(m["best"]["iteration"], m["best"]["wolf"])]["status"] == "ok"
+    assert (out / "best.toml").exists()
+
+
+def test_local_pool_retries_a_dead_worker_once_and_never_retries_an_exception(tmp_path):
+    marker = tmp_path / "died"
+    tasks = [None, "raise", "die", f"die-once:{marker}", None]
+    pool = LocalPool(2)
+    try:
+        got = dict(pool.map_unordered(_apply_fault, tasks))
+        assert sorted(got) == list(range(5))
+        assert got[0].ok and got[4].ok and got[0].attempts == 1
+        assert not got[1].ok and got[1].attempts == 1
+        assert got[1].error == "RuntimeError: injected fault (REPRODUCE_SEARCH_FAULTS)"
+        assert not got[2].ok and got[2].attempts == 2 and "exit code 70" in got[2].error
+        assert got[3].ok and got[3].attempts == 2 and marker.exists()
+        # the pool keeps working after its workers died
+        assert all(o.ok for o in dict(pool.map_unordered(_apply_fault, [None] * 3)).values())
+    finally:
+        pool.close()
+
+
+# ------------------------------------------------------------------ bad arguments
+
+
+def _bad_space(tmp_path, text):
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    return str(p)
+
+
+BAD = [
+    (["--wolves", "0"], r"--wolves: must be an integer >= 1"),
+    (["--iterations", "-2"], r"--iterations: must be an integer >= 1"),
+    (["--workers", "0"], r"--workers: must be an integer >= 1"),
+    (["--wolves", "many"], r"--wolves"),
+    (["--max-episodes", "0"], r"--max-episodes"),
+    (["--max-time-steps", "1.5"], r"--max-time-steps"),
+    (["--seed", "-1"], r"seed must be in"),
+    (["--backend", "spark"], r"--backend: invalid choice"),
+    (["--method", "pso"], r"--method: invalid choice"),
+    (["--address", "10.0.0.1:6379"], r"--address joins a Ray cluster: it needs --backend ray"),
+    (["--space", "SPACE:[gamma]\nkind = 'float'\nlow = 1\n"], r"missing the field"),
+    (["--space", "SPACE:[gamma\n"], r"not valid TOML"),
+    (["--space", "SPACE:[learning_rate]\nkind = 'log'\nlow = 0.1\nhigh = 1\n"],
+     r"'learning_rate' is not a config key"),
+    (["--space", "/no/such/space.toml"], r"cannot read the search space file"),
+]
+
+
+@pytest.mark.parametrize("extra,message", BAD, ids=[b[1][:28] for b in BAD])
+def test_bad_arguments_exit_2_with_one_line(tmp_path, capsys, extra, message):
+    import re
+
+    extra = [_bad_space(tmp_path, a[6:]) if a.startswith("SPACE:") else a for a in extra]
+    out = tmp_path / "never"
+    rc = main(["search", "--env", "RobotArm-v0", *extra, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert len(err.strip().splitlines()) == 1 and err.startswith("error: "), err
+    assert re.search(message, err), err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("env_id,message", [("NoSuchEnv-v9", r"unknown env id 'NoSuchEnv-v9'"),
+                                            ("CartPole-v1", r"Box")])
+def test_unusable_env_exits_2(tmp_path, capsys, env_id, message):
+    import re
+
+    rc = main(["search", "--env", env_id, "--out", str(tmp_path / "never")])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and re.search(message, err), err
+    assert not (tmp_path / "never").exists()
+
+
+def test_search_dir_is_never_reused_without_resume_and_resume_must_match(reference, tmp_path,
+                                                                          capsys, monkeypatch):
+    src = reference["RobotArm-v0"]
+    out = tmp_path / "s"
+    shutil.copytree(src, out)
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    cases = [
+        ([], r"is not empty; pass --resume"),
+        (["--resume", "--wolves", "5"], r"--wolves 5 differs from the search being resumed \(4\)"),
+        (["--resume", "--seed", "4"], r"--seed 4 differs"),
+        (["--resume", "--method", "random"], r"--method random differs"),
+    ]
+    for extra, message in cases:
+        rc = main(["search", "--env", "RobotArm-v0", "--out", str(out), *extra])
+        err = capsys.readouterr().err
+        assert rc == 2 and len(err.strip().splitlines()) == 1, err
+        assert __import__("re").search(message, err), err
+    rc = main(["search", "--env", "MountainCarContinuous-v0", "--out", str(out), "--resume"])
+    assert rc == 2 and "--env MountainCarContinuous-v0 differs" in capsys.readouterr().err
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "notes.txt").write_text("mine\n")
+    rc = main(["search", "--env", "RobotArm-v0", "--out", str(tmp_path / "other"), "--resume"])
+    assert rc == 2 and "has no search.json" in capsys.readouterr().err
+    monkeypatch.setenv("REPRODUCE_SEARCH_FAULTS", "0:1=explode")
+    rc = main(["search", "--env", "RobotArm-v0", "--out", str(tmp_path / "new")])
+    assert rc == 2 and "unknown fault 'explode'" in capsys.readouterr().err
+    assert not (tmp_path / "new").exists()
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+# ------------------------------------------------------------------ the pieces
+
+
+def test_wolf_seed_depends_on_search_seed_iteration_and_wolf():
+    seeds = {wolf_seed(s, i, w) for s in range(3) for i in range(3) for w in range(3)}
+    assert len(seeds) == 27
+    assert wolf_seed(0, 1, 2) == int(np.random.SeedSequence([0, 1, 2]).generate_state(1)[0])
+    assert all(0 <= s < 2**32 for s in seeds)
+
+
+def test_wolf_config_caps_the_budget_and_keeps_env_options():
+    space = SearchSpace.load()
+    hp = space.decode(np.ones(space.dims))
+    base, source = base_config("RobotArm-v0")
+    assert source == "preset 'ddpg'"
+    cfg = wolf_config(hp, base, max_episodes=7, max_time_steps=600)
+    assert (cfg["episodes"], cfg["time_steps"]) == (7, 500)
+    assert cfg["env_options"] == {"score_limit": None}
+    assert cfg["critic_layers"] == [128, 128] and cfg["memory_size"] == 100000
+    assert (cfg["noise_type"], cfg["ou_theta"], cfg["ou_dt"]) == ("ou", 0.15, 0.01)
+    assert wolf_config(hp, base_config("Pendulum-v1")[0])["env_options"] == {}
+    with pytest.raises(ValueError, match="batch_size"):
+        wolf_config({**hp, "memory_size": 100, "batch_size": 256}, base)
+
+
+def test_budget_at_paper_scale_and_capped():
+    space = SearchSpace.load()
+    base = base_config("RobotArm-v0")[0]
+    settings = {"wolves": 20, "iterations": 100, "max_episodes": None, "max_time_steps": None}
+    b = budget(settings, space, base)
+    assert b["evaluations"] == 2000
+    assert b["env_steps_max"] == 2000 * 1000 * 500
+    assert b["env_steps_expected"] == pytest.approx(2000 * 550 * 300, rel=1e-3)
+    assert "at most 1,000,000,000 env steps" in b["text"]
+    b = budget({**settings, "max_episodes": 10, "max_time_steps": 200}, space, base)
+    assert b["env_steps_max"] == 2000 * 10 * 200
+    assert b["episodes_per_wolf"] == [10, 10] and b["time_steps_per_episode"] == [100, 200]
+
+
+def test_fault_hook_parsing(tmp_path):
+    f = parse_faults("0:1=raise, 2:3=die-once,1:0=nan", tmp_path)
+    assert f[(0, 1)] == "raise" and f[(1, 0)] == "nan"
+    assert f[(2, 3)] == f"die-once:{(tmp_path / '.fault-died-2-3').resolve()}"
+    assert parse_faults(None, tmp_path) == {}
+    with pytest.raises(ValueError, match="ITER:WOLF=KIND"):
+        parse_faults("0-1=raise", tmp_path)
