@@ -1,0 +1,352 @@
+"""The graph training engine: whole DDPG episodes run inside one XLA-compiled TensorFlow
+call, on a TF twin of the environment (envs/tf_twins.py).
+
+It is the algorithm of agents/loop.py (SPEC section 3) in the same order: at every step
+the actor acts on the observation, exploration (OU noise, then epsilon-random actions,
+then clipping) makes the action, the twin steps, the transition is stored, and once the
+memory holds a minibatch one gradient step (critic, actor, soft target update) follows
+on a uniform minibatch. The networks, Adam optimisers, `policy` and `update_graph_step`
+are those of a DDPGAgent, built with the same seeding as reproduce.run.build, so a graph
+run and a gym run with the same seed start from the same weights. Keras model calls and
+Keras Adam work inside the compiled while_loop; nothing of them is rewritten here.
+
+One call of `run_episodes` runs up to `episodes_per_call` episodes in one graph call.
+Inside the call the replay memory is a tensor carried through the loop
+(`tf.tensor_scatter_nd_update`, which XLA updates in place) and written back to its
+tf.Variable once at the end; a Variable scatter at every step made XLA copy the whole
+memory at every step. Per-episode results come back as agents.loop.EpisodeResult, so
+the per-episode CSV, progress and Ctrl-C between calls work as with the gym engine.
+
+Randomness: TF stateless (Philox) draws keyed by the run seed, a stream id and a counter
+(the number of transitions stored so far, or the episode index for resets), so a run is
+a function of its seed alone, whatever the number of episodes per call. The draws are
+not those of the gym engine's NumPy generators: the two engines explore differently and
+start their episodes in different states (same distributions). Minibatch indices come
+from TF's uniform integers, whose bias for a memory of n transitions is below n / 2**32.
+Per-episode wall times are the call's wall time shared out by steps.
+
+Process settings (measured on the shared 2-core machine, see reproduce/bench.py): with
+TF's intra-op pool at one thread (TF_NUM_INTRAOP_THREADS=1, or
+tf.config.threading.set_intra_op_parallelism_threads(1) before TF runs anything) the
+engine ran about twice as fast as with TF's default pool, which makes XLA's runtime
+spread the loop's hundreds of small kernels per step over threads. The engine does not
+change this process-wide setting itself. Each GraphTrainer's compiled program (about
+40 MB for the ddpg preset) stays in the process after the trainer is deleted (TF 2.21
+keeps it), so a long-lived worker that builds many trainers should be recycled.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import tensorflow as tf
+
+from agents.loop import EpisodeResult, TrainingDiverged
+from envs.tf_twins import make_twin
+
+F64 = tf.float64
+_STREAMS = ("reset", "noise", "explore", "sample")
+EVAL_KEY = 0x6576616C  # evaluation resets: key (EVAL_KEY, seed + k), whatever the run's seed
+
+
+class GraphTrainer:
+    """DDPG on the TF twin of `env_id`, trained by whole-episode graph calls.
+
+    `cfg` is a validated run config (reproduce.config). `seed` seeds Keras/TF (initial
+    weights, as reproduce.run.build does) and the engine's stateless random streams.
+    """
+
+    def __init__(self, env_id: str, cfg: dict, seed: int = 0, episodes_per_call: int = 4):
+        import keras
+
+        from agents.ddpg import DDPGAgent
+
+        if int(episodes_per_call) < 1:
+            raise ValueError(f"episodes_per_call must be >= 1, got {episodes_per_call}")
+        self.env_id = env_id
+        self.cfg = cfg
+        self.seed = int(seed)
+        self.episodes_per_call = int(episodes_per_call)
+        self.twin = twin = make_twin(env_id, cfg["time_steps"], cfg["env_options"])
+        keras.utils.set_random_seed(self.seed)
+        tf.config.experimental.enable_op_determinism()
+        self.agent = DDPGAgent(twin.obs_dim, twin.act_dim, twin.low, twin.high, cfg, seed=self.seed)
+
+        self.obs_dim, self.act_dim = twin.obs_dim, twin.act_dim
+        self.time_steps = int(cfg["time_steps"])
+        self.capacity = int(cfg["memory_size"])
+        self.batch_size = int(cfg["batch_size"])
+        self.epsilon = float(cfg["exploration"])
+        self.sigma = float(cfg["noise_std"])
+        self.theta = float(cfg["ou_theta"])
+        self.dt = float(cfg["ou_dt"])
+        # a memory row: obs | action | reward | next_obs | terminated
+        o, a = self.obs_dim, self.act_dim
+        self._cols = {"obs": (0, o), "action": (o, o + a), "reward": (o + a, o + a + 1),
+                      "next_obs": (o + a + 1, 2 * o + a + 1), "terminated": (2 * o + a + 1, 2 * o + a + 2)}
+        self.width = 2 * o + a + 2
+        self.memory = tf.Variable(tf.zeros([self.capacity, self.width], tf.float32),
+                                  trainable=False, name="replay_memory")
+        self.count = tf.Variable(tf.constant(0, tf.int64), trainable=False, name="transitions_stored")
+        keys = np.random.SeedSequence([self.seed, 0x67726170]).generate_state(len(_STREAMS))
+        self._keys = {name: tf.constant(int(k), tf.int64) for name, k in zip(_STREAMS, keys)}
+        self._low = tf.constant(twin.low)
+        self._high = tf.constant(twin.high)
+        self.episode = 0  # episodes finished (the next episode's index)
+        self._run_fn = tf.function(lambda n, e0: self._run_graph(n, e0, trace=False), jit_compile=True)
+        self._trace_fn = None
+        self._eval_fn = None
+        self._update_fn = None
+
+    # -- graph pieces ------------------------------------------------------------------------
+    def _seed(self, stream: str, counter):
+        return tf.stack([self._keys[stream], tf.cast(counter, tf.int64)])
+
+    def explore(self, mu, x, gauss, u, uniform):
+        """Exploratory action from mu(s) and the OU state x, given the step's draws:
+        gauss ~ N(0, 1) [act_dim], u ~ U[0, 1), uniform ~ U[0, 1) [act_dim].
+        Returns (action, new x): as DDPGAgent.explore, the noise advances every step, and
+        with probability epsilon the action is a uniform random one instead."""
+        x = x + self.theta * (0.0 - x) * self.dt + self.sigma * math.sqrt(self.dt) * gauss
+        action = tf.where(u < self.epsilon, self._low + (self._high - self._low) * uniform, mu + x)
+        return tf.clip_by_value(action, self._low, self._high), x
+
+    def _update_rows(self, rows):
+        """One DDPGAgent.update_graph_step on memory rows [batch, width]."""
+        c = self._cols
+        part = {k: rows[:, i:j] for k, (i, j) in c.items()}
+        closs, aloss = self.agent.update_graph_step(part["obs"], part["action"], part["reward"],
+                                                    part["next_obs"], part["terminated"])
+        return tf.cast(closs, F64), tf.cast(aloss, F64)
+
+    def _run_graph(self, n, e0, trace: bool):
+        """Run episodes e0 .. e0 + n - 1 (n <= episodes_per_call); see run_episodes."""
+        twin, k_max, T = self.twin, self.episodes_per_call, self.time_steps
+        cap, batch = self.capacity, self.batch_size
+        rows_max = k_max * T
+
+        def step(carry):
+            c = dict(carry)
+            count = c["count"]
+            obs = c["obs"]
+            mu = self.agent.policy(obs[None, :])[0]
+            gauss = tf.random.stateless_normal([self.act_dim], seed=self._seed("noise", count), alg="philox")
+            draws = tf.random.stateless_uniform([1 + self.act_dim], seed=self._seed("explore", count), alg="philox")
+            action, c["x"] = self.explore(mu, c["x"], gauss, draws[0], draws[1:])
+            state, next_obs, reward, terminated, truncated = twin.step(c["state"], action)
+            row = tf.concat([obs, action, tf.cast(reward, tf.float32)[None], next_obs,
+                             tf.cast(terminated, tf.float32)[None]], 0)
+            slot = tf.cast(count % cap, tf.int32)
+            c["mem"] = tf.tensor_scatter_nd_update(c["mem"], [[slot]], row[None, :])
+            count = count + 1
+            stored = tf.cast(tf.minimum(count, cap), tf.int32)
+            idx = tf.random.stateless_uniform([batch], seed=self._seed("sample", count), minval=0,
+                                              maxval=stored, dtype=tf.int32, alg="philox")
+            ready = count >= batch
+            closs, aloss = tf.cond(ready, lambda: self._update_rows(tf.gather(c["mem"], idx)),
+                                   lambda: (tf.constant(0.0, F64), tf.constant(0.0, F64)))
+            if trace:
+                r = [[c["row"]]]
+                tr = dict(c["trace"])
+                for key, value in (("obs", obs), ("mu", mu), ("action", action), ("reward", reward),
+                                   ("next_obs", next_obs), ("terminated", terminated),
+                                   ("truncated", truncated),
+                                   ("batch_idx", tf.where(ready, idx, -tf.ones_like(idx)))):
+                    tr[key] = tf.tensor_scatter_nd_update(tr[key], r, value[None])
+                c["trace"] = tr
+                c["row"] = c["row"] + 1
+            c.update(state=state, obs=next_obs, count=count, ret=c["ret"] + reward,
+                     steps=c["steps"] + 1, closs=c["closs"] + closs, aloss=c["aloss"] + aloss,
+                     updates=c["updates"] + tf.cast(ready, tf.int32), terminated=terminated,
+                     done=terminated | truncated)
+            return (c,)
+
+        def episode(carry):
+            c = dict(carry)
+            e = c["e"]
+            state = twin.reset(self._seed("reset", e0 + tf.cast(e, tf.int64)))
+            inner = {"state": state, "obs": twin.observation(state),
+                     "x": tf.zeros([self.act_dim], tf.float32), "mem": c["mem"], "count": c["count"],
+                     "ret": tf.constant(0.0, F64), "steps": tf.constant(0), "closs": tf.constant(0.0, F64),
+                     "aloss": tf.constant(0.0, F64), "updates": tf.constant(0),
+                     "terminated": tf.constant(False), "done": tf.constant(False)}
+            if trace:
+                inner["trace"], inner["row"] = c["trace"], c["row"]
+                starts = dict(c["starts"])
+                for key, value in state.items():
+                    starts[key] = tf.tensor_scatter_nd_update(starts[key], [[e]], value[None])
+                c["starts"] = starts
+            (out,) = tf.while_loop(lambda s: tf.logical_not(s["done"]), step, (inner,),
+                                   maximum_iterations=T)
+            at = [[e]]
+            stats = dict(c["stats"])
+            for key in ("ret", "steps", "terminated", "closs", "aloss", "updates"):
+                stats[key] = tf.tensor_scatter_nd_update(stats[key], at, out[key][None])
+            c.update(e=e + 1, mem=out["mem"], count=out["count"], stats=stats)
+            if trace:
+                c["trace"], c["row"] = out["trace"], out["row"]
+            return (c,)
+
+        stats = {"ret": tf.zeros([k_max], F64), "steps": tf.zeros([k_max], tf.int32),
+                 "terminated": tf.zeros([k_max], tf.bool), "closs": tf.zeros([k_max], F64),
+                 "aloss": tf.zeros([k_max], F64), "updates": tf.zeros([k_max], tf.int32)}
+        carry = {"e": tf.constant(0), "mem": self.memory.read_value(), "count": self.count.read_value(),
+                 "stats": stats}
+        if trace:
+            o, a = self.obs_dim, self.act_dim
+            carry["row"] = tf.constant(0)
+            carry["trace"] = {
+                "obs": tf.zeros([rows_max, o]), "mu": tf.zeros([rows_max, a]), "action": tf.zeros([rows_max, a]),
+                "reward": tf.zeros([rows_max], F64), "next_obs": tf.zeros([rows_max, o]),
+                "terminated": tf.zeros([rows_max], tf.bool), "truncated": tf.zeros([rows_max], tf.bool),
+                "batch_idx": tf.zeros([rows_max, batch], tf.int32)}
+            proto = twin.reset(self._seed("reset", 0))
+            carry["starts"] = {k: tf.zeros([k_max] + v.shape.as_list(), v.dtype) for k, v in proto.items()}
+        (out,) = tf.while_loop(lambda c: c["e"] < n, episode, (carry,), maximum_iterations=k_max)
+        self.memory.assign(out["mem"])
+        self.count.assign(out["count"])
+        result = dict(out["stats"])
+        if trace:
+            result["trace"] = out["trace"]
+            result["rows"] = out["row"]
+            result["starts"] = out["starts"]
+        return result
+
+    # -- Python API ---------------------------------------------------------------------------
+    def compile(self) -> float:
+        """Compile the training graph (a call that runs no episode); returns the seconds taken."""
+        start = time.perf_counter()
+        self._run_fn(tf.constant(0), tf.constant(self.episode, tf.int64))
+        return time.perf_counter() - start
+
+    def _call(self, n: int, trace: bool):
+        e0 = tf.constant(self.episode, tf.int64)
+        if trace:
+            if self._trace_fn is None:
+                self._trace_fn = tf.function(lambda n, e0: self._run_graph(n, e0, trace=True),
+                                             jit_compile=True)
+            return self._trace_fn(tf.constant(n), e0)
+        return self._run_fn(tf.constant(n), e0)
+
+    def _results(self, out, n: int, wall: float) -> list[EpisodeResult]:
+        s = {k: v.numpy() for k, v in out.items() if k in ("ret", "steps", "terminated", "closs", "aloss", "updates")}
+        total_steps = max(int(s["steps"][:n].sum()), 1)
+        results = []
+        for i in range(n):
+            updates = int(s["updates"][i])
+            mean_c = float(s["closs"][i]) / updates if updates else math.nan
+            mean_a = float(s["aloss"][i]) / updates if updates else math.nan
+            episode = self.episode + i
+            if updates and not (math.isfinite(mean_c) and math.isfinite(mean_a)):
+                self.episode += i
+                exc = TrainingDiverged(f"non-finite losses in episode {episode} "
+                                       f"(critic {mean_c}, actor {mean_a})")
+                exc.results = results
+                raise exc
+            results.append(EpisodeResult(episode, float(s["ret"][i]), int(s["steps"][i]),
+                                         bool(s["terminated"][i]), mean_c, mean_a,
+                                         wall * int(s["steps"][i]) / total_steps))
+        self.episode += n
+        return results
+
+    def run_episodes(self, k: int) -> list[EpisodeResult]:
+        """Train `k` more episodes, `episodes_per_call` per graph call; return their results.
+
+        Raises agents.loop.TrainingDiverged on non-finite mean losses; its `results`
+        attribute holds the finished episodes of that call before the diverged one.
+        """
+        results: list[EpisodeResult] = []
+        while len(results) < k:
+            n = min(k - len(results), self.episodes_per_call)
+            start = time.perf_counter()
+            out = self._call(n, trace=False)
+            wall = time.perf_counter() - start
+            results += self._results(out, n, wall)
+        return results
+
+    def train(self, episodes: int, start_episode: int = 0):
+        """Yield an EpisodeResult for each episode from `start_episode` to `episodes` - 1
+        (the interface of agents.loop.train). On divergence the finished episodes of the
+        failing call are yielded first, then TrainingDiverged is raised."""
+        self.episode = int(start_episode)
+        while self.episode < episodes:
+            n = min(episodes - self.episode, self.episodes_per_call)
+            try:
+                results = self.run_episodes(n)
+            except TrainingDiverged as exc:
+                yield from exc.results
+                raise
+            yield from results
+
+    def trace_episodes(self, k: int):
+        """Train `k` <= episodes_per_call episodes in one call, recording every step (for
+        tests: obs, mu, action, reward, next_obs, terminated, truncated and the minibatch
+        indices, -1 where no update ran) and each episode's start state.
+        Returns (results, trace dict of NumPy arrays, list of start states)."""
+        if not 1 <= k <= self.episodes_per_call:
+            raise ValueError(f"trace_episodes needs 1 <= k <= {self.episodes_per_call}, got {k}")
+        start = time.perf_counter()
+        out = self._call(k, trace=True)
+        wall = time.perf_counter() - start
+        rows = int(out["rows"])
+        trace = {key: v.numpy()[:rows] for key, v in out["trace"].items()}
+        starts = [{key: v[i] for key, v in out["starts"].items()} for i in range(k)]
+        return self._results(out, k, wall), trace, starts
+
+    def update_on_batch(self, s, a, r, s2, term) -> tuple[float, float]:
+        """The engine's gradient step (compiled with XLA, as in the loop) on one given
+        minibatch; returns (critic_loss, actor_loss). For tests and benchmarks."""
+        if self._update_fn is None:
+            self._update_fn = tf.function(lambda rows: tf.stack(self._update_rows(rows)), jit_compile=True)
+        rows = np.concatenate([np.asarray(x, np.float32).reshape(len(s), -1) for x in (s, a, r, s2, term)], 1)
+        out = self._update_fn(tf.constant(rows)).numpy()
+        return float(out[0]), float(out[1])
+
+    def memory_arrays(self) -> dict:
+        """The replay memory as NumPy arrays in ReplayMemory's layout, plus `count`
+        (transitions ever stored); slot i holds transition number i mod capacity."""
+        mem = self.memory.numpy()
+        out = {k: mem[:, i:j] for k, (i, j) in self._cols.items()}
+        out["count"] = int(self.count.numpy())
+        return out
+
+    # -- evaluation and saving ------------------------------------------------------------------
+    def _eval_graph(self, n, base):
+        twin, T = self.twin, self.time_steps
+
+        def episode(e, rets, steps, terms):
+            state = twin.reset(tf.stack([tf.constant(EVAL_KEY, tf.int64), base + tf.cast(e, tf.int64)]))
+
+            def step(state, obs, ret, t, term, done):
+                action = self.agent.policy(obs[None, :])[0]
+                state, obs, reward, term, trunc = twin.step(state, action)
+                return state, obs, ret + reward, t + 1, term, term | trunc
+
+            out = tf.while_loop(lambda *s: tf.logical_not(s[-1]), step,
+                                (state, twin.observation(state), tf.constant(0.0, F64), tf.constant(0),
+                                 tf.constant(False), tf.constant(False)), maximum_iterations=T)
+            at = [[e]]
+            return (e + 1, tf.tensor_scatter_nd_update(rets, at, out[2][None]),
+                    tf.tensor_scatter_nd_update(steps, at, out[3][None]),
+                    tf.tensor_scatter_nd_update(terms, at, out[4][None]))
+
+        init = (tf.constant(0), tf.zeros([n], F64), tf.zeros([n], tf.int32), tf.zeros([n], tf.bool))
+        return tf.while_loop(lambda e, *rest: e < n, episode, init)[1:]
+
+    def evaluate(self, episodes: int, seed: int) -> list[dict]:
+        """`episodes` noiseless episodes of the current actor on the twin, in one call.
+        Episode k starts from the twin's reset drawn with key (EVAL_KEY, seed + k), the
+        same for every run, but other start states than gymnasium's reset(seed=seed + k). Rows have reproduce.evaluate's
+        EVAL_COLUMNS."""
+        if self._eval_fn is None:
+            self._eval_fn = tf.function(self._eval_graph, jit_compile=True)
+        rets, steps, terms = (x.numpy() for x in self._eval_fn(int(episodes), tf.constant(int(seed), tf.int64)))
+        return [{"episode": k, "seed": int(seed) + k, "return": float(rets[k]), "steps": int(steps[k]),
+                 "terminated": int(terms[k])} for k in range(int(episodes))]
+
+    def save(self, directory) -> None:
+        """Write actor.weights.h5 and critic.weights.h5, as DDPGAgent.save."""
+        self.agent.save(Path(directory))
