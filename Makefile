@@ -33,6 +33,21 @@ search-demo: venv
 	$(PY) -m reproduce search --env RobotArm-v0 --wolves 4 --iterations 3 --max-episodes 4 --max-time-steps 100 --out $(SEARCH_DEMO_DIR)/RobotArm-v0 --resume
 	$(PY) -m reproduce search --env MountainCarContinuous-v0 --wolves 4 --iterations 3 --max-episodes 4 --max-time-steps 100 --out $(SEARCH_DEMO_DIR)/MountainCarContinuous-v0 --resume
 
+# Side-by-side speed of the keras.io-style loop, the gym engine and the graph engine.
+.PHONY: bench table3 table4 figures compare
+bench: venv
+	$(PY) -m reproduce bench --out results/bench
+
+RESULTS ?= results
+table3: venv
+	$(PY) -m reproduce table3 --results $(RESULTS)
+table4: venv
+	$(PY) -m reproduce table4 --results $(RESULTS)
+figures: venv
+	$(PY) -m reproduce figures --results $(RESULTS)
+compare: venv
+	$(PY) -m reproduce compare --results $(RESULTS)
+
 test: venv
 	$(PY) -m pytest -n 2 -q
 

@@ -2,10 +2,15 @@
 
 Importing this package sets TensorFlow's environment defaults before TF loads: oneDNN's
 custom kernels off (its results depend on the CPU; the small networks here run as fast
-without it) and TF's C++ info logs off. A user's own settings of these variables win.
+without it), one thread each for TF's intra- and inter-op pools (the graph engine ran
+about twice as fast with one than with TF's default pool on the 2-core machine, and the
+gym engine the same; see README, Performance), and TF's C++ info logs off. A user's own
+settings of these variables win.
 """
 
 import os
 
 os.environ.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")
+os.environ.setdefault("TF_NUM_INTRAOP_THREADS", "1")
+os.environ.setdefault("TF_NUM_INTEROP_THREADS", "1")
 os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")

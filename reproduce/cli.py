@@ -55,6 +55,9 @@ def build_parser() -> Parser:
     train.add_argument("--out", required=True, metavar="RUN_DIR", help="run directory to write")
     train.add_argument("--force", action="store_true", help="replace the run in a non-empty RUN_DIR")
     train.add_argument("--quiet", action="store_true", help="no progress display")
+    train.add_argument("--engine", choices=("graph", "gym"), default=None,
+                       help="graph: whole episodes in one XLA call on the env's TF twin (the "
+                            "default where a twin exists); gym: the gymnasium reference loop")
 
     ev = sub.add_parser("evaluate", help="run a trained actor without noise, write eval.csv")
     ev.add_argument("run_dir", metavar="RUN_DIR")
@@ -75,6 +78,14 @@ def build_parser() -> Parser:
                          help="results tree to read (default: results)")
         art.add_argument("--out", metavar="PATH",
                          help="where to write (default: DIR/tables, figures/ for figures)")
+
+    bench = sub.add_parser("bench", help="steps/s of the keras.io-style loop, gym and graph engines")
+    bench.add_argument("--repeats", type=int, default=3, metavar="N", help="repetitions (default 3)")
+    bench.add_argument("--seconds", type=float, default=None, metavar="S",
+                       help="timed seconds per repetition and engine (default: the bench's own)")
+    bench.add_argument("--out", default="results/bench", metavar="DIR",
+                       help="where bench.json and bench.md go (default results/bench)")
+    bench.add_argument("--quick", action="store_true", help="a short run (for trying it out)")
 
     ver = sub.add_parser("verify", help="re-execute a stored run's first episodes and compare")
     ver.add_argument("run_dir", metavar="RUN_DIR")
@@ -97,12 +108,13 @@ def cmd_train(args, argv) -> int:
                   episodes=args.episodes, time_steps=args.time_steps)
     try:
         manifest = train_run(args.env, cfg, args.seed, args.out, argv=argv, preset=args.preset,
-                             config_file=args.config, force=args.force, quiet=args.quiet)
+                             config_file=args.config, force=args.force, quiet=args.quiet,
+                             engine=args.engine)
     except KeyboardInterrupt:
         print(f"interrupted: the finished episodes are in {args.out}/episodes.csv", file=sys.stderr)
         return 130
     if not args.quiet:
-        print(f"{args.env}: {manifest['episodes_done']} episodes, mean return "
+        print(f"{args.env} ({manifest['engine']} engine): {manifest['episodes_done']} episodes, mean return "
               f"{manifest['mean_return']:.3f}, final avg100 {manifest['final_running_avg_100']:.3f}, "
               f"{manifest['steps_per_s']:.0f} steps/s -> {args.out}")
     return 0
@@ -152,6 +164,12 @@ def cmd_artefact(args, argv) -> int:
     return 0
 
 
+def cmd_bench(args, argv) -> int:
+    from reproduce.bench import bench_command
+
+    return bench_command(args, argv)
+
+
 def cmd_verify(args, argv) -> int:
     from reproduce.verify import verify_run
 
@@ -162,7 +180,7 @@ def cmd_verify(args, argv) -> int:
 
 COMMANDS = {"train": cmd_train, "evaluate": cmd_evaluate, "search": cmd_search,
             "table3": cmd_artefact, "table4": cmd_artefact, "figures": cmd_artefact,
-            "compare": cmd_artefact, "verify": cmd_verify}
+            "compare": cmd_artefact, "verify": cmd_verify, "bench": cmd_bench}
 
 
 def main(argv=None) -> int:

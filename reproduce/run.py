@@ -57,6 +57,75 @@ def build(env_id: str, cfg: dict, seed: int, render_mode: str | None = None):
     return env, agent
 
 
+ENGINES = ("graph", "gym")
+
+
+def resolve_engine(env_id: str, engine: str | None) -> str:
+    """The engine a run uses: `graph` by default where a TF twin of the env exists, else
+    `gym`; `graph` for an env without a twin is a ConfigError."""
+    from envs.tf_twins import TWIN_ENV_IDS, has_twin
+
+    if engine is None:
+        return "graph" if has_twin(env_id) else "gym"
+    if engine not in ENGINES:
+        raise ConfigError(f"unknown engine {engine!r}; valid engines: {', '.join(ENGINES)}")
+    if engine == "graph" and not has_twin(env_id):
+        raise ConfigError(f"--engine graph needs a TF twin of the env; {env_id} has none "
+                          f"(twins: {', '.join(TWIN_ENV_IDS)}); use --engine gym")
+    return engine
+
+
+class GymEngine:
+    """The reference engine: agents.loop on the gymnasium env (any Box-action env id)."""
+
+    name = "gym"
+
+    def __init__(self, env_id: str, cfg: dict, seed: int):
+        self.env, self.agent = build(env_id, cfg, seed)
+        self.seed = seed
+
+    def compile(self) -> float:
+        return 0.0
+
+    def train(self, episodes: int):
+        from agents.loop import train
+
+        return train(self.env, self.agent, episodes, self.seed)
+
+    def save(self, directory) -> None:
+        self.agent.save(directory)
+
+    def close(self) -> None:
+        self.env.close()
+
+
+class GraphEngine:
+    """Whole episodes per XLA call on the env's TF twin (agents/graph_engine.py)."""
+
+    name = "graph"
+
+    def __init__(self, env_id: str, cfg: dict, seed: int):
+        from agents.graph_engine import GraphTrainer
+
+        self.trainer = GraphTrainer(env_id, cfg, seed)
+
+    def compile(self) -> float:
+        return self.trainer.compile()
+
+    def train(self, episodes: int):
+        return self.trainer.train(episodes)
+
+    def save(self, directory) -> None:
+        self.trainer.save(directory)
+
+    def close(self) -> None:
+        pass
+
+
+def make_engine(name: str, env_id: str, cfg: dict, seed: int):
+    return GraphEngine(env_id, cfg, seed) if name == "graph" else GymEngine(env_id, cfg, seed)
+
+
 def format_row(result, running_avg: float) -> list:
     return [result.episode, repr(float(result.ret)), result.steps, int(result.terminated),
             repr(float(running_avg)), repr(float(result.critic_loss)),
@@ -90,25 +159,27 @@ class Progress:
 
 
 def train_run(env_id: str, cfg: dict, seed: int, out, argv=(), preset: str | None = None,
-              config_file: str | None = None, force: bool = False, quiet: bool = False) -> dict:
-    """Train DDPG per `cfg` into run directory `out`; return the final manifest.
+              config_file: str | None = None, force: bool = False, quiet: bool = False,
+              engine: str | None = None) -> dict:
+    """Train DDPG per `cfg` into run directory `out` with `engine` (see resolve_engine);
+    return the final manifest.
 
     episodes.csv gets one flushed row per finished episode. Ctrl-C stops the run with
     status "interrupted" (the finished episodes and the current weights are kept) and
     re-raises KeyboardInterrupt. A training error marks the run failed and raises RunFailed.
     """
-    from agents.loop import train
-
+    engine = resolve_engine(env_id, engine)
     out = Path(out)
     prepare_run_dir(out, force)
     manifest = base_manifest(list(argv))
     manifest.update({"env_id": env_id, "preset": preset, "config_file": config_file,
-                     "seed": int(seed), "engine": "gym", "episodes_planned": cfg["episodes"],
+                     "seed": int(seed), "engine": engine, "episodes_planned": cfg["episodes"],
                      "episodes_done": 0, "total_steps": 0, "status": "running"})
     (out / "config.toml").write_text(to_toml(cfg, header=f"resolved config of this run ({env_id}, "
                                                          f"seed {seed}); usable with --config"))
     write_json_atomic(out / "run.json", manifest)
-    env, agent = build(env_id, cfg, seed)
+    runner = make_engine(engine, env_id, cfg, seed)
+    manifest["compile_s"] = round(runner.compile(), 3)
     started = time.perf_counter()
     window: deque = deque(maxlen=100)
     total_return = 0.0
@@ -119,7 +190,7 @@ def train_run(env_id: str, cfg: dict, seed: int, out, argv=(), preset: str | Non
             writer = csv.writer(fh)
             writer.writerow(CSV_COLUMNS)
             fh.flush()
-            for result in train(env, agent, cfg["episodes"], seed):
+            for result in runner.train(cfg["episodes"]):
                 window.append(result.ret)
                 avg = sum(window) / len(window)
                 writer.writerow(format_row(result, avg))
@@ -140,7 +211,7 @@ def train_run(env_id: str, cfg: dict, seed: int, out, argv=(), preset: str | Non
         progress.close()
         if status != "running":
             if not status.startswith("failed"):
-                agent.save(out)
+                runner.save(out)
             wall = time.perf_counter() - started
             done = manifest["episodes_done"]
             manifest.update({
@@ -150,5 +221,5 @@ def train_run(env_id: str, cfg: dict, seed: int, out, argv=(), preset: str | Non
                 "final_running_avg_100": (sum(window) / len(window)) if window else None,
             })
             write_json_atomic(out / "run.json", manifest)
-        env.close()
+        runner.close()
     return manifest

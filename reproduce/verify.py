@@ -34,9 +34,7 @@ def verify_run(run_dir, episodes: int = 3) -> tuple[bool, str]:
     if n == 0:
         raise ConfigError(f"{run_dir / 'episodes.csv'} holds no episodes to verify")
     cfg = {**cfg, "episodes": n}
-    kwargs = {}
-    if manifest.get("engine") not in (None, "gym"):
-        kwargs["engine"] = manifest["engine"]
+    kwargs = {"engine": manifest.get("engine", "gym")}
     with tempfile.TemporaryDirectory(prefix="verify-") as tmp:
         train_run(manifest["env_id"], cfg, int(manifest["seed"]), Path(tmp) / "run",
                   argv=["verify", str(run_dir)], quiet=True, **kwargs)

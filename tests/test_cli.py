@@ -180,3 +180,27 @@ def test_ctrl_c_keeps_the_finished_episodes(tmp_path):
     assert 2 <= manifest["episodes_done"] == len(rows) < 1000
     assert [int(r["episode"]) for r in rows] == list(range(len(rows)))
     assert (out / "actor.weights.h5").exists()
+
+
+def test_engines_are_named_in_the_manifest_and_gym_stays_available(tmp_path, capsys):
+    gym_out, graph_out = tmp_path / "gym", tmp_path / "graph"
+    base = ["train", "--env", "MountainCarContinuous-v0", "--preset", "ddpg", "--episodes", "2",
+            "--time-steps", "40", "--quiet"]
+    assert main(base + ["--engine", "gym", "--out", str(gym_out)]) == 0
+    assert main(base + ["--out", str(graph_out)]) == 0  # the default where a twin exists
+    assert json.loads((gym_out / "run.json").read_text())["engine"] == "gym"
+    graph = json.loads((graph_out / "run.json").read_text())
+    assert graph["engine"] == "graph" and graph["compile_s"] > 0
+    assert tuple(read_csv(graph_out / "episodes.csv")[0]) == tuple(read_csv(gym_out / "episodes.csv")[0])
+
+
+def test_graph_engine_without_a_twin_is_refused(tmp_path, capsys):
+    config = tmp_path / "c.toml"
+    config.write_text("\n".join([
+        "episodes = 2", "time_steps = 20", "exploration = 0.1", "critic_lr = 0.001",
+        "actor_lr = 0.001", "gamma = 0.99", "memory_size = 1000", "tau = 0.005",
+        "critic_layers = [8, 8]", "actor_layers = [8, 8]", "batch_size = 8", "noise_std = 0.2"]))
+    assert main(["train", "--env", "Pendulum-v1", "--config", str(config), "--engine", "graph",
+                 "--out", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err
+    assert "Pendulum-v1 has none" in err and err.count("\n") == 1
