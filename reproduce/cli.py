@@ -87,6 +87,14 @@ def build_parser() -> Parser:
                        help="where bench.json and bench.md go (default results/bench)")
     bench.add_argument("--quick", action="store_true", help="a short run (for trying it out)")
 
+    rr = sub.add_parser("rerun", help="regenerate a results tree: runs, searches, artefacts")
+    rr.add_argument("--results", default="results", metavar="DIR", help="tree to fill (default results)")
+    rr.add_argument("--quick", action="store_true", help="the same pipeline on a tiny budget")
+    rr.add_argument("--workers", type=int, default=None, metavar="N",
+                    help="parallel runs (default: the CPU count)")
+    rr.add_argument("--stages", default="runs,search,ddpg-gwo,artefacts", metavar="LIST",
+                    help="comma-separated subset of runs,search,ddpg-gwo,artefacts")
+
     ver = sub.add_parser("verify", help="re-execute a stored run's first episodes and compare")
     ver.add_argument("run_dir", metavar="RUN_DIR")
     ver.add_argument("--episodes", type=int, default=3, metavar="N", help="episodes (default 3)")
@@ -170,6 +178,20 @@ def cmd_bench(args, argv) -> int:
     return bench_command(args, argv)
 
 
+def cmd_rerun(args, argv) -> int:
+    from reproduce.rerun import rerun
+
+    stages = tuple(s.strip() for s in args.stages.split(",") if s.strip())
+    valid = ("runs", "search", "ddpg-gwo", "artefacts")
+    bad = [s for s in stages if s not in valid]
+    if bad or not stages:
+        raise ConfigError(f"unknown stage {bad[0] if bad else '(none)'!r}; valid: {', '.join(valid)}")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    rerun(args.results, quick=args.quick, workers=args.workers, stages=stages)
+    return 0
+
+
 def cmd_verify(args, argv) -> int:
     from reproduce.verify import verify_run
 
@@ -180,7 +202,8 @@ def cmd_verify(args, argv) -> int:
 
 COMMANDS = {"train": cmd_train, "evaluate": cmd_evaluate, "search": cmd_search,
             "table3": cmd_artefact, "table4": cmd_artefact, "figures": cmd_artefact,
-            "compare": cmd_artefact, "verify": cmd_verify, "bench": cmd_bench}
+            "compare": cmd_artefact, "verify": cmd_verify, "bench": cmd_bench,
+            "rerun": cmd_rerun}
 
 
 def main(argv=None) -> int:

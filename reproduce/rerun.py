@@ -1,0 +1,166 @@
+"""The stored-results pipeline: every training run and search behind a results tree, run
+as `python -m reproduce ...` commands (so each manifest records its own command), then
+the tables, figures and comparison. Finished runs are kept, so a stopped pipeline
+resumes; `--quick` is the same pipeline on a tiny budget, for a scratch directory."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+import time
+import tomllib
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+from reproduce.config import ConfigError, to_toml, validate
+from reproduce.results import ENVS
+
+PAPER_PRESETS = ("ddpg", "ddpg-gwo-paper")
+
+
+@dataclass(frozen=True)
+class Plan:
+    seeds: tuple[int, ...]
+    episodes: int | None        # None: the preset's own (paper length)
+    time_steps: int | None
+    wolves: int
+    iterations: int
+    max_episodes: int | None
+    max_time_steps: int | None
+    search_seed: int = 0
+
+
+FULL = Plan(seeds=(0, 1, 2, 3, 4), episodes=None, time_steps=None, wolves=20, iterations=10,
+            max_episodes=10, max_time_steps=None)
+QUICK = Plan(seeds=(0, 1), episodes=4, time_steps=50, wolves=4, iterations=2, max_episodes=2,
+             max_time_steps=40)
+
+
+def _python() -> list[str]:
+    return [sys.executable, "-m", "reproduce"]
+
+
+def _completed(run_dir: Path) -> bool:
+    try:
+        return json.loads((run_dir / "run.json").read_text()).get("status") == "completed"
+    except (OSError, json.JSONDecodeError):
+        return False
+
+
+def _run(cmd: list[str], label: str, log) -> float:
+    start = time.perf_counter()
+    print(f"start  {label}", file=log, flush=True)
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    wall = time.perf_counter() - start
+    if done.returncode != 0:
+        tail = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
+        raise ConfigError(f"{label} failed (exit {done.returncode}): {tail}")
+    print(f"done   {label} in {wall:.0f} s", file=log, flush=True)
+    return wall
+
+
+def train_jobs(root: Path, plan: Plan, presets, config_for=None) -> list[tuple[list[str], str, Path]]:
+    jobs = []
+    for env_id in ENVS:
+        for preset in presets:
+            for seed in plan.seeds:
+                out = root / "runs" / env_id / preset / f"seed{seed}"
+                if _completed(out):
+                    continue
+                source = (["--config", str(config_for(env_id))] if config_for
+                          else ["--preset", preset])
+                cmd = [*_python(), "train", "--env", env_id, *source, "--seed", str(seed),
+                       "--out", str(out), "--quiet", "--force"]
+                if plan.episodes is not None:
+                    cmd += ["--episodes", str(plan.episodes)]
+                if plan.time_steps is not None:
+                    cmd += ["--time-steps", str(plan.time_steps)]
+                jobs.append((cmd, f"train {env_id} {preset} seed {seed}", out))
+    return jobs
+
+
+def run_parallel(jobs, workers: int, log) -> None:
+    total = len(jobs)
+    if not total:
+        return
+    print(f"{total} training run(s) to do, {workers} at a time", file=log, flush=True)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        for k, _ in enumerate(pool.map(lambda j: _run(j[0], j[1], log), jobs), 1):
+            print(f"       {k}/{total} runs finished", file=log, flush=True)
+
+
+def search_jobs(root: Path, plan: Plan, workers: int) -> list[tuple[list[str], str]]:
+    jobs = []
+    for env_id in ENVS:
+        for method in ("gwo", "random"):
+            out = root / "search" / env_id / method
+            cmd = [*_python(), "search", "--env", env_id, "--method", method,
+                   "--wolves", str(plan.wolves), "--iterations", str(plan.iterations),
+                   "--seed", str(plan.search_seed), "--workers", str(workers),
+                   "--out", str(out), "--resume", "--quiet"]
+            if plan.max_episodes is not None:
+                cmd += ["--max-episodes", str(plan.max_episodes)]
+            if plan.max_time_steps is not None:
+                cmd += ["--max-time-steps", str(plan.max_time_steps)]
+            jobs.append((cmd, f"search {env_id} {method}"))
+    return jobs
+
+
+def ddpg_gwo_config(root: Path, env_id: str, plan: Plan) -> Path:
+    """The `ddpg-gwo` config of an env: the GWO search's best wolf at its own (decoded,
+    uncapped) episode count and episode length; written beside the search."""
+    search = root / "search" / env_id / "gwo"
+    best_path = search / "best.toml"
+    try:
+        with open(best_path, "rb") as fh:
+            best = tomllib.load(fh)
+        manifest = json.loads((search / "search.json").read_text())
+        with open(search / "wolves.csv", newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except (OSError, json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"cannot read the GWO search in {search}: {exc}") from None
+    where = manifest.get("best") or {}
+    row = next((r for r in rows if int(r["iteration"]) == int(where.get("iteration", -1))
+                and int(r["wolf"]) == int(where.get("wolf", -1))), None)
+    if row is None:
+        raise ConfigError(f"{search / 'search.json'} names no best wolf found in wolves.csv")
+    best["episodes"] = int(row["episodes"]) if plan.episodes is None else plan.episodes
+    best["time_steps"] = int(row["time_steps"]) if plan.time_steps is None else plan.time_steps
+    cfg = validate(best, str(best_path))
+    out = search / "ddpg-gwo.toml"
+    out.write_text(to_toml(cfg, header=(
+        f"ddpg-gwo for {env_id}: the best wolf of {search} (iteration {row['iteration']}, "
+        f"wolf {row['wolf']}, fitness {row['fitness']})\nat its own decoded episode count and "
+        "length; written by `python -m reproduce rerun`")))
+    return out
+
+
+def rerun(root, quick: bool = False, workers: int | None = None, stages=("runs", "search",
+          "ddpg-gwo", "artefacts"), log=sys.stdout) -> float:
+    """Run the pipeline into `root`; return its wall time in seconds."""
+    root = Path(root)
+    plan = QUICK if quick else FULL
+    workers = workers or os.cpu_count() or 1
+    started = time.perf_counter()
+    print(f"rerun into {root} ({'quick' if quick else 'full'} plan: {plan})", file=log, flush=True)
+    if "runs" in stages:
+        run_parallel(train_jobs(root, plan, PAPER_PRESETS), workers, log)
+    if "search" in stages:
+        for cmd, label in search_jobs(root, plan, workers):
+            _run(cmd, label, log)
+    if "ddpg-gwo" in stages:
+        configs = {env_id: ddpg_gwo_config(root, env_id, plan) for env_id in ENVS}
+        run_parallel(train_jobs(root, plan, ("ddpg-gwo",), config_for=configs.__getitem__),
+                     workers, log)
+    if "artefacts" in stages:
+        figures_dir = Path("figures") if root.resolve() == Path("results").resolve() else root / "figures"
+        for command in ("table3", "table4", "compare"):
+            _run([*_python(), command, "--results", str(root)], command, log)
+        _run([*_python(), "figures", "--results", str(root), "--out", str(figures_dir)], "figures", log)
+    wall = time.perf_counter() - started
+    print(f"rerun finished in {wall / 60:.1f} min", file=log, flush=True)
+    return wall
