@@ -48,6 +48,15 @@ figures: venv
 compare: venv
 	$(PY) -m reproduce compare --results $(RESULTS)
 
+# The stored-results pipeline: every run and search behind results/, then the artefacts.
+# Finished runs are kept (a stopped rerun resumes); rerun-quick is the same pipeline on a
+# tiny budget into a scratch directory.
+.PHONY: rerun rerun-quick
+rerun: venv
+	$(PY) -m reproduce rerun --results results
+rerun-quick: venv
+	$(PY) -m reproduce rerun --quick --results runs/rerun-quick
+
 test: venv
 	$(PY) -m pytest -n 2 -q
 

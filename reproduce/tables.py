@@ -141,6 +141,11 @@ def table4(results, out_dir) -> tuple[Path, Path]:
     md += _md_table(header, body)
     md += "\nSearch budgets:\n\n"
     for env_id, budget in budgets:
-        md += f"- {env_id}: " + (", ".join(f"{k} = {v}" for k, v in budget.items())
-                                 if isinstance(budget, dict) else "no stored search") + "\n"
+        if not isinstance(budget, dict):
+            text = "no stored search"
+        elif "text" in budget:
+            text = budget["text"]
+        else:
+            text = ", ".join(f"{k} = {v}" for k, v in budget.items())
+        md += f"- {env_id}: {text}\n"
     return _write(rows, Path(out_dir), "table4", md)

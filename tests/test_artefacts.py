@@ -40,7 +40,8 @@ def write_search(d: Path, fitness_by_iteration):
         for it, values in enumerate(fitness_by_iteration):
             for k, f in enumerate(values):
                 w.writerow([it, k, f, "ok"])
-    (d / "search.json").write_text(json.dumps({"budget": {"wolves": 3, "iterations": 2}}))
+    (d / "search.json").write_text(json.dumps({"budget": {"wolves": 3, "iterations": 2,
+                                                               "text": "3 wolves x 2 iterations"}}))
     (d / "best.toml").write_text("episodes = 7\ngamma = 0.95\ncritic_layers = [32, 64]\n")
 
 
@@ -97,7 +98,8 @@ def test_table4_has_paper_and_search_columns(tree, tmp_path):
     assert rows["episodes"]["RobotArm-v0 DDPG-GWO (our search)"] == "7"
     assert rows["critic_layers"]["MountainCarContinuous-v0 DDPG-GWO (paper)"] == "(63, 128)"
     assert rows["episodes"]["MountainCarContinuous-v0 DDPG-GWO (our search)"] == "n/a"
-    assert "wolves = 3" in md.read_text()
+    assert "- RobotArm-v0: 3 wolves x 2 iterations" in md.read_text()
+    assert "- MountainCarContinuous-v0: no stored search" in md.read_text()
 
 
 def test_figures_are_written(tree, tmp_path):
