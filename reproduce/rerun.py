@@ -161,6 +161,9 @@ def rerun(root, quick: bool = False, workers: int | None = None, stages=("runs",
         for command in ("table3", "table4", "compare"):
             _run([*_python(), command, "--results", str(root)], command, log)
         _run([*_python(), "figures", "--results", str(root), "--out", str(figures_dir)], "figures", log)
+        arm = root / "runs" / "RobotArm-v0" / "ddpg-gwo-paper" / f"seed{plan.seeds[0]}"
+        _run([*_python(), "evaluate", str(arm), "--episodes", "2", "--gif",
+              str(figures_dir / "robotarm.gif"), "--force", "--quiet"], "robotarm.gif", log)
     wall = time.perf_counter() - started
     print(f"rerun finished in {wall / 60:.1f} min", file=log, flush=True)
     return wall
