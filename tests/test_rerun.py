@@ -1,0 +1,53 @@
+"""The stored-results pipeline: job planning, resuming past finished runs, ddpg-gwo configs."""
+
+import json
+import tomllib
+
+import pytest
+
+from reproduce.config import ConfigError, resolve, to_toml
+from reproduce.rerun import FULL, QUICK, ddpg_gwo_config, train_jobs
+
+
+def test_full_plan_covers_both_envs_presets_and_five_seeds(tmp_path):
+    jobs = train_jobs(tmp_path, FULL, ("ddpg", "ddpg-gwo-paper"))
+    assert len(jobs) == 2 * 2 * 5
+    labels = {label for _, label, _ in jobs}
+    assert "train RobotArm-v0 ddpg-gwo-paper seed 4" in labels
+    cmd, _, out = jobs[0]
+    assert cmd[-2:] != ["--episodes", "4"]  # full plan: the preset's own length
+    assert out == tmp_path / "runs" / "RobotArm-v0" / "ddpg" / "seed0"
+    assert FULL.iterations >= 10 and FULL.wolves == 20
+
+
+def test_finished_runs_are_kept(tmp_path):
+    done = tmp_path / "runs" / "RobotArm-v0" / "ddpg" / "seed0"
+    done.mkdir(parents=True)
+    (done / "run.json").write_text(json.dumps({"status": "completed"}))
+    half = tmp_path / "runs" / "RobotArm-v0" / "ddpg" / "seed1"
+    half.mkdir(parents=True)
+    (half / "run.json").write_text(json.dumps({"status": "interrupted"}))
+    jobs = train_jobs(tmp_path, QUICK, ("ddpg",))
+    outs = [out for _, _, out in jobs]
+    assert done not in outs and half in outs
+    assert len(jobs) == 2 * len(QUICK.seeds) - 1
+    assert jobs[0][0][-4:] == ["--episodes", "4", "--time-steps", "50"]
+
+
+def test_ddpg_gwo_config_uses_the_best_wolfs_own_length(tmp_path):
+    search = tmp_path / "search" / "RobotArm-v0" / "gwo"
+    search.mkdir(parents=True)
+    best = resolve("RobotArm-v0", preset="ddpg", sets=["episodes=10", "time_steps=50"])
+    (search / "best.toml").write_text(to_toml(best))
+    (search / "search.json").write_text(json.dumps({"best": {"iteration": 1, "wolf": 2}}))
+    (search / "wolves.csv").write_text(
+        "iteration,wolf,episodes,time_steps,fitness\n0,0,300,200,-5\n1,2,437,123,-1\n")
+    path = ddpg_gwo_config(tmp_path, "RobotArm-v0", FULL)
+    cfg = tomllib.loads(path.read_text())
+    assert (cfg["episodes"], cfg["time_steps"]) == (437, 123)
+    assert cfg["batch_size"] == best["batch_size"] and cfg["env_options"] == {"score_limit": "none"}
+    quick = tomllib.loads(ddpg_gwo_config(tmp_path, "RobotArm-v0", QUICK).read_text())
+    assert (quick["episodes"], quick["time_steps"]) == (QUICK.episodes, QUICK.time_steps)
+    (search / "search.json").write_text(json.dumps({"best": {"iteration": 5, "wolf": 0}}))
+    with pytest.raises(ConfigError, match="names no best wolf"):
+        ddpg_gwo_config(tmp_path, "RobotArm-v0", FULL)
