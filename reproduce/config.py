@@ -10,6 +10,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 PRESET_DIR = Path(__file__).with_name("presets")
+RESULTS_DIR = Path(__file__).resolve().parent.parent / "results"
+# SPEC section 5: `ddpg-gwo` is the best wolf of the project's own stored GWO search,
+# written by `reproduce rerun` beside that search (one file per env, a flat config).
+SEARCHED_PRESET = "ddpg-gwo"
 
 
 class ConfigError(ValueError):
@@ -129,7 +133,11 @@ def validate(raw: dict, source: str = "") -> dict:
 
 
 def preset_names() -> list[str]:
-    return sorted(p.stem for p in PRESET_DIR.glob("*.toml"))
+    return sorted([p.stem for p in PRESET_DIR.glob("*.toml")] + [SEARCHED_PRESET])
+
+
+def searched_preset_path(env_id: str) -> Path:
+    return RESULTS_DIR / "search" / env_id / "gwo" / "ddpg-gwo.toml"
 
 
 def _read_toml(path: Path) -> dict:
@@ -149,6 +157,12 @@ def load_preset(name: str, env_id: str) -> dict:
     names = preset_names()
     if name not in names:
         raise ConfigError(f"unknown preset {name!r}; valid presets: {', '.join(names)}")
+    if name == SEARCHED_PRESET:
+        path = searched_preset_path(env_id)
+        if not path.is_file():
+            raise ConfigError(f"preset {name!r} for {env_id} comes from the stored GWO search, "
+                              f"and {path} does not exist (`make rerun` writes it)")
+        return dict(_read_toml(path))
     data = _read_toml(PRESET_DIR / f"{name}.toml")
     if env_id not in data:
         raise ConfigError(f"preset {name!r} has no values for {env_id}; it covers {', '.join(data)} "

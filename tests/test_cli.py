@@ -150,7 +150,7 @@ def test_bad_input_in_a_real_process_has_no_traceback():
     done = run_cli("train", "--env", "RobotArm-v0", "--preset", "nope", "--out", "X")
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [
-        "error: unknown preset 'nope'; valid presets: ddpg, ddpg-gwo-paper"]
+        "error: unknown preset 'nope'; valid presets: ddpg, ddpg-gwo, ddpg-gwo-paper"]
     assert "Traceback" not in done.stderr
 
 

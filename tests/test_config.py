@@ -95,7 +95,7 @@ def test_overrides_are_typed():
 
 
 def test_unknown_preset_and_env_without_values():
-    with pytest.raises(ConfigError, match="unknown preset 'dqn'; valid presets: ddpg, ddpg-gwo-paper"):
+    with pytest.raises(ConfigError, match="unknown preset 'dqn'; valid presets: ddpg, ddpg-gwo, ddpg-gwo-paper"):
         resolve("RobotArm-v0", preset="dqn")
     with pytest.raises(ConfigError, match="no values for Pendulum-v1"):
         resolve("Pendulum-v1", preset="ddpg")
@@ -119,3 +119,15 @@ def test_malformed_and_missing_config_files(tmp_path):
         resolve("RobotArm-v0", config_path=bad)
     with pytest.raises(ConfigError, match="config file not found"):
         resolve("RobotArm-v0", config_path=tmp_path / "missing.toml")
+
+
+def test_searched_preset_reads_the_stored_search(tmp_path, monkeypatch):
+    import reproduce.config as config
+
+    monkeypatch.setattr(config, "RESULTS_DIR", tmp_path)
+    with pytest.raises(ConfigError, match="comes from the stored GWO search.*make rerun"):
+        resolve("RobotArm-v0", preset="ddpg-gwo")
+    path = config.searched_preset_path("RobotArm-v0")
+    path.parent.mkdir(parents=True)
+    path.write_text(to_toml(resolve("RobotArm-v0", preset="ddpg", sets=["episodes=321"])))
+    assert resolve("RobotArm-v0", preset="ddpg-gwo")["episodes"] == 321
