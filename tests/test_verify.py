@@ -42,3 +42,12 @@ def test_artefact_commands_report_missing_results(tmp_path, capsys):
     assert err.count("\n") == 1 and "no stored runs" in err
     assert main(["verify", str(tmp_path)]) == 2
     assert "has no run.json" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("run", ["RobotArm-v0/ddpg/seed0", "MountainCarContinuous-v0/ddpg-gwo-paper/seed2"])
+def test_verify_passes_on_stored_runs(run, capsys):
+    from pathlib import Path
+
+    run_dir = Path(__file__).resolve().parent.parent / "results" / "runs" / run
+    assert main(["verify", str(run_dir), "--episodes", "2"]) == 0
+    assert "identical" in capsys.readouterr().out
