@@ -8,9 +8,12 @@ export SDL_AUDIODRIVER ?= dummy
 DEMO_DIR ?= runs/demo
 SEARCH_DEMO_DIR ?= runs/search-demo
 
-.PHONY: all demo test venv clean-demo
+.PHONY: all artefacts demo test venv clean-demo
 
-all: demo
+# The main job: the paper's tables and figures and the comparison, from the stored CSVs.
+all: artefacts
+
+artefacts: table3 table4 figures compare
 
 venv: $(VENV)/.installed
 

@@ -65,7 +65,7 @@ def figures(results, out_dir) -> list[Path]:
         ax.set(title=f"Figure {number}: {rs.label} on {pub[key[0]]['name']}",
                xlabel="episode", ylabel="reward")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="lower right")
+        ax.legend(fontsize=8, loc="best")
         fig.tight_layout()
         written.append(out_dir / f"fig{number}.png")
         fig.savefig(written[-1], dpi=110)
@@ -78,7 +78,7 @@ def figures(results, out_dir) -> list[Path]:
                 draw_runs(ax, runs[(env_id, preset)], COLOURS[preset], raw=False)
         ax.set(title=pub[env_id]["name"], xlabel="episode", ylabel="running average reward (100)")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="lower right")
+        ax.legend(fontsize=8, loc="best")
     fig.suptitle("Figure 8: DDPG against DDPG-GWO")
     fig.tight_layout()
     written.append(out_dir / "fig8.png")
