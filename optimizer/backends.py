@@ -12,14 +12,18 @@ processes it runs in differ.
   TensorFlow when it loads), then runs ``initializer`` ("module:function") once. A
   worker whose process dies while it evaluates a task (killed, segfault,
   ``os._exit``) is replaced and the task retried up to ``retries`` times (default
-  once); after that the task's outcome is a failure naming the exit code. Workers
-  ignore Ctrl-C (the driver stops them) and die with the driver on Linux.
+  once); after that the task's outcome is a failure naming the exit code. With
+  ``max_tasks_per_worker`` a worker is retired after that many tasks and a fresh one
+  started when the next task needs it, so whatever ``fn`` leaves behind in a process
+  (TensorFlow keeps every compiled XLA program) cannot pile up. Workers ignore Ctrl-C
+  (the driver stops them) and die with the driver on Linux.
 * :class:`RayPool` -- Ray core tasks (``ray.remote``). Joins a running cluster with
   ``address`` or starts a local Ray with ``num_cpus=workers``; a Ray that is already
   initialised (e.g. by a test) is used as it is and left running. ``worker_env`` is
   given to every task as its ``runtime_env`` env_vars, so Ray's worker processes
   start with it. Ray itself retries a task whose worker process died (``max_retries``
-  = ``retries``).
+  = ``retries``), and ``max_tasks_per_worker`` becomes the remote function's
+  ``max_calls`` (Ray then replaces a worker process after that many tasks).
 
 An exception raised by ``fn`` is not a crash: it comes back as a failed Outcome with
 ``"ExceptionType: message"`` and is never retried (``fn`` is expected to be
@@ -108,6 +112,14 @@ class _Worker:
         self.proc.start()
         child.close()
         self.task: int | None = None
+        self.served = 0  # tasks answered by this process
+
+    def retire(self) -> None:
+        """Ask the idle worker to exit, without waiting for it (see :meth:`stop`)."""
+        try:
+            self.conn.send(None)
+        except (BrokenPipeError, OSError):
+            pass
 
     def stop(self, timeout: float = 5.0) -> None:
         try:
@@ -131,17 +143,23 @@ class LocalPool:
     name = "local"
 
     def __init__(self, workers: int, worker_env: dict | None = None,
-                 initializer: str | None = None, retries: int = 1) -> None:
+                 initializer: str | None = None, retries: int = 1,
+                 max_tasks_per_worker: int | None = None) -> None:
         import multiprocessing
 
         if workers < 1:
             raise ValueError(f"workers must be >= 1, got {workers}")
+        if max_tasks_per_worker is not None and max_tasks_per_worker < 1:
+            raise ValueError(f"max_tasks_per_worker must be >= 1, got {max_tasks_per_worker}")
         self.workers = int(workers)
         self.retries = int(retries)
+        self.max_tasks = None if max_tasks_per_worker is None else int(max_tasks_per_worker)
+        self.workers_started = 0
         self._env = dict(worker_env or {})
         self._init = initializer
         self._ctx = multiprocessing.get_context("spawn")
-        self._pool: list[_Worker] = []
+        self._pool: list[_Worker | None] = []  # None: a slot whose worker retired or died
+        self._retired: list[_Worker] = []  # retired workers that may not have exited yet
 
     @property
     def concurrency(self) -> int:
@@ -149,10 +167,22 @@ class LocalPool:
 
     def describe(self) -> dict:
         return {"backend": self.name, "workers": self.workers, "start_method": "spawn",
-                "worker_env": self._env, "retries": self.retries}
+                "worker_env": self._env, "retries": self.retries,
+                "max_tasks_per_worker": self.max_tasks}
 
     def _spawn(self) -> _Worker:
+        self.workers_started += 1
         return _Worker(self._ctx, self._env, self._init)
+
+    def _reap(self) -> None:
+        """Forget the retired workers that have exited."""
+        for w in [w for w in self._retired if not w.proc.is_alive()]:
+            w.proc.join()
+            w.conn.close()
+            self._retired.remove(w)
+
+    def _busy(self) -> list[_Worker]:
+        return [w for w in self._pool if w is not None and w.task is not None]
 
     def map_unordered(self, fn: Callable, tasks: Sequence[Any]) -> Iterator[tuple[int, Outcome]]:
         """Evaluate ``fn(task)`` for every task; yield (index, Outcome) as each finishes."""
@@ -162,9 +192,11 @@ class LocalPool:
         attempts = [0] * len(tasks)
         while len(self._pool) < min(self.workers, len(tasks)):
             self._pool.append(self._spawn())
-        while pending or any(w.task is not None for w in self._pool):
-            for w in self._pool:
-                if w.task is None and pending:
+        while pending or self._busy():
+            for k, w in enumerate(self._pool):
+                if pending and (w is None or w.task is None):
+                    if w is None:  # retired or dead: start its successor now it has work
+                        w = self._pool[k] = self._spawn()
                     i = pending.popleft()
                     attempts[i] += 1
                     w.task = i
@@ -172,10 +204,12 @@ class LocalPool:
                         w.conn.send((fn, tasks[i]))
                     except (BrokenPipeError, OSError):
                         pass  # the worker is dead; its sentinel reports it below
-            busy = [w for w in self._pool if w.task is not None]
+            self._reap()
+            busy = self._busy()
             ready = set(wait([w.conn for w in busy] + [w.proc.sentinel for w in busy]))
             for k, w in enumerate(self._pool):
-                if w.task is None or (w.conn not in ready and w.proc.sentinel not in ready):
+                if w is None or w.task is None or (w.conn not in ready
+                                                   and w.proc.sentinel not in ready):
                     continue
                 i = w.task
                 reply = None
@@ -186,6 +220,11 @@ class LocalPool:
                         reply = None
                 if reply is not None:
                     w.task = None
+                    w.served += 1
+                    if self.max_tasks is not None and w.served >= self.max_tasks:
+                        w.retire()  # it exits on its own; its successor starts when needed
+                        self._retired.append(w)
+                        self._pool[k] = None
                     ok, value = reply
                     yield i, (Outcome(True, value=value, attempts=attempts[i]) if ok else
                               Outcome(False, error=value, attempts=attempts[i]))
@@ -195,7 +234,7 @@ class LocalPool:
                 code = w.proc.exitcode
                 w.task = None
                 w.stop()
-                self._pool[k] = self._spawn()
+                self._pool[k] = None
                 if attempts[i] <= self.retries:
                     pending.appendleft(i)
                 else:
@@ -204,9 +243,10 @@ class LocalPool:
                         f"{attempts[i]} attempts"))
 
     def close(self) -> None:
-        for w in self._pool:
-            w.stop()
-        self._pool = []
+        for w in self._pool + self._retired:
+            if w is not None:
+                w.stop()
+        self._pool, self._retired = [], []
 
 
 def ray_working_dir_excludes(root: Path, extra: Sequence[Path] = ()) -> list[str]:
@@ -251,7 +291,7 @@ class RayPool:
     def __init__(self, workers: int | None, address: str | None = None,
                  worker_env: dict | None = None, initializer: str | None = None,
                  retries: int = 1, working_dir: Path | None = None,
-                 excludes: Sequence[str] = ()) -> None:
+                 excludes: Sequence[str] = (), max_tasks_per_worker: int | None = None) -> None:
         try:
             import ray
         except ImportError:
@@ -259,8 +299,11 @@ class RayPool:
                              "requirements.txt)") from None
         import logging
 
+        if max_tasks_per_worker is not None and max_tasks_per_worker < 1:
+            raise ValueError(f"max_tasks_per_worker must be >= 1, got {max_tasks_per_worker}")
         self._ray = ray
         self.retries = int(retries)
+        self.max_tasks = None if max_tasks_per_worker is None else int(max_tasks_per_worker)
         self._init = initializer
         self._env = {k: str(v) for k, v in (worker_env or {}).items()}
         self._owns = False
@@ -285,9 +328,10 @@ class RayPool:
         cpus = int(ray.cluster_resources().get("CPU", 1))
         self.workers = int(workers) if workers else cpus
         self.cluster_cpus = cpus
-        self._remote = ray.remote(_ray_call).options(
-            num_cpus=1, max_retries=self.retries, retry_exceptions=False,
-            runtime_env={"env_vars": self._env})
+        # max_calls is only accepted by ray.remote itself, not by .options()
+        recycle = {} if self.max_tasks is None else {"max_calls": self.max_tasks}
+        self._remote = ray.remote(num_cpus=1, max_retries=self.retries, retry_exceptions=False,
+                                  runtime_env={"env_vars": self._env}, **recycle)(_ray_call)
 
     @property
     def concurrency(self) -> int:
@@ -296,7 +340,7 @@ class RayPool:
     def describe(self) -> dict:
         return {"backend": self.name, "workers": self.workers, "address": self.address,
                 "cluster_cpus": self.cluster_cpus, "worker_env": self._env,
-                "retries": self.retries}
+                "retries": self.retries, "max_tasks_per_worker": self.max_tasks}
 
     def map_unordered(self, fn: Callable, tasks: Sequence[Any]) -> Iterator[tuple[int, Outcome]]:
         """Evaluate ``fn(task)`` as Ray tasks, at most ``workers`` in flight at once."""
@@ -329,14 +373,17 @@ class RayPool:
 
 def make_backend(name: str, workers: int | None, address: str | None = None,
                  worker_env: dict | None = None, initializer: str | None = None,
-                 working_dir: Path | None = None, excludes: Sequence[str] = ()):
+                 working_dir: Path | None = None, excludes: Sequence[str] = (),
+                 max_tasks_per_worker: int | None = None):
     """A LocalPool or RayPool by name (``BACKENDS``); ValueError with one line if unusable."""
     if name == "local":
         if address:
             raise ValueError("--address joins a Ray cluster: it needs --backend ray")
-        return LocalPool(workers or os.cpu_count() or 1, worker_env, initializer)
+        return LocalPool(workers or os.cpu_count() or 1, worker_env, initializer,
+                         max_tasks_per_worker=max_tasks_per_worker)
     if name == "ray":
         return RayPool(workers, address, worker_env, initializer,
-                       working_dir=working_dir if address else None, excludes=excludes)
+                       working_dir=working_dir if address else None, excludes=excludes,
+                       max_tasks_per_worker=max_tasks_per_worker)
     raise ValueError(f"unknown backend {name!r}; choose one of {', '.join(BACKENDS)}")
 

@@ -100,7 +100,9 @@ def search_jobs(root: Path, plan: Plan, workers: int) -> list[tuple[list[str], s
     for env_id in ENVS:
         for method in ("gwo", "random"):
             out = root / "search" / env_id / method
-            cmd = [*_python(), "search", "--env", env_id, "--method", method,
+            # gym: below ~2,000 env steps per wolf the graph engine's ~4 s compile costs more
+            # than it saves (docs/SEARCH.md)
+            cmd = [*_python(), "search", "--env", env_id, "--method", method, "--engine", "gym",
                    "--wolves", str(plan.wolves), "--iterations", str(plan.iterations),
                    "--seed", str(plan.search_seed), "--workers", str(workers),
                    "--out", str(out), "--resume", "--quiet"]

@@ -3,7 +3,8 @@
 This module's one job is driving a search: it checks the arguments, asks the optimizer
 (``optimizer.gwo``) for a pack of positions, decodes them (``optimizer.space``), has a
 backend (``optimizer.backends``) evaluate each wolf with ``reproduce.wolf.evaluate_wolf``
-and records everything in SEARCH_DIR:
+on the search's engine (``--engine graph|gym``, resolved per env as for ``reproduce
+train``) and records everything in SEARCH_DIR:
 
 * ``wolves.csv``  -- one row per evaluation, appended (and fsynced) as each finishes:
   iteration, wolf, seed, every decoded hyperparameter (layer pairs as "64,128"), the
@@ -11,14 +12,16 @@ and records everything in SEARCH_DIR:
 * ``state.json``  -- the optimizer's state (RNG included), written atomically at the
   start and after every completed iteration;
 * ``best.toml``   -- the best wolf so far as a config for ``reproduce train --config``;
-* ``search.json`` -- the manifest: settings, the budget stated plainly, progress and
-  one entry per session (start or resume).
+* ``search.json`` -- the manifest: settings (the engine included), the budget stated
+  plainly, progress and one entry per session (start or resume).
 
 ``--resume`` rebuilds the optimizer from state.json and reuses every row of
 wolves.csv, so a search killed at any moment redoes only the evaluations it had not
 finished, and ends with the same rows, fitness values and best.toml as an
 uninterrupted one. Wolf seeds come from (search seed, iteration, wolf), so results do
-not depend on the backend, the worker count or the order evaluations finish in.
+not depend on the backend, the worker count, the order evaluations finish in, or the
+worker processes being recycled (every :data:`WORKER_MAX_TASKS` wolves, to bound the
+memory each GraphTrainer's compiled program leaves behind in its process).
 
 Test hook: ``REPRODUCE_SEARCH_FAULTS="ITER:WOLF=KIND,..."`` (KIND one of raise, nan,
 die, die-once) injects faults into those wolves; see ``reproduce.wolf``.
@@ -43,6 +46,7 @@ from optimizer.backends import make_backend, ray_working_dir_excludes
 from optimizer.gwo import GWO, RandomSearch
 from reproduce.config import SCHEMA, ConfigError, to_toml
 from reproduce.manifest import REPO_ROOT, base_manifest, command_line, now, write_json_atomic
+from reproduce.run import ENGINES, resolve_engine
 from reproduce.wolf import (FAULTS, THREAD_ENV, WORST_FITNESS, base_config, evaluate_wolf,
                             wolf_config, wolf_seed)
 
@@ -55,12 +59,16 @@ USED_COLUMNS = ("episodes_used", "time_steps_used", "env_steps", "fitness", "sta
 FAULTS_VAR = "REPRODUCE_SEARCH_FAULTS"
 
 #: Documented speed of one search worker (one TF thread) on the development machine
-#: (docs/SEARCH.md): env steps per second while training, and set-up seconds per wolf
-#: (building the networks, tracing the TF functions). Used for the ETA printed before a
-#: new search starts, until evaluations have been measured.
-DOC_STEPS_PER_S = 500.0
-DOC_SETUP_S = 1.0
+#: (docs/SEARCH.md), per engine: env steps per second while training, and set-up
+#: seconds per wolf (building the networks, and tracing the TF functions or, for the
+#: graph engine, compiling its XLA program). Used for the ETA printed before a new
+#: search starts, until evaluations have been measured.
+DOC_RATES = {"graph": {"steps_per_s": 3000.0, "setup_s": 5.0},
+             "gym": {"steps_per_s": 500.0, "setup_s": 1.0}}
 DOC_WORKER_START_S = 5.0  # a new worker process loading TensorFlow
+#: Wolves a worker process trains before it is replaced by a fresh one: TensorFlow keeps
+#: each GraphTrainer's compiled program (about 45 MB measured) in its process until it exits.
+WORKER_MAX_TASKS = 25
 
 
 # ------------------------------------------------------------------ arguments
@@ -104,6 +112,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="local process pool (default) or Ray tasks")
     p.add_argument("--address", metavar="ADDR", help="Ray cluster to join, e.g. HOST:6379")
     p.add_argument("--method", choices=tuple(METHODS), help="gwo (default) or random")
+    p.add_argument("--engine", choices=ENGINES,
+                   help="how each wolf trains, as in `reproduce train`: graph (whole episodes "
+                        "per XLA call on the env's TF twin; the default where a twin exists) "
+                        "or gym (the gymnasium reference loop)")
     p.add_argument("--out", required=True, metavar="SEARCH_DIR", help="search directory")
     p.add_argument("--resume", action="store_true", help="continue the search in SEARCH_DIR")
     p.add_argument("--quiet", action="store_true", help="no budget line, progress or summary")
@@ -143,16 +155,19 @@ def _settings(args, stored: dict | None) -> tuple[dict, Any]:
         settings = {k: (DEFAULTS[k] if v is None else v) for k, v in given.items()
                     if k != "env_id"}
         settings["env_id"] = args.env
+        settings["engine"] = resolve_engine(args.env, args.engine)
         space = _load_space(args.space)
         settings["space_file"] = str(args.space) if args.space else "optimizer/space.toml"
         settings["space"] = space.to_dict()
         return settings, space
     settings = dict(stored)
+    settings.setdefault("engine", "gym")  # searches from before --engine trained with gym
+    given["engine"] = args.engine
     for key, value in given.items():
-        if value is not None and value != stored.get(key):
+        if value is not None and value != settings.get(key):
             flag = "--env" if key == "env_id" else "--" + key.replace("_", "-")
             raise ConfigError(f"{flag} {value} differs from the search being resumed "
-                              f"({stored.get(key)}); leave it out or start a new --out")
+                              f"({settings.get(key)}); leave it out or start a new --out")
     space = _space_from_dict(stored["space"])
     if args.space is not None and _load_space(args.space).to_dict() != stored["space"]:
         raise ConfigError(f"--space {args.space} differs from the space of the search being "
@@ -231,36 +246,60 @@ def _fmt_eta(seconds: float) -> str:
 
 
 class _Rate:
-    """Seconds per evaluation: measured from finished rows, else the documented rate."""
+    """Seconds per evaluation, as set-up per wolf plus env steps at a rate: measured from
+    finished evaluations, else the engine's documented rate (DOC_RATES).
 
-    def __init__(self, concurrency: int) -> None:
+    A finished evaluation's set-up (``setup_s``: building the agent and compiling) is
+    known for the evaluations of this session; for rows read back from wolves.csv the
+    documented set-up is assumed. Worker processes started for the evaluations left
+    (the first ones, then one per WORKER_MAX_TASKS wolves) add DOC_WORKER_START_S each.
+    """
+
+    def __init__(self, concurrency: int, engine: str, max_tasks: int | None) -> None:
         self.concurrency = max(1, concurrency)
+        self.engine = engine
+        self.doc = DOC_RATES[engine]
+        self.max_tasks = max_tasks
         self.steps = 0
-        self.wall = 0.0
+        self.train = 0.0  # seconds of training, set-up excluded
+        self.setup = 0.0
         self.count = 0
 
-    def add(self, env_steps: int, wall_s: float) -> None:
+    def add(self, env_steps: int, wall_s: float, setup_s: float | None = None) -> None:
         if math.isfinite(wall_s) and wall_s > 0 and env_steps > 0:
+            setup = self.doc["setup_s"] if setup_s is None or not math.isfinite(setup_s) \
+                else setup_s
+            setup = min(max(setup, 0.0), wall_s)
             self.steps += env_steps
-            self.wall += wall_s
+            self.train += wall_s - setup
+            self.setup += setup
             self.count += 1
 
-    def eta(self, evals: float, steps: float) -> float:
-        """Wall seconds for ``evals`` more evaluations totalling ``steps`` env steps."""
-        if self.count:
-            worker_s = steps * self.wall / self.steps
-        else:
-            worker_s = evals * DOC_SETUP_S + steps / DOC_STEPS_PER_S
-            worker_s += DOC_WORKER_START_S * self.concurrency if evals else 0.0
-        return worker_s / self.concurrency
+    def per_wolf(self) -> tuple[float, float]:
+        """(set-up seconds per wolf, env steps per second while training)."""
+        if self.count and self.train > 0:
+            return self.setup / self.count, self.steps / self.train
+        return self.doc["setup_s"], self.doc["steps_per_s"]
+
+    def eta(self, evals: float, steps: float, fresh: bool = False) -> float:
+        """Wall seconds for ``evals`` more evaluations totalling ``steps`` env steps;
+        ``fresh``: the workers have still to be started."""
+        if not evals:
+            return 0.0
+        setup, rate = self.per_wolf()
+        starts = self.concurrency if fresh else 0
+        if self.max_tasks:
+            starts += int(evals // self.max_tasks)
+        return (evals * setup + steps / rate + starts * DOC_WORKER_START_S) / self.concurrency
 
     def source(self) -> str:
-        if self.count:
-            return (f"rate measured on {self.count} finished evaluation(s): "
-                    f"{self.steps / self.wall:.0f} env steps/s per worker, set-up included")
-        return (f"documented rate of {DOC_STEPS_PER_S:.0f} env steps/s per worker plus "
-                f"{DOC_SETUP_S:g} s set-up per wolf and {DOC_WORKER_START_S:g} s per worker "
-                "start (docs/SEARCH.md); replaced by the measured rate once evaluations finish")
+        setup, rate = self.per_wolf()
+        what = (f"{rate:.0f} env steps/s per worker plus {setup:.1f} s set-up per wolf "
+                f"({self.engine} engine)")
+        if self.count and self.train > 0:
+            return f"rate measured on {self.count} finished evaluation(s): {what}"
+        return (f"documented rate of {what} and {DOC_WORKER_START_S:g} s per worker start "
+                "(docs/SEARCH.md); replaced by the measured rate once evaluations finish")
 
 
 class _Progress:
@@ -466,7 +505,8 @@ def run_search(args, argv) -> int:
     try:
         backend = make_backend(args.backend, args.workers, args.address, worker_env,
                                initializer="reproduce.wolf:init_worker", working_dir=REPO_ROOT,
-                               excludes=ray_working_dir_excludes(REPO_ROOT, [out]))
+                               excludes=ray_working_dir_excludes(REPO_ROOT, [out]),
+                               max_tasks_per_worker=WORKER_MAX_TASKS)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
 
@@ -505,6 +545,7 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
         cut = None
     else:
         manifest = stored
+        manifest["settings"] = settings  # as stored, with the engine of an older search
         for old in manifest.get("sessions", []):
             if old.get("status") in ("starting", "running"):
                 old["status"] = "stopped without a word (killed?)"
@@ -516,7 +557,7 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
 
     total = settings["wolves"] * settings["iterations"]
     concurrency = min(backend.concurrency, settings["wolves"])
-    rate = _Rate(concurrency)
+    rate = _Rate(concurrency, settings["engine"], WORKER_MAX_TASKS)
     for row in rows.values():
         rate.add(row["env_steps"], row["wall_s"])
 
@@ -549,13 +590,14 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
     update_manifest("running")
     if not quiet:
         left = total - len(rows)
-        eta = rate.eta(left, left * plan["env_steps_per_wolf_mean"])
+        eta = rate.eta(left, left * plan["env_steps_per_wolf_mean"], fresh=True)
         print(f"search budget: {plan['text']}", file=sys.stderr)
         if rows:
             print(f"resuming: {len(rows)} of {total} evaluations are already in "
                   f"{out / WOLVES_CSV}", file=sys.stderr)
         print(f"ETA: about {_fmt_eta(eta)} for {left} evaluation(s) with {concurrency} "
-              f"{backend.name} worker(s), from the {rate.source()}", file=sys.stderr, flush=True)
+              f"{backend.name} worker(s) and the {settings['engine']} engine, from the "
+              f"{rate.source()}", file=sys.stderr, flush=True)
 
     progress = _Progress(total, len(rows), quiet)
     previous = {}
@@ -587,8 +629,8 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
                         fitness[w] = worst
                         _append(fh, columns, row, rows, space.names)
                         continue
-                    tasks.append({"env_id": env_id, "config": cfg, "seed": seed,
-                                  "fault": faults.get((t, w))})
+                    tasks.append({"env_id": env_id, "engine": settings["engine"], "config": cfg,
+                                  "seed": seed, "fault": faults.get((t, w))})
                     meta.append(row)
                 pend_steps = float(sum(task["config"]["episodes"] * task["config"]["time_steps"]
                                        for task in tasks))
@@ -606,7 +648,7 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
                     fitness[row["wolf"]] = row["fitness"]
                     _append(fh, columns, row, rows, space.names)
                     session["evaluations_run"] += 1
-                    rate.add(row["env_steps"], row["wall_s"])
+                    rate.add(row["env_steps"], row["wall_s"], res.get("setup_s"))
                     pend_steps -= cfg["episodes"] * cfg["time_steps"]
                     best = _best(rows)
                     n_left, steps_left = remaining(max(pend_steps, 0.0),
@@ -674,6 +716,7 @@ def _write_best(out, rows, opt, space, base, caps, env_id, settings) -> None:
               f"decoded episodes {decoded.get('episodes')}, time_steps "
               f"{decoded.get('time_steps')}; search caps --max-episodes {caps[0]}, "
               f"--max-time-steps {caps[1]} (the values below are the ones it trained with)\n"
-              f"reproduce: python -m reproduce train --env {env_id} --config {BEST_TOML} "
-              f"--seed {best['seed']} --out RUN_DIR")
+              f"reproduce: python -m reproduce train --env {env_id} --engine "
+              f"{settings.get('engine', 'gym')} --config {BEST_TOML} --seed {best['seed']} "
+              "--out RUN_DIR")
     _write_text_atomic(out / BEST_TOML, to_toml(cfg, header=header))

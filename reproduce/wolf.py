@@ -3,9 +3,10 @@
 This module's one job is evaluating a single wolf, the same way in every backend and
 worker process: the decoded hyperparameters are merged into a base config, capped by
 the search's budget and validated (:func:`wolf_config`); then :func:`evaluate_wolf`
-trains DDPG with ``reproduce.run.build`` and ``agents.loop.train`` -- the code of
-``reproduce train`` -- and returns the fitness, the mean episode return over the
-whole training (SPEC section 4).
+trains DDPG with the task's engine, built by ``reproduce.run.make_engine`` -- the code
+of ``reproduce train --engine graph|gym`` -- and returns the fitness, the mean episode
+return over the whole training (SPEC section 4), and the seconds its set-up took
+(building the agent and, for the graph engine, compiling its XLA program).
 
 A training that raises, or whose losses turn NaN/inf (``TrainingDiverged``), or whose
 mean return is not finite, is a failed evaluation: ``status`` is ``"failed: <reason>"``
@@ -17,9 +18,11 @@ TensorFlow is imported lazily, so a worker can limit TF's threads (:data:`THREAD
 
 Test hook (faults): a task's ``fault`` field, which the driver fills from the
 ``REPRODUCE_SEARCH_FAULTS`` environment variable (see ``reproduce.search``), makes the
-evaluation ``raise`` an exception, ``nan`` (every reward is NaN, so the training
-diverges for real), ``die`` (the worker process exits at once, every attempt), or
-``die-once:PATH`` (exits the first time, creating PATH; succeeds on the retry).
+evaluation ``raise`` an exception, ``nan`` (the critic's weights are set to NaN once the
+engine is built, so its losses are NaN from the first gradient step and the training
+diverges for real, in either engine), ``die`` (the worker process exits at once, every
+attempt), or ``die-once:PATH`` (exits the first time, creating PATH; succeeds on the
+retry).
 """
 
 from __future__ import annotations
@@ -120,33 +123,41 @@ def _apply_fault(fault: str | None) -> None:
         raise RuntimeError("injected fault (REPRODUCE_SEARCH_FAULTS)")
 
 
+def _poison_critic(engine) -> None:
+    """The ``nan`` fault: every critic weight of the engine's agent becomes NaN."""
+    agent = engine.trainer.agent if engine.name == "graph" else engine.agent
+    for var in agent.critic.weights:
+        var.assign(np.full(var.shape, np.nan, dtype=var.dtype))
+
+
 def evaluate_wolf(task: Mapping[str, Any]) -> dict:
     """Train DDPG for one wolf and return its fitness and the budget it used.
 
-    ``task``: ``env_id``, ``config`` (validated, from :func:`wolf_config`), ``seed``,
-    optional ``fault`` (test hook). Returns a dict with ``status`` ("ok" or
-    "failed: ..."), ``fitness`` (mean episode return, -inf when failed), ``episodes``
-    (completed), ``env_steps`` (total), ``wall_s``.
+    ``task``: ``env_id``, ``engine`` ("graph" or "gym", see ``reproduce.run.resolve_engine``),
+    ``config`` (validated, from :func:`wolf_config`), ``seed``, optional ``fault`` (test
+    hook). Returns a dict with ``status`` ("ok" or "failed: ..."), ``fitness`` (mean
+    episode return, -inf when failed), ``episodes`` (completed), ``env_steps`` (total),
+    ``wall_s`` (everything) and ``setup_s`` (of that, the time before the first episode:
+    building the engine and compiling it).
     """
     import keras
 
-    from agents.loop import train
-    from reproduce.run import build
+    from reproduce.run import make_engine
 
     started = time.perf_counter()
     cfg, seed, fault = task["config"], int(task["seed"]), task.get("fault")
-    episodes, steps, total = 0, 0, 0.0
+    episodes, steps, total, setup_s = 0, 0, 0.0, math.nan
     status = "ok"
-    env = None
+    engine = None
     try:
         _apply_fault(fault)
         keras.backend.clear_session()  # free the previous wolf's models in this worker
-        env, agent = build(task["env_id"], cfg, seed)
+        engine = make_engine(task["engine"], task["env_id"], cfg, seed)
         if fault == "nan":
-            from gymnasium.wrappers import TransformReward
-
-            env = TransformReward(env, lambda r: float("nan"))
-        for result in train(env, agent, cfg["episodes"], seed):
+            _poison_critic(engine)
+        engine.compile()  # as reproduce.run.train_run does before training
+        setup_s = time.perf_counter() - started
+        for result in engine.train(cfg["episodes"]):
             episodes += 1
             steps += result.steps
             total += float(result.ret)
@@ -156,9 +167,10 @@ def evaluate_wolf(task: Mapping[str, Any]) -> dict:
     except Exception as exc:  # recorded as a failed wolf; the search goes on
         status = "failed: " + " ".join(f"{type(exc).__name__}: {exc}".split())
     finally:
-        if env is not None:
-            env.close()
+        if engine is not None:
+            engine.close()
     if status != "ok":
         fitness = WORST_FITNESS
     return {"status": status, "fitness": float(fitness), "episodes": episodes,
-            "env_steps": steps, "wall_s": time.perf_counter() - started}
+            "env_steps": steps, "wall_s": time.perf_counter() - started,
+            "setup_s": setup_s}

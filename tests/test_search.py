@@ -1,12 +1,17 @@
 """Tests of `reproduce search`: tiny real searches on both envs write every file with the
 right contents; a killed search resumes to the same result; workers=1, workers=2 and
-Ray agree; failed and dying wolves don't stop the search; bad arguments exit 2 with one
-line; and the pieces (wolf seed and config, budget, fault hook, process pool).
+Ray agree; failed and dying wolves don't stop the search; the graph engine searches
+as well (agreement, recycled workers, resume, a diverging wolf, best.toml); bad
+arguments exit 2 with one line; and the pieces (wolf seed and config, budget, ETA
+rates, fault hook, process pool and its recycling).
 
 The tiny searches (4 wolves, 2 iterations, 2 episodes of 50 steps) use the packaged
 space with batch_size narrowed to [16, 48], so that every wolf takes gradient steps and
-agreement between backends is a real check of the training, not of empty runs. The
-reference searches are built once per test session, shared by the xdist workers.
+agreement between backends is a real check of the training, not of empty runs. They pin
+`--engine gym`: at this budget a gym wolf takes about a second, a graph wolf about 5 s
+(its XLA compilation). The graph-engine search is smaller still (3 wolves, 2 iterations,
+2 episodes of 30 steps). The reference searches are built once per test session, shared
+by the xdist workers.
 """
 
 import csv
@@ -36,7 +41,11 @@ ROOT = Path(__file__).resolve().parent.parent
 ENVS = ("RobotArm-v0", "MountainCarContinuous-v0")
 SEED = 3
 TINY = ["--wolves", "4", "--iterations", "2", "--max-episodes", "2", "--max-time-steps", "50",
-        "--seed", str(SEED)]
+        "--seed", str(SEED), "--engine", "gym"]
+GRAPH_ENV = "RobotArm-v0"
+GRAPH_TINY = ["--wolves", "3", "--iterations", "2", "--max-episodes", "2", "--max-time-steps",
+              "30", "--seed", str(SEED), "--engine", "graph"]
+GRAPH_FAULTS = "0:2=nan"  # a graph wolf that diverges, in the first iteration
 FAULTS = "0:1=raise,0:2=die,0:3=die-once,1:0=nan"
 
 
@@ -49,10 +58,38 @@ def _test_space(path: Path) -> Path:
     return path
 
 
-def search(env_id, out, *extra, quiet=True):
-    args = ["search", "--env", env_id, *TINY, "--space", str(SPACE_FILE), "--out", str(out),
-            *extra]
+def search(env_id, out, *extra, quiet=True, engine=True):
+    """The tiny gym-engine search (``engine``: whether to name ``--engine gym``)."""
+    args = ["search", "--env", env_id, *(TINY if engine else TINY[:-2]), "--space",
+            str(SPACE_FILE), "--out", str(out), *extra]
     return main(args + (["--quiet"] if quiet else []))
+
+
+def graph_search(out, *extra, engine=True):
+    """The tiny graph-engine search on GRAPH_ENV, with its diverging wolf (``engine``:
+    whether to name ``--engine graph``)."""
+    old = os.environ.get("REPRODUCE_SEARCH_FAULTS")
+    os.environ["REPRODUCE_SEARCH_FAULTS"] = GRAPH_FAULTS
+    given = GRAPH_TINY if engine else GRAPH_TINY[:-2]
+    try:
+        return main(["search", "--env", GRAPH_ENV, *given, "--space", str(SPACE_FILE),
+                     "--out", str(out), "--quiet", *extra])
+    finally:
+        if old is None:
+            del os.environ["REPRODUCE_SEARCH_FAULTS"]
+        else:
+            os.environ["REPRODUCE_SEARCH_FAULTS"] = old
+
+
+def train_as_best_toml_says(out, run):
+    """Run the `reproduce train` command of best.toml's header (RUN_DIR -> run)."""
+    line = next(ln for ln in (out / "best.toml").read_text().splitlines()
+                if ln.startswith("# reproduce: python -m reproduce train "))
+    argv = line.split("python -m reproduce ", 1)[1].split()
+    argv = [str(out / "best.toml") if a == "best.toml" else str(run) if a == "RUN_DIR" else a
+            for a in argv]
+    assert main(argv + ["--quiet"]) == 0
+    return read_json(run / "run.json")
 
 
 def read_rows(out):
@@ -115,6 +152,15 @@ def reference(shared_dir):
     return {env: _once(shared_dir, f"ref-{env}", build(env)) / "search" for env in ENVS}
 
 
+@pytest.fixture(scope="session")
+def graph_reference(shared_dir):
+    """The uninterrupted tiny graph-engine search (local backend, 2 workers)."""
+    def build(target):
+        assert graph_search(target / "search", "--workers", "2") == 0
+
+    return _once(shared_dir, "ref-graph", build) / "search"
+
+
 # ------------------------------------------------------------------ every file, right contents
 
 
@@ -168,6 +214,7 @@ def test_tiny_search_writes_every_file_with_its_contents(reference, env_id):
     # search.json: settings, the budget stated plainly, progress, the best wolf
     m = read_json(out / "search.json")
     assert m["status"] == "completed" and m["settings"]["env_id"] == env_id
+    assert m["settings"]["engine"] == "gym"
     b = m["budget"]
     assert (b["wolves"], b["iterations"], b["evaluations"]) == (4, 2, 8)
     assert (b["max_episodes"], b["max_time_steps"], b["env_steps_max"]) == (2, 50, 800)
@@ -179,26 +226,20 @@ def test_tiny_search_writes_every_file_with_its_contents(reference, env_id):
     assert (m["best"]["iteration"], m["best"]["wolf"]) == best_key
     assert m["env_steps_done"] == sum(int(r["env_steps"]) for r in rows)
     assert m["sessions"][0]["backend"] == "local" and m["sessions"][0]["evaluations_run"] == 8
+    assert m["sessions"][0]["max_tasks_per_worker"] == 25
 
 
 def test_best_toml_trains_to_its_fitness_with_reproduce_train(reference, tmp_path):
     out = reference["RobotArm-v0"]
     m = read_json(out / "search.json")
-    run = tmp_path / "run"
-    assert main(["train", "--env", "RobotArm-v0", "--config", str(out / "best.toml"),
-                 "--seed", str(m["best"]["seed"]), "--out", str(run), "--quiet"]) == 0
-    assert read_json(run / "run.json")["mean_return"] == m["best"]["fitness"]
+    assert (f"train --env RobotArm-v0 --engine gym --config best.toml --seed {m['best']['seed']}"
+            in (out / "best.toml").read_text())
+    run = train_as_best_toml_says(out, tmp_path / "run")
+    assert run["engine"] == "gym" and run["seed"] == m["best"]["seed"]
+    assert run["mean_return"] == m["best"]["fitness"]
 
 
 # ------------------------------------------------------------------ workers and backends agree
-
-
-def test_one_worker_gives_the_same_results_as_two(reference, tmp_path):
-    env_id = "MountainCarContinuous-v0"
-    assert search(env_id, tmp_path / "s", "--workers", "1") == 0
-    assert without_wall(read_rows(tmp_path / "s")) == without_wall(read_rows(reference[env_id]))
-    assert ((tmp_path / "s" / "best.toml").read_text()
-            == (reference[env_id] / "best.toml").read_text())
 
 
 @pytest.mark.ray
@@ -213,7 +254,8 @@ def test_ray_backend_gives_the_same_results(reference, tmp_path):
     assert without_wall(read_rows(tmp_path / "s")) == without_wall(read_rows(reference[env_id]))
     assert ((tmp_path / "s" / "best.toml").read_text()
             == (reference[env_id] / "best.toml").read_text())
-    assert read_json(tmp_path / "s" / "search.json")["sessions"][0]["backend"] == "ray"
+    session = read_json(tmp_path / "s" / "search.json")["sessions"][0]
+    assert session["backend"] == "ray" and session["max_tasks_per_worker"] == 25  # max_calls
 
 
 def test_random_search_baseline_runs_with_the_same_budget(reference, tmp_path):
@@ -222,6 +264,7 @@ def test_random_search_baseline_runs_with_the_same_budget(reference, tmp_path):
     assert main(["search", "--env", env_id, "--wolves", "2", "--iterations", "2",
                  "--max-episodes", "2", "--max-time-steps", "50", "--seed", str(SEED),
                  "--space", str(SPACE_FILE), "--method", "random", "--workers", "1",
+                 "--engine", "gym",
                  "--out", str(out), "--quiet"]) == 0
     state = read_json(out / "state.json")
     assert state["kind"] == "RandomSearch" and state["iteration"] == 2
@@ -274,7 +317,10 @@ def test_search_killed_mid_iteration_resumes_to_the_same_result(reference, tmp_p
 
 def test_resume_redoes_only_the_missing_wolves(reference, tmp_path, capsys):
     """Cut a finished search back to mid-iteration 1 (2 of 4 wolves done, a half-written
-    row after them): resuming evaluates exactly the 2 missing wolves."""
+    row after them): resuming with one worker evaluates exactly the 2 missing wolves, as
+    the 2 workers of the uninterrupted search did. (One worker agreeing with two is
+    also checked by the kill test, whose first session has one worker, and by the graph
+    engine's cut test.)"""
     env_id = "MountainCarContinuous-v0"
     out = tmp_path / "s"
     shutil.copytree(reference[env_id], out)
@@ -290,7 +336,7 @@ def test_resume_redoes_only_the_missing_wolves(reference, tmp_path, capsys):
     (out / "best.toml").unlink()
     capsys.readouterr()
 
-    assert search(env_id, out, "--resume") == 0
+    assert search(env_id, out, "--resume", "--workers", "1", engine=False) == 0  # stored: gym
     assert "dropped the unfinished last line" in capsys.readouterr().err
     assert without_wall(read_rows(out)) == without_wall(read_rows(reference[env_id]))
     assert (out / "best.toml").read_text() == (reference[env_id] / "best.toml").read_text()
@@ -334,6 +380,85 @@ def test_failing_and_dying_wolves_do_not_stop_the_search(reference, tmp_path, mo
     assert (out / "best.toml").exists()
 
 
+# ------------------------------------------------------------------ the graph engine
+
+
+def test_graph_search_records_a_diverging_wolf_and_goes_on(graph_reference):
+    out = graph_reference
+    m = read_json(out / "search.json")
+    assert m["status"] == "completed" and m["settings"]["engine"] == "graph"
+    assert (m["evaluations_done"], m["evaluations_failed"]) == (6, 1)
+    table = by_key(read_rows(out))
+    assert sorted(table) == [(i, w) for i in range(2) for w in range(3)]
+    bad = table[(0, 2)]
+    assert bad["status"].startswith("failed: TrainingDiverged: non-finite losses in episode")
+    assert float(bad["fitness"]) == -math.inf
+    for key, r in table.items():
+        if key != (0, 2):
+            assert r["status"] == "ok" and math.isfinite(float(r["fitness"]))
+            assert (int(r["episodes_used"]), int(r["env_steps"])) == (2, 60)
+    assert len({r["fitness"] for k, r in table.items() if k != (0, 2)}) > 1
+    opt = GWO.from_state(read_json(out / "state.json"))
+    assert opt.done and opt.result().history.fitness[0, 2] == -math.inf
+
+
+def test_graph_search_cut_resumes_in_one_recycled_worker_to_the_same_result(
+        graph_reference, tmp_path, monkeypatch):
+    """Cut the 2-worker search back to its first iteration and a half-written row of the
+    second, resume with one worker whose process is replaced after every 2 wolves: the 3
+    wolves it trains (2 in one process, 1 in the next), and best.toml, are those of the
+    uninterrupted 2-worker search. The resume names no --engine: the stored one is used."""
+    import reproduce.search
+
+    out = tmp_path / "s"
+    shutil.copytree(graph_reference, out)
+    lines = (out / "wolves.csv").read_text().splitlines(keepends=True)
+    keep = [lines[0]] + [ln for ln in lines[1:] if ln.startswith("0,")]
+    (out / "wolves.csv").write_text("".join(keep) + "1,0,")  # killed while writing
+    space = SearchSpace.load(SPACE_FILE)
+    opt = GWO(np.zeros(space.dims), np.ones(space.dims), wolves=3, iterations=2, seed=SEED)
+    opt.ask()
+    table = by_key(read_rows(graph_reference))
+    opt.tell([float(table[(0, w)]["fitness"]) for w in range(3)])
+    (out / "state.json").write_text(json.dumps(opt.state_dict()))
+    (out / "best.toml").unlink()
+    monkeypatch.setattr(reproduce.search, "WORKER_MAX_TASKS", 2)
+
+    assert graph_search(out, "--resume", "--workers", "1", engine=False) == 0
+    assert without_wall(read_rows(out)) == without_wall(read_rows(graph_reference))
+    assert (out / "best.toml").read_text() == (graph_reference / "best.toml").read_text()
+    m = read_json(out / "search.json")
+    assert m["settings"]["engine"] == "graph"
+    assert m["sessions"][-1]["evaluations_run"] == 3
+    assert m["sessions"][-1]["workers"] == 1 and m["sessions"][-1]["max_tasks_per_worker"] == 2
+
+
+def test_graph_best_toml_trains_to_its_fitness_with_reproduce_train(graph_reference, tmp_path):
+    m = read_json(graph_reference / "search.json")
+    assert f"--engine graph --config best.toml --seed {m['best']['seed']}" in (
+        graph_reference / "best.toml").read_text()
+    run = train_as_best_toml_says(graph_reference, tmp_path / "run")
+    assert run["engine"] == "graph" and run["seed"] == m["best"]["seed"]
+    assert run["mean_return"] == m["best"]["fitness"]
+
+
+def test_local_pool_recycles_its_workers_without_losing_a_task():
+    pool = LocalPool(1, max_tasks_per_worker=2)
+    try:  # os.readlink("/proc/self") is the pid of the process that calls it
+        got = dict(pool.map_unordered(os.readlink, ["/proc/self"] * 5))
+        assert sorted(got) == list(range(5)) and all(o.ok for o in got.values())
+        pids = [got[i].value for i in range(5)]
+        assert pids[0] == pids[1] != pids[2] == pids[3] != pids[4] != pids[0]
+        assert pool.workers_started == 3
+        # the retired workers exit; the next call starts the successor of the last one
+        got = dict(pool.map_unordered(os.readlink, ["/proc/self"] * 2))
+        assert got[0].value == pids[4] != got[1].value and pool.workers_started == 4
+    finally:
+        pool.close()
+    with pytest.raises(ValueError, match="max_tasks_per_worker must be >= 1"):
+        LocalPool(1, max_tasks_per_worker=0)
+
+
 def test_local_pool_retries_a_dead_worker_once_and_never_retries_an_exception(tmp_path):
     marker = tmp_path / "died"
     tasks = [None, "raise", "die", f"die-once:{marker}", None]
@@ -371,6 +496,7 @@ BAD = [
     (["--seed", "-1"], r"seed must be in"),
     (["--backend", "spark"], r"--backend: invalid choice"),
     (["--method", "pso"], r"--method: invalid choice"),
+    (["--engine", "warp"], r"--engine: invalid choice"),
     (["--address", "10.0.0.1:6379"], r"--address joins a Ray cluster: it needs --backend ray"),
     (["--space", "SPACE:[gamma]\nkind = 'float'\nlow = 1\n"], r"missing the field"),
     (["--space", "SPACE:[gamma\n"], r"not valid TOML"),
@@ -394,12 +520,14 @@ def test_bad_arguments_exit_2_with_one_line(tmp_path, capsys, extra, message):
     assert not out.exists()
 
 
-@pytest.mark.parametrize("env_id,message", [("NoSuchEnv-v9", r"unknown env id 'NoSuchEnv-v9'"),
-                                            ("CartPole-v1", r"Box")])
-def test_unusable_env_exits_2(tmp_path, capsys, env_id, message):
+@pytest.mark.parametrize("env_id,extra,message", [
+    ("NoSuchEnv-v9", [], r"unknown env id 'NoSuchEnv-v9'"),
+    ("CartPole-v1", [], r"Box"),
+    ("Pendulum-v1", ["--engine", "graph"], r"--engine graph needs a TF twin .*use --engine gym")])
+def test_unusable_env_exits_2(tmp_path, capsys, env_id, extra, message):
     import re
 
-    rc = main(["search", "--env", env_id, "--out", str(tmp_path / "never")])
+    rc = main(["search", "--env", env_id, *extra, "--out", str(tmp_path / "never")])
     err = capsys.readouterr().err
     assert rc == 2 and len(err.strip().splitlines()) == 1 and re.search(message, err), err
     assert not (tmp_path / "never").exists()
@@ -416,6 +544,8 @@ def test_search_dir_is_never_reused_without_resume_and_resume_must_match(referen
         (["--resume", "--wolves", "5"], r"--wolves 5 differs from the search being resumed \(4\)"),
         (["--resume", "--seed", "4"], r"--seed 4 differs"),
         (["--resume", "--method", "random"], r"--method random differs"),
+        (["--resume", "--engine", "graph"],
+         r"--engine graph differs from the search being resumed \(gym\); leave it out"),
     ]
     for extra, message in cases:
         rc = main(["search", "--env", "RobotArm-v0", "--out", str(out), *extra])
@@ -472,6 +602,29 @@ def test_budget_at_paper_scale_and_capped():
     b = budget({**settings, "max_episodes": 10, "max_time_steps": 200}, space, base)
     assert b["env_steps_max"] == 2000 * 10 * 200
     assert b["episodes_per_wolf"] == [10, 10] and b["time_steps_per_episode"] == [100, 200]
+
+
+def test_first_eta_uses_the_engines_documented_rate_then_the_measured_one():
+    from reproduce.search import DOC_RATES, DOC_WORKER_START_S, _Rate
+
+    graph, gym = _Rate(2, "graph", 25), _Rate(2, "gym", 25)
+    for rate, name in ((graph, "graph"), (gym, "gym")):
+        doc = DOC_RATES[name]
+        want = (50 * doc["setup_s"] + 50 * 2000 / doc["steps_per_s"] + 4 * DOC_WORKER_START_S) / 2
+        assert rate.eta(50, 50 * 2000, fresh=True) == pytest.approx(want)
+        assert f"({name} engine)" in rate.source() and "documented rate" in rate.source()
+    assert DOC_RATES["graph"]["setup_s"] > DOC_RATES["gym"]["setup_s"]
+    assert DOC_RATES["graph"]["steps_per_s"] > DOC_RATES["gym"]["steps_per_s"]
+    # big wolves favour the graph engine, tiny ones the gym engine
+    assert graph.eta(10, 10 * 165_000) < gym.eta(10, 10 * 165_000) / 3
+    assert graph.eta(10, 10 * 100) > gym.eta(10, 10 * 100)
+    # measured: set-up where the evaluation reported it, else the documented one
+    graph.add(4000, 6.0, setup_s=4.0)
+    graph.add(2000, 5.0 + 1.0)  # a row read back from wolves.csv: 5 s documented set-up
+    assert graph.per_wolf() == pytest.approx((4.5, 6000 / 3.0))
+    assert graph.eta(2, 4000) == pytest.approx((2 * 4.5 + 2.0) / 2)
+    assert "measured on 2 finished" in graph.source()
+    assert graph.eta(0, 0) == 0.0
 
 
 def test_fault_hook_parsing(tmp_path):
