@@ -55,8 +55,9 @@ compare: venv
 # Finished runs are kept (a stopped rerun resumes); rerun-quick is the same pipeline on a
 # tiny budget into a scratch directory.
 .PHONY: rerun rerun-quick
+RERUN_DIR ?= results
 rerun: venv
-	$(PY) -m reproduce rerun --results results
+	$(PY) -m reproduce rerun --results $(RERUN_DIR)
 rerun-quick: venv
 	$(PY) -m reproduce rerun --quick --results runs/rerun-quick
 
