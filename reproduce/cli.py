@@ -12,6 +12,7 @@ import sys
 
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
 import agents  # noqa: F401,E402  (TensorFlow's environment defaults, before TF loads)
+from reproduce import argtypes  # noqa: E402
 from reproduce.config import ConfigError, preset_names  # noqa: E402
 
 
@@ -26,14 +27,6 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"seed must be an integer, got {text!r}") from None
-    if not 0 <= value < 2**32:
-        raise argparse.ArgumentTypeError(f"seed must be in [0, 2**32), got {value}")
-    return value
 
 
 def build_parser() -> Parser:
@@ -51,7 +44,7 @@ def build_parser() -> Parser:
                        help="override a config key, e.g. --set actor_layers=256,256")
     train.add_argument("--episodes", type=int, metavar="N", help="shortcut for --set episodes=N")
     train.add_argument("--time-steps", type=int, metavar="T", help="shortcut for --set time_steps=T")
-    train.add_argument("--seed", type=_seed, default=0, metavar="S", help="random seed (default 0)")
+    train.add_argument("--seed", type=argtypes.seed, default=0, metavar="S", help="random seed (default 0)")
     train.add_argument("--out", required=True, metavar="RUN_DIR", help="run directory to write")
     train.add_argument("--force", action="store_true", help="replace the run in a non-empty RUN_DIR")
     train.add_argument("--quiet", action="store_true", help="no progress display")
@@ -62,7 +55,7 @@ def build_parser() -> Parser:
     ev = sub.add_parser("evaluate", help="run a trained actor without noise, write eval.csv")
     ev.add_argument("run_dir", metavar="RUN_DIR")
     ev.add_argument("--episodes", type=int, default=10, metavar="N", help="episodes (default 10)")
-    ev.add_argument("--seed", type=_seed, default=None, metavar="S",
+    ev.add_argument("--seed", type=argtypes.seed, default=None, metavar="S",
                     help="first episode's env seed (default: the run's seed + 10000)")
     ev.add_argument("--render", action="store_true", help="show the episodes in a window")
     ev.add_argument("--force", action="store_true", help="replace an existing eval.csv")

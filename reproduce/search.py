@@ -44,6 +44,7 @@ import numpy as np
 
 from optimizer.backends import make_backend, ray_working_dir_excludes
 from optimizer.gwo import GWO, RandomSearch
+from reproduce import argtypes
 from reproduce.config import SCHEMA, ConfigError, to_toml
 from reproduce.manifest import REPO_ROOT, base_manifest, command_line, now, write_json_atomic
 from reproduce.run import ENGINES, resolve_engine
@@ -74,38 +75,22 @@ WORKER_MAX_TASKS = 25
 # ------------------------------------------------------------------ arguments
 
 
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
-    return value
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"seed must be an integer, got {text!r}") from None
-    if not 0 <= value < 2**32:
-        raise argparse.ArgumentTypeError(f"seed must be in [0, 2**32), got {value}")
-    return value
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The `search` subcommand's options (defaults None: a resumed search keeps its own)."""
     p.add_argument("--env", required=True, metavar="ENV_ID", help="env id, e.g. RobotArm-v0")
     p.add_argument("--space", metavar="FILE", help="search space TOML (default: optimizer/space.toml)")
-    p.add_argument("--wolves", type=_count, metavar="N", help="pack size (default 20)")
-    p.add_argument("--iterations", type=_count, metavar="N", help="iterations (default 100)")
-    p.add_argument("--max-episodes", type=_count, metavar="N",
+    p.add_argument("--wolves", type=argtypes.count, metavar="N", help="pack size (default 20)")
+    p.add_argument("--iterations", type=argtypes.count, metavar="N", help="iterations (default 100)")
+    p.add_argument("--max-episodes", type=argtypes.count, metavar="N",
                    help="cap on each wolf's training episodes (default: none)")
-    p.add_argument("--max-time-steps", type=_count, metavar="T",
+    p.add_argument("--max-time-steps", type=argtypes.count, metavar="T",
                    help="cap on each wolf's time steps per episode (default: none)")
-    p.add_argument("--seed", type=_seed, metavar="S", help="search seed (default 0)")
-    p.add_argument("--workers", type=_count, metavar="N",
+    p.add_argument("--seed", type=argtypes.seed, metavar="S", help="search seed (default 0)")
+    p.add_argument("--workers", type=argtypes.count, metavar="N",
                    help="parallel evaluations (default: the CPU count; ray with --address: "
                         "the cluster's CPUs)")
     p.add_argument("--backend", choices=("local", "ray"), default="local",
