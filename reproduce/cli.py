@@ -61,6 +61,9 @@ def build_parser() -> Parser:
     ev.add_argument("--force", action="store_true", help="replace an existing eval.csv")
     ev.add_argument("--quiet", action="store_true", help="print only the summary")
     ev.add_argument("--gif", metavar="PATH", help="also write the episodes as an animated GIF")
+    ev.add_argument("--engine", choices=("gym", "graph"), default="gym",
+                    help="gym (default: gymnasium's seeded resets, rendering) or graph (the TF "
+                         "twin, one compiled call; other start states for the same seeds)")
 
     for name, text in (("table3", "Table 3: published against rerun reward ranges"),
                        ("table4", "Table 4: hyperparameters, published and found"),
@@ -125,7 +128,7 @@ def cmd_evaluate(args, argv) -> int:
     from reproduce.evaluate import evaluate_run
 
     rows = evaluate_run(args.run_dir, episodes=args.episodes, render=args.render, seed=args.seed,
-                        force=args.force, quiet=args.quiet, gif=args.gif)
+                        force=args.force, quiet=args.quiet, gif=args.gif, engine=args.engine)
     returns = [r["return"] for r in rows]
     mean = sum(returns) / len(returns)
     print(f"{len(rows)} evaluation episodes: mean return {mean:.3f}, min {min(returns):.3f}, "

@@ -13,6 +13,13 @@ EVAL_COLUMNS = ("episode", "seed", "return", "steps", "terminated")
 EVAL_SEED_OFFSET = 10_000  # evaluation episodes use seeds the training never reset with
 
 
+def _write_eval(path: Path, rows: list[dict]) -> None:
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=EVAL_COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
 def load_run(run_dir) -> tuple[dict, dict]:
     """(manifest, config) of a run directory, with one-line errors for what is missing."""
     run_dir = Path(run_dir)
@@ -40,11 +47,24 @@ def save_gif(frames, path, fps: int = 25) -> None:
                    loop=0, optimize=True)
 
 
+def _evaluate_graph(manifest: dict, cfg: dict, weights: Path, episodes: int, base: int) -> list[dict]:
+    """Noiseless episodes on the env's TF twin, all in one compiled call."""
+    from agents.graph_engine import GraphTrainer
+    from reproduce.run import resolve_engine
+
+    resolve_engine(manifest["env_id"], "graph")  # a one-line error where there is no twin
+    trainer = GraphTrainer(manifest["env_id"], cfg, base)
+    trainer.agent.actor.load_weights(weights)
+    return trainer.evaluate(episodes, seed=base)
+
+
 def evaluate_run(run_dir, episodes: int = 10, render: bool = False, seed: int | None = None,
                  force: bool = False, quiet: bool = False, gif=None,
-                 gif_every: int = 2) -> list[dict]:
+                 gif_every: int = 2, engine: str = "gym") -> list[dict]:
     """Run `episodes` noiseless episodes of the run's actor; write eval.csv; return its rows.
 
+    `engine` "gym" (the default: gymnasium's seeded resets, the envs' definition) or
+    "graph" (the TF twin: other start states for the same seeds, no rendering).
     `render` shows a window; `gif` writes the episodes (every `gif_every`-th frame) to a GIF."""
     from reproduce.run import build
 
@@ -61,6 +81,12 @@ def evaluate_run(run_dir, episodes: int = 10, render: bool = False, seed: int | 
     base = int(manifest.get("seed", 0)) + EVAL_SEED_OFFSET if seed is None else int(seed)
     if gif is not None and Path(gif).exists() and not force:
         raise ConfigError(f"{gif} exists; pass --force to replace it")
+    if engine == "graph":
+        if render or gif is not None:
+            raise ConfigError("--render and --gif need --engine gym (the twin draws nothing)")
+        rows = _evaluate_graph(manifest, cfg, weights, episodes, base)
+        _write_eval(out, rows)
+        return rows
     mode = "rgb_array" if gif is not None else ("human" if render else None)
     env, agent = build(manifest["env_id"], cfg, base, render_mode=mode)
     agent.actor.load_weights(weights)
@@ -81,10 +107,7 @@ def evaluate_run(run_dir, episodes: int = 10, render: bool = False, seed: int | 
                 print(f"eval episode {k}: return {total:.2f} in {steps} steps", file=sys.stderr)
     finally:
         env.close()
-    with open(out, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=EVAL_COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
+    _write_eval(out, rows)
     if gif is not None:
         save_gif(frames, gif)
     return rows

@@ -204,3 +204,16 @@ def test_graph_engine_without_a_twin_is_refused(tmp_path, capsys):
                  "--out", str(tmp_path / "p")]) == 2
     err = capsys.readouterr().err
     assert "Pendulum-v1 has none" in err and err.count("\n") == 1
+
+
+def test_evaluate_on_the_graph_engine(tmp_path, capsys):
+    out = tmp_path / "car"
+    assert main(["train", "--env", "MountainCarContinuous-v0", "--preset", "ddpg", "--episodes", "2",
+                 "--time-steps", "40", "--quiet", "--out", str(out)]) == 0
+    assert main(["evaluate", str(out), "--episodes", "3", "--engine", "graph", "--quiet"]) == 0
+    rows = read_csv(out / "eval.csv")
+    assert [int(r["seed"]) for r in rows] == [10_000, 10_001, 10_002]
+    assert all(int(r["steps"]) == 40 for r in rows)
+    assert main(["evaluate", str(out), "--engine", "graph", "--gif", str(tmp_path / "a.gif"),
+                 "--force"]) == 2
+    assert "--engine gym" in capsys.readouterr().err
