@@ -69,12 +69,16 @@ def base_manifest(argv) -> dict:
     }
 
 
-def write_json_atomic(path: Path, data: dict) -> None:
-    """Write JSON to `path` via a temporary file and rename, so a reader never sees half a file."""
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write `text` to `path` via a temporary file and rename, so a reader never sees half a file."""
     tmp = path.with_name(path.name + ".tmp")
     with open(tmp, "w") as fh:
-        json.dump(data, fh, indent=2, sort_keys=False)
-        fh.write("\n")
+        fh.write(text)
         fh.flush()
         os.fsync(fh.fileno())
     os.replace(tmp, path)
+
+
+def write_json_atomic(path: Path, data: dict) -> None:
+    """Write `data` as indented JSON to `path`, atomically (write_text_atomic)."""
+    write_text_atomic(path, json.dumps(data, indent=2) + "\n")

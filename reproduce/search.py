@@ -46,7 +46,8 @@ from optimizer.backends import make_backend, ray_working_dir_excludes
 from optimizer.gwo import GWO, RandomSearch
 from reproduce import argtypes
 from reproduce.config import SCHEMA, ConfigError, to_toml
-from reproduce.manifest import REPO_ROOT, base_manifest, command_line, now, write_json_atomic
+from reproduce.manifest import (REPO_ROOT, base_manifest, command_line, now, write_json_atomic,
+                                write_text_atomic)
 from reproduce.run import ENGINES, resolve_engine
 from reproduce.wolf import (FAULTS, THREAD_ENV, WORST_FITNESS, base_config, evaluate_wolf,
                             wolf_config, wolf_seed)
@@ -380,15 +381,6 @@ def _drop_unfinished_line(path: Path, cut: int) -> None:
           "stopped); that evaluation is redone", file=sys.stderr)
 
 
-def _write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def _best(rows: dict):
     """The best finished row: highest finite fitness, the first one in (iteration, wolf) order."""
     best = None
@@ -704,4 +696,4 @@ def _write_best(out, rows, opt, space, base, caps, env_id, settings) -> None:
               f"reproduce: python -m reproduce train --env {env_id} --engine "
               f"{settings.get('engine', 'gym')} --config {BEST_TOML} --seed {best['seed']} "
               "--out RUN_DIR")
-    _write_text_atomic(out / BEST_TOML, to_toml(cfg, header=header))
+    write_text_atomic(out / BEST_TOML, to_toml(cfg, header=header))
