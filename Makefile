@@ -1,14 +1,14 @@
-# `make` sets up .venv on first use and runs the main job; `make test` runs the test suite.
+# `make` sets up .venv on first use and runs the main job; `make test` runs the linter and
+# the test suite.
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
-export PYTHONPATH := $(CURDIR)
 export SDL_VIDEODRIVER ?= dummy
 export SDL_AUDIODRIVER ?= dummy
 DEMO_DIR ?= runs/demo
 SEARCH_DEMO_DIR ?= runs/search-demo
 
-.PHONY: all artefacts demo test venv clean-demo
+.PHONY: all artefacts demo lint test venv clean-demo
 
 # The main job: the paper's tables and figures and the comparison, from the stored CSVs.
 all: artefacts
@@ -17,39 +17,42 @@ artefacts: table3 table4 figures compare
 
 venv: $(VENV)/.installed
 
-$(VENV)/.installed: requirements.txt
+# The pinned stack, then this project itself (editable, no further dependencies): the
+# `reproduce` command and `import envs, agents, optimizer, reproduce` from anywhere.
+$(VENV)/.installed: requirements.txt pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -r requirements.txt
+	$(PY) -m pip install --no-deps --no-build-isolation -e .
 	touch $@
 
 # A few short DDPG episodes on both of the paper's envs, then a noiseless evaluation.
 demo: venv
-	$(PY) -m reproduce train --env RobotArm-v0 --preset ddpg-gwo-paper --episodes 3 --time-steps 160 --out $(DEMO_DIR)/RobotArm-v0 --force
-	$(PY) -m reproduce evaluate $(DEMO_DIR)/RobotArm-v0 --episodes 2 --force
-	$(PY) -m reproduce train --env MountainCarContinuous-v0 --preset ddpg-gwo-paper --episodes 3 --time-steps 200 --out $(DEMO_DIR)/MountainCarContinuous-v0 --force
-	$(PY) -m reproduce evaluate $(DEMO_DIR)/MountainCarContinuous-v0 --episodes 2 --force
+	$(VENV)/bin/reproduce train --env RobotArm-v0 --preset ddpg-gwo-paper --episodes 3 --time-steps 160 --out $(DEMO_DIR)/RobotArm-v0 --force
+	$(VENV)/bin/reproduce evaluate $(DEMO_DIR)/RobotArm-v0 --episodes 2 --force
+	$(VENV)/bin/reproduce train --env MountainCarContinuous-v0 --preset ddpg-gwo-paper --episodes 3 --time-steps 200 --out $(DEMO_DIR)/MountainCarContinuous-v0 --force
+	$(VENV)/bin/reproduce evaluate $(DEMO_DIR)/MountainCarContinuous-v0 --episodes 2 --force
 
 # A small real GWO search on both envs (4 wolves, 3 iterations, 4 episodes of 100 steps
 # per wolf); see docs/SEARCH.md. Rerunning it resumes (a finished search is left as it is).
 .PHONY: search-demo
 search-demo: venv
-	$(PY) -m reproduce search --env RobotArm-v0 --wolves 4 --iterations 3 --max-episodes 4 --max-time-steps 100 --out $(SEARCH_DEMO_DIR)/RobotArm-v0 --resume
-	$(PY) -m reproduce search --env MountainCarContinuous-v0 --wolves 4 --iterations 3 --max-episodes 4 --max-time-steps 100 --out $(SEARCH_DEMO_DIR)/MountainCarContinuous-v0 --resume
+	$(VENV)/bin/reproduce search --env RobotArm-v0 --wolves 4 --iterations 3 --max-episodes 4 --max-time-steps 100 --out $(SEARCH_DEMO_DIR)/RobotArm-v0 --resume
+	$(VENV)/bin/reproduce search --env MountainCarContinuous-v0 --wolves 4 --iterations 3 --max-episodes 4 --max-time-steps 100 --out $(SEARCH_DEMO_DIR)/MountainCarContinuous-v0 --resume
 
 # Side-by-side speed of the keras.io-style loop, the gym engine and the graph engine.
 .PHONY: bench table3 table4 figures compare
 bench: venv
-	$(PY) -m reproduce bench --out results/bench
+	$(VENV)/bin/reproduce bench --out results/bench
 
 RESULTS ?= results
 table3: venv
-	$(PY) -m reproduce table3 --results $(RESULTS)
+	$(VENV)/bin/reproduce table3 --results $(RESULTS)
 table4: venv
-	$(PY) -m reproduce table4 --results $(RESULTS)
+	$(VENV)/bin/reproduce table4 --results $(RESULTS)
 figures: venv
-	$(PY) -m reproduce figures --results $(RESULTS)
+	$(VENV)/bin/reproduce figures --results $(RESULTS)
 compare: venv
-	$(PY) -m reproduce compare --results $(RESULTS)
+	$(VENV)/bin/reproduce compare --results $(RESULTS)
 
 # The stored-results pipeline: every run and search behind results/, then the artefacts.
 # Finished runs are kept (a stopped rerun resumes); rerun-quick is the same pipeline on a
@@ -57,11 +60,14 @@ compare: venv
 .PHONY: rerun rerun-quick
 RERUN_DIR ?= results
 rerun: venv
-	$(PY) -m reproduce rerun --results $(RERUN_DIR)
+	$(VENV)/bin/reproduce rerun --results $(RERUN_DIR)
 rerun-quick: venv
-	$(PY) -m reproduce rerun --quick --results runs/rerun-quick
+	$(VENV)/bin/reproduce rerun --quick --results runs/rerun-quick
 
-test: venv
+lint: venv
+	$(VENV)/bin/ruff check .
+
+test: lint
 	$(PY) -m pytest -n 2 -q
 
 clean-demo:

@@ -1,5 +1,5 @@
 """The DDPG agent: networks, target networks, Adam optimisers, the compiled update step,
-exploration (OU noise + epsilon) and the replay memory (SPEC section 3).
+exploration (OU noise + epsilon) and the replay memory (docs/REPRODUCTION.md section 3).
 
 Each environment step costs one TensorFlow call: `update_and_act` runs the gradient step
 owed for the last stored transition (critic, actor, soft target update) and then the
@@ -8,9 +8,9 @@ actor on the new observation, inside one `tf.function`.
 
 from __future__ import annotations
 
+import keras
 import numpy as np
 import tensorflow as tf
-import keras
 
 from agents.memory import ReplayMemory
 from agents.networks import build_actor, build_critic

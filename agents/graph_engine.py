@@ -1,12 +1,12 @@
 """The graph training engine: whole DDPG episodes run inside one XLA-compiled TensorFlow
 call, on a TF twin of the environment (envs/tf_twins.py).
 
-It is the algorithm of agents/loop.py (SPEC section 3) in the same order: at every step
+It is the algorithm of agents/loop.py (docs/REPRODUCTION.md section 3) in the same order: at every step
 the actor acts on the observation, exploration (OU noise, then epsilon-random actions,
 then clipping) makes the action, the twin steps, the transition is stored, and once the
 memory holds a minibatch one gradient step (critic, actor, soft target update) follows
 on a uniform minibatch. The networks, Adam optimisers, `policy` and `update_graph_step`
-are those of a DDPGAgent, built with the same seeding as reproduce.run.build, so a graph
+are those of a DDPGAgent, built with the same seeding as agents.engines.build, so a graph
 run and a gym run with the same seed start from the same weights. Keras model calls and
 Keras Adam work inside the compiled while_loop; nothing of them is rewritten here.
 
@@ -14,7 +14,7 @@ One call of `run_episodes` runs up to `episodes_per_call` episodes in one graph 
 Inside the call the replay memory is a tensor carried through the loop
 (`tf.tensor_scatter_nd_update`, which XLA updates in place) and written back to its
 tf.Variable once at the end; a Variable scatter at every step made XLA copy the whole
-memory at every step. Per-episode results come back as agents.loop.EpisodeResult, so
+memory at every step. Per-episode results come back as agents.episode.EpisodeResult, so
 the per-episode CSV, progress and Ctrl-C between calls work as with the gym engine.
 
 Randomness: TF stateless (Philox) draws keyed by the run seed, a stream id and a counter
@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 import tensorflow as tf
 
-from agents.loop import EpisodeResult, TrainingDiverged
+from agents.episode import EpisodeResult, TrainingDiverged
 from envs.tf_twins import make_twin
 
 F64 = tf.float64
@@ -56,13 +56,12 @@ class GraphTrainer:
     """DDPG on the TF twin of `env_id`, trained by whole-episode graph calls.
 
     `cfg` is a validated run config (reproduce.config). `seed` seeds Keras/TF (initial
-    weights, as reproduce.run.build does) and the engine's stateless random streams.
+    weights, as agents.engines.build does) and the engine's stateless random streams.
     """
 
     def __init__(self, env_id: str, cfg: dict, seed: int = 0, episodes_per_call: int = 4):
-        import keras
-
         from agents.ddpg import DDPGAgent
+        from agents.engines import seed_everything
 
         if int(episodes_per_call) < 1:
             raise ValueError(f"episodes_per_call must be >= 1, got {episodes_per_call}")
@@ -71,8 +70,7 @@ class GraphTrainer:
         self.seed = int(seed)
         self.episodes_per_call = int(episodes_per_call)
         self.twin = twin = make_twin(env_id, cfg["time_steps"], cfg["env_options"])
-        keras.utils.set_random_seed(self.seed)
-        tf.config.experimental.enable_op_determinism()
+        seed_everything(self.seed)
         self.agent = DDPGAgent(twin.obs_dim, twin.act_dim, twin.low, twin.high, cfg, seed=self.seed)
 
         self.obs_dim, self.act_dim = twin.obs_dim, twin.act_dim
@@ -255,7 +253,7 @@ class GraphTrainer:
     def run_episodes(self, k: int) -> list[EpisodeResult]:
         """Train `k` more episodes, `episodes_per_call` per graph call; return their results.
 
-        Raises agents.loop.TrainingDiverged on non-finite mean losses; its `results`
+        Raises agents.episode.TrainingDiverged on non-finite mean losses; its `results`
         attribute holds the finished episodes of that call before the diverged one.
         """
         results: list[EpisodeResult] = []
@@ -339,7 +337,8 @@ class GraphTrainer:
     def evaluate(self, episodes: int, seed: int) -> list[dict]:
         """`episodes` noiseless episodes of the current actor on the twin, in one call.
         Episode k starts from the twin's reset drawn with key (EVAL_KEY, seed + k), the
-        same for every run, but other start states than gymnasium's reset(seed=seed + k). Rows have reproduce.evaluate's
+        same for every run, but other start states than gymnasium's reset(seed=seed + k).
+        Rows have reproduce.run.evaluate's
         EVAL_COLUMNS."""
         if self._eval_fn is None:
             self._eval_fn = tf.function(self._eval_graph, jit_compile=True)

@@ -4,24 +4,10 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
-
-class TrainingDiverged(RuntimeError):
-    """The losses became NaN or infinite."""
-
-
-@dataclass
-class EpisodeResult:
-    episode: int
-    ret: float
-    steps: int
-    terminated: bool
-    critic_loss: float  # mean over the episode's gradient steps (nan if none)
-    actor_loss: float
-    wall_s: float
+from agents.episode import EpisodeResult, TrainingDiverged
 
 
 def run_episode(env, agent, episode: int, seed: int | None = None) -> EpisodeResult:

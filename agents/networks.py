@@ -1,4 +1,4 @@
-"""Keras 3 actor and critic networks of the paper's DDPG (SPEC section 3)."""
+"""Keras 3 actor and critic networks of the paper's DDPG (docs/REPRODUCTION.md section 3)."""
 
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 The geometry, reward and rendering follow the public gym-robot-arm `robot-arm-v0`
 environment; the continuous action, the gymnasium reset and the optional score limit are
-this project's documented adaptations (SPEC section 2, docs/REPRODUCTION.md).
+this project's documented adaptations (docs/REPRODUCTION.md section 2).
 """
 
 from __future__ import annotations

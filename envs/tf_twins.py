@@ -11,7 +11,8 @@ draws are not those of gymnasium's `np_random`, so a graph run starts its episod
 other states than a gym run with the same seed. The numbers drawn also depend on whether
 the function is XLA-compiled (XLA turns Philox bits into floats differently from TF's own
 kernels); the graph engine always compiles, so a seed gives the same start states run
-after run. The dynamics from a given state are the env's. `step(state, action)` takes a float32 action (the action space's dtype, which is
+after run. The dynamics from a given state are the env's. `step(state, action)` takes a
+float32 action (the action space's dtype, which is
 what the training loops pass) and returns (state, obs, reward, terminated, truncated):
 obs float32, reward float64 (gymnasium returns a Python float), the flags bool.
 Truncation is gymnasium's TimeLimit: the `time_steps`-th step of an episode truncates.

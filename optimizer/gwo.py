@@ -44,8 +44,9 @@ from __future__ import annotations
 
 import math
 import operator
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -336,7 +337,7 @@ class _BoxSearch:
     def run(
         self,
         fitness: Callable[[np.ndarray], Any],
-        callback: Callable[["_BoxSearch"], Any] | None = None,
+        callback: Callable[[_BoxSearch], Any] | None = None,
     ) -> SearchResult:
         """Ask/evaluate/tell until done (also resumes a restored search).
 

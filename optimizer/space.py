@@ -34,9 +34,10 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -215,7 +216,7 @@ class SearchSpace:
     # -- construction -------------------------------------------------------
 
     @classmethod
-    def from_dict(cls, data: Mapping[str, Any], source: str = "<dict>") -> "SearchSpace":
+    def from_dict(cls, data: Mapping[str, Any], source: str = "<dict>") -> SearchSpace:
         """Build from ``{name: {kind, low, high}}`` (the parsed TOML), validating it."""
         if not isinstance(data, Mapping):
             raise ValueError(f"{source}: a search space must be a table of tables")
@@ -223,7 +224,7 @@ class SearchSpace:
         return cls(params, source=source)
 
     @classmethod
-    def load(cls, path: str | Path | None = None) -> "SearchSpace":
+    def load(cls, path: str | Path | None = None) -> SearchSpace:
         """Read and validate a space file (default: the packaged ``space.toml``)."""
         p = DEFAULT_SPACE_PATH if path is None else Path(path)
         try:

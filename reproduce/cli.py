@@ -30,7 +30,7 @@ class Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> Parser:
-    parser = Parser(prog="python -m reproduce",
+    parser = Parser(prog="reproduce",
                     description="DDPG and DDPG-GWO reproduction (IEEE Access 2023).")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
@@ -95,7 +95,7 @@ def build_parser() -> Parser:
     ver.add_argument("run_dir", metavar="RUN_DIR")
     ver.add_argument("--episodes", type=int, default=3, metavar="N", help="episodes (default 3)")
 
-    from reproduce.search import add_arguments as add_search_arguments
+    from reproduce.search.driver import add_arguments as add_search_arguments
 
     add_search_arguments(sub.add_parser(
         "search", help="GWO hyperparameter search: one DDPG training per wolf (docs/SEARCH.md)"))
@@ -105,7 +105,7 @@ def build_parser() -> Parser:
 def cmd_train(args, argv) -> int:
     from envs.make import check_env_usable
     from reproduce.config import resolve
-    from reproduce.run import train_run
+    from reproduce.run.train import train_run
 
     check_env_usable(args.env)
     cfg = resolve(args.env, preset=args.preset, config_path=args.config, sets=args.set,
@@ -125,7 +125,7 @@ def cmd_train(args, argv) -> int:
 
 
 def cmd_evaluate(args, argv) -> int:
-    from reproduce.evaluate import evaluate_run
+    from reproduce.run.evaluate import evaluate_run
 
     rows = evaluate_run(args.run_dir, episodes=args.episodes, render=args.render, seed=args.seed,
                         force=args.force, quiet=args.quiet, gif=args.gif, engine=args.engine)
@@ -137,7 +137,7 @@ def cmd_evaluate(args, argv) -> int:
 
 
 def cmd_search(args, argv) -> int:
-    from reproduce.search import run_search
+    from reproduce.search.driver import run_search
 
     return run_search(args, argv)
 
@@ -149,18 +149,18 @@ def cmd_artefact(args, argv) -> int:
     if not results.is_dir():
         raise ConfigError(f"results directory not found: {results}")
     if args.command == "figures":
-        from reproduce.figures import figures
+        from reproduce.artefacts.figures import figures
 
         for path in figures(results, args.out or "figures"):
             print(f"wrote {path}")
     elif args.command == "compare":
-        from reproduce.compare import compare
+        from reproduce.artefacts.compare import compare
 
         out = Path(args.out) if args.out else results / "tables" / "compare.md"
         print(compare(results, out), end="")
         print(f"\nwrote {out}")
     else:
-        from reproduce import tables
+        from reproduce.artefacts import tables
 
         make = tables.table3 if args.command == "table3" else tables.table4
         for path in make(results, args.out or results / "tables"):
@@ -169,7 +169,7 @@ def cmd_artefact(args, argv) -> int:
 
 
 def cmd_bench(args, argv) -> int:
-    from reproduce.bench import bench_command
+    from reproduce.bench.bench import bench_command
 
     return bench_command(args, argv)
 
@@ -189,7 +189,7 @@ def cmd_rerun(args, argv) -> int:
 
 
 def cmd_verify(args, argv) -> int:
-    from reproduce.verify import verify_run
+    from reproduce.run.verify import verify_run
 
     ok, message = verify_run(args.run_dir, episodes=args.episodes)
     print(("verified: " if ok else "MISMATCH: ") + message, file=sys.stdout if ok else sys.stderr)
@@ -203,15 +203,16 @@ COMMANDS = {"train": cmd_train, "evaluate": cmd_evaluate, "search": cmd_search,
 
 
 def main(argv=None) -> int:
+    from agents.engines import EngineError
     from envs.make import EnvError
-    from reproduce.results import ResultsError
-    from reproduce.run import RunFailed
+    from reproduce.artefacts.results import ResultsError
+    from reproduce.run.train import RunFailed
 
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args = build_parser().parse_args(argv)
         return COMMANDS[args.command](args, argv)
-    except (UsageError, ConfigError, EnvError, ResultsError) as exc:
+    except (UsageError, ConfigError, EngineError, EnvError, ResultsError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except RunFailed as exc:

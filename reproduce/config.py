@@ -11,7 +11,7 @@ from pathlib import Path
 
 PRESET_DIR = Path(__file__).with_name("presets")
 RESULTS_DIR = Path(__file__).resolve().parent.parent / "results"
-# SPEC section 5: `ddpg-gwo` is the best wolf of the project's own stored GWO search,
+# docs/REPRODUCTION.md section 5: `ddpg-gwo` is the best wolf of the project's own stored GWO search,
 # written by `reproduce rerun` beside that search (one file per env, a flat config).
 SEARCHED_PRESET = "ddpg-gwo"
 
@@ -42,7 +42,7 @@ class Param:
         return f"{'an integer' if self.kind == 'int' else 'a number'} in {left}{self.low:g}, {high}"
 
 
-# Keyed by the names of SPEC section 4's table (Tables 1 and 4 of the paper).
+# Keyed by the names of docs/REPRODUCTION.md section 4 (Tables 1 and 4 of the paper).
 SCHEMA: dict[str, Param] = {
     "episodes": Param("int", "training episodes", low=1),
     "time_steps": Param("int", "time steps per episode (TimeLimit)", low=1),

@@ -16,8 +16,8 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+from reproduce.artefacts.results import ENVS
 from reproduce.config import ConfigError, to_toml, validate
-from reproduce.results import ENVS
 
 PAPER_PRESETS = ("ddpg", "ddpg-gwo-paper")
 

@@ -7,11 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reproduce.compare import compare, verdict
-from reproduce.figures import figures
-from reproduce.results import ResultsError, load_all_runs, read_episodes
-from reproduce.run import CSV_COLUMNS
-from reproduce.tables import table3, table4
+from reproduce.artefacts.compare import compare, verdict
+from reproduce.artefacts.figures import figures
+from reproduce.artefacts.results import ResultsError, load_all_runs, read_episodes
+from reproduce.artefacts.tables import table3, table4
+from reproduce.run.train import CSV_COLUMNS
 
 # (env, preset) -> per-seed return generators
 SPEC = {
@@ -121,7 +121,7 @@ def test_compare_reports_shares_and_verdicts(tree, tmp_path):
     assert (tmp_path / "compare.md").read_text() == text
     car = np.concatenate(data[("MountainCarContinuous-v0", "ddpg-gwo-paper")])
     share = 100 * np.mean((car >= 20) & (car <= 80))
-    assert f"| MountainCarContinuous | DDPG-GWO (paper's values) | 20 to 80 |" in text
+    assert "| MountainCarContinuous | DDPG-GWO (paper's values) | 20 to 80 |" in text
     assert f"{share:.0f}%" in text
     assert "MountainCarContinuous, DDPG-GWO (paper's values) over DDPG: yes" in text
     assert "2DRobot: yes (best fitness GWO 9.000 vs random 6.000" in text

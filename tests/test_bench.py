@@ -1,4 +1,4 @@
-"""Tests of reproduce.bench and its baseline agents/kerasio_loop.py on a tiny budget:
+"""Tests of reproduce.bench.bench and its baseline agents/kerasio_loop.py on a tiny budget:
 the structure and consistency of the report (rounds, medians, ratios, markdown rows,
 thread comparison, written files, the CLI), finite losses from every path, and the FLOP
 count of an update against a hand count. Speed itself is not tested."""
@@ -10,7 +10,7 @@ import statistics
 
 import pytest
 
-from reproduce import bench
+from reproduce.bench import bench
 
 MC = "MountainCarContinuous-v0"
 PRESETS = ("ddpg", "ddpg-gwo-paper")

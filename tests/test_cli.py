@@ -1,9 +1,9 @@
 """The command line end to end: train and evaluate runs, determinism, and bad input."""
 
 import csv
-import re
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from reproduce.cli import main
-from reproduce.run import CSV_COLUMNS
+from reproduce.run.train import CSV_COLUMNS
 
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = ["--episodes", "3", "--time-steps", "30", "--quiet"]

@@ -4,8 +4,7 @@ import tomllib
 
 import pytest
 
-from reproduce.config import (ConfigError, KEYS, load_preset, parse_override, preset_names,
-                              resolve, to_toml, validate)
+from reproduce.config import KEYS, ConfigError, load_preset, parse_override, preset_names, resolve, to_toml, validate
 
 TABLE_KEYS = ("episodes", "time_steps", "exploration", "critic_lr", "actor_lr", "gamma",
               "memory_size", "tau", "critic_layers", "actor_layers", "batch_size", "noise_std")

@@ -9,7 +9,8 @@ import pytest
 import tensorflow as tf
 
 from agents.ddpg import DDPGAgent, critic_targets, soft_update
-from agents.loop import TrainingDiverged, train
+from agents.episode import TrainingDiverged
+from agents.loop import train
 from agents.memory import ReplayMemory
 from agents.networks import build_actor, build_critic
 from agents.noise import OUNoise
@@ -101,7 +102,7 @@ def test_networks_shapes_and_last_layer_init():
     keras.utils.set_random_seed(1)
     actor = build_actor(4, 2, [16, 32])
     critic = build_critic(4, 2, [8, 8])
-    assert [l.units for l in actor.layers if hasattr(l, "units")] == [16, 32, 2]
+    assert [layer.units for layer in actor.layers if hasattr(layer, "units")] == [16, 32, 2]
     assert np.abs(actor.get_layer("action").kernel.numpy()).max() <= 0.003
     out = actor(np.ones((5, 4), np.float32)).numpy()
     assert out.shape == (5, 2) and np.all(np.abs(out) <= 1)

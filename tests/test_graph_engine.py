@@ -11,11 +11,11 @@ import pytest
 import tensorflow as tf
 
 from agents.ddpg import DDPGAgent
+from agents.engines import build
+from agents.episode import TrainingDiverged
 from agents.graph_engine import GraphTrainer
-from agents.loop import TrainingDiverged
 from envs.tf_twins import TwinError
 from reproduce.config import resolve
-from reproduce.run import build
 
 MC, ARM = "MountainCarContinuous-v0", "RobotArm-v0"
 
@@ -103,7 +103,7 @@ def test_explore_is_ddpg_agents():
 # ------------------------------------------------------------------ the whole loop, replayed
 def replay_in_gym(env_id, cfg, seed, episodes):
     """Trace `episodes` graph episodes, then replay them with the gym engine's env and
-    agent (reproduce.run.build): the traced actions, and the traced minibatch indices."""
+    agent (agents.engines.build): the traced actions, and the traced minibatch indices."""
     trainer = GraphTrainer(env_id, cfg, seed=seed, episodes_per_call=episodes)
     env, ref = build(env_id, cfg, seed)
     for w_g, w_ref in zip(all_weights(trainer.agent), all_weights(ref)):

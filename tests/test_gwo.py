@@ -9,7 +9,6 @@ import pytest
 
 from optimizer.gwo import GWO, RandomSearch, gwo, random_search
 
-
 # ---------------------------------------------------------------- benchmarks
 # Mirjalili et al. 2014, Table 1 / Table 3 setup: 30 dimensions, 30 wolves,
 # 500 iterations, minimisation.

@@ -160,7 +160,7 @@ def test_make_env_applies_time_limit_and_options():
     assert steps == 7 and trunc and not term
     mc = envs.make_env("MountainCarContinuous-v0", 13)
     mc.reset(seed=0)
-    for k in range(13):
+    for _ in range(13):
         _, _, term, trunc, _ = mc.step([0.0])
     assert trunc and not term
 

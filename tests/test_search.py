@@ -29,13 +29,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from optimizer.backends import LocalPool
 from optimizer.gwo import GWO
 from optimizer.space import DEFAULT_SPACE_PATH, SearchSpace
 from reproduce.cli import main
 from reproduce.config import load_config_file, validate
-from reproduce.search import budget, parse_faults
-from reproduce.wolf import _apply_fault, base_config, wolf_config, wolf_seed
+from reproduce.search.backends import LocalPool
+from reproduce.search.driver import budget, parse_faults
+from reproduce.search.wolf import _apply_fault, base_config, wolf_config, wolf_seed
 
 ROOT = Path(__file__).resolve().parent.parent
 ENVS = ("RobotArm-v0", "MountainCarContinuous-v0")
@@ -408,7 +408,7 @@ def test_graph_search_cut_resumes_in_one_recycled_worker_to_the_same_result(
     second, resume with one worker whose process is replaced after every 2 wolves: the 3
     wolves it trains (2 in one process, 1 in the next), and best.toml, are those of the
     uninterrupted 2-worker search. The resume names no --engine: the stored one is used."""
-    import reproduce.search
+    import reproduce.search.driver
 
     out = tmp_path / "s"
     shutil.copytree(graph_reference, out)
@@ -422,7 +422,7 @@ def test_graph_search_cut_resumes_in_one_recycled_worker_to_the_same_result(
     opt.tell([float(table[(0, w)]["fitness"]) for w in range(3)])
     (out / "state.json").write_text(json.dumps(opt.state_dict()))
     (out / "best.toml").unlink()
-    monkeypatch.setattr(reproduce.search, "WORKER_MAX_TASKS", 2)
+    monkeypatch.setattr(reproduce.search.driver, "WORKER_MAX_TASKS", 2)
 
     assert graph_search(out, "--resume", "--workers", "1", engine=False) == 0
     assert without_wall(read_rows(out)) == without_wall(read_rows(graph_reference))
@@ -605,7 +605,7 @@ def test_budget_at_paper_scale_and_capped():
 
 
 def test_first_eta_uses_the_engines_documented_rate_then_the_measured_one():
-    from reproduce.search import DOC_RATES, DOC_WORKER_START_S, _Rate
+    from reproduce.search.driver import DOC_RATES, DOC_WORKER_START_S, _Rate
 
     graph, gym = _Rate(2, "graph", 25), _Rate(2, "gym", 25)
     for rate, name in ((graph, "graph"), (gym, "gym")):

@@ -37,9 +37,10 @@ import os
 import signal
 import sys
 from collections import deque
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any
 
 __all__ = ["Outcome", "LocalPool", "RayPool", "make_backend", "BACKENDS", "ray_working_dir_excludes"]
 

@@ -3,9 +3,9 @@
 This module's one job is evaluating a single wolf, the same way in every backend and
 worker process: the decoded hyperparameters are merged into a base config, capped by
 the search's budget and validated (:func:`wolf_config`); then :func:`evaluate_wolf`
-trains DDPG with the task's engine, built by ``reproduce.run.make_engine`` -- the code
+trains DDPG with the task's engine, built by ``agents.engines.make_engine`` -- the code
 of ``reproduce train --engine graph|gym`` -- and returns the fitness, the mean episode
-return over the whole training (SPEC section 4), and the seconds its set-up took
+return over the whole training (docs/REPRODUCTION.md section 4), and the seconds its set-up took
 (building the agent and, for the graph engine, compiling its XLA program).
 
 A training that raises, or whose losses turn NaN/inf (``TrainingDiverged``), or whose
@@ -30,7 +30,8 @@ from __future__ import annotations
 import math
 import os
 import time
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -61,8 +62,9 @@ def init_worker() -> None:
     """Once per worker process: apply THREAD_ENV defaults, load TF with 1+1 threads."""
     for key, value in THREAD_ENV.items():
         os.environ.setdefault(key, value)
-    import agents  # noqa: F401  (TF environment defaults)
     import tensorflow as tf
+
+    import agents  # noqa: F401  (TF environment defaults)
 
     tf.config.threading.set_intra_op_parallelism_threads(1)
     tf.config.threading.set_inter_op_parallelism_threads(1)
@@ -125,15 +127,14 @@ def _apply_fault(fault: str | None) -> None:
 
 def _poison_critic(engine) -> None:
     """The ``nan`` fault: every critic weight of the engine's agent becomes NaN."""
-    agent = engine.trainer.agent if engine.name == "graph" else engine.agent
-    for var in agent.critic.weights:
+    for var in engine.agent.critic.weights:
         var.assign(np.full(var.shape, np.nan, dtype=var.dtype))
 
 
 def evaluate_wolf(task: Mapping[str, Any]) -> dict:
     """Train DDPG for one wolf and return its fitness and the budget it used.
 
-    ``task``: ``env_id``, ``engine`` ("graph" or "gym", see ``reproduce.run.resolve_engine``),
+    ``task``: ``env_id``, ``engine`` ("graph" or "gym", see ``agents.engines.resolve_engine``),
     ``config`` (validated, from :func:`wolf_config`), ``seed``, optional ``fault`` (test
     hook). Returns a dict with ``status`` ("ok" or "failed: ..."), ``fitness`` (mean
     episode return, -inf when failed), ``episodes`` (completed), ``env_steps`` (total),
@@ -142,7 +143,7 @@ def evaluate_wolf(task: Mapping[str, Any]) -> dict:
     """
     import keras
 
-    from reproduce.run import make_engine
+    from agents.engines import make_engine
 
     started = time.perf_counter()
     cfg, seed, fault = task["config"], int(task["seed"]), task.get("fault")

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from reproduce.results import ALGORITHMS, ENVS, load_all_runs, load_search, published
-from reproduce.tables import _md_table, fmt, iqm, iqm_ci
+from reproduce.artefacts.results import ALGORITHMS, ENVS, load_all_runs, load_search, published
+from reproduce.artefacts.tables import _md_table, fmt, iqm, iqm_ci
 
 
 def verdict(better: tuple[float, float], worse: tuple[float, float]) -> str:

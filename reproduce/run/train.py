@@ -9,8 +9,9 @@ import time
 from collections import deque
 from pathlib import Path
 
+from agents.engines import make_engine, resolve_engine
 from reproduce.config import ConfigError, to_toml
-from reproduce.manifest import base_manifest, now, write_json_atomic
+from reproduce.run.manifest import base_manifest, now, write_json_atomic
 
 CSV_COLUMNS = ("episode", "return", "steps", "terminated", "running_avg_100",
                "critic_loss", "actor_loss", "wall_s")
@@ -32,98 +33,6 @@ def prepare_run_dir(out: Path, force: bool) -> None:
         for name in RUN_FILES:
             (out / name).unlink(missing_ok=True)
     out.mkdir(parents=True, exist_ok=True)
-
-
-def seed_everything(seed: int) -> None:
-    """Seed Python, NumPy and TensorFlow, and make TF ops deterministic."""
-    import keras
-    import tensorflow as tf
-
-    keras.utils.set_random_seed(int(seed))
-    tf.config.experimental.enable_op_determinism()
-
-
-def build(env_id: str, cfg: dict, seed: int, render_mode: str | None = None):
-    """Seeded env and DDPG agent for a validated config."""
-    import envs
-    from agents.ddpg import DDPGAgent
-
-    env = envs.make_env(env_id, cfg["time_steps"], render_mode=render_mode,
-                        env_options=cfg["env_options"])
-    env.action_space.seed(int(seed))
-    seed_everything(seed)
-    agent = DDPGAgent(env.observation_space.shape[0], env.action_space.shape[0],
-                      env.action_space.low, env.action_space.high, cfg, seed=seed)
-    return env, agent
-
-
-ENGINES = ("graph", "gym")
-
-
-def resolve_engine(env_id: str, engine: str | None) -> str:
-    """The engine a run uses: `graph` by default where a TF twin of the env exists, else
-    `gym`; `graph` for an env without a twin is a ConfigError."""
-    from envs.tf_twins import TWIN_ENV_IDS, has_twin
-
-    if engine is None:
-        return "graph" if has_twin(env_id) else "gym"
-    if engine not in ENGINES:
-        raise ConfigError(f"unknown engine {engine!r}; valid engines: {', '.join(ENGINES)}")
-    if engine == "graph" and not has_twin(env_id):
-        raise ConfigError(f"--engine graph needs a TF twin of the env; {env_id} has none "
-                          f"(twins: {', '.join(TWIN_ENV_IDS)}); use --engine gym")
-    return engine
-
-
-class GymEngine:
-    """The reference engine: agents.loop on the gymnasium env (any Box-action env id)."""
-
-    name = "gym"
-
-    def __init__(self, env_id: str, cfg: dict, seed: int):
-        self.env, self.agent = build(env_id, cfg, seed)
-        self.seed = seed
-
-    def compile(self) -> float:
-        return 0.0
-
-    def train(self, episodes: int):
-        from agents.loop import train
-
-        return train(self.env, self.agent, episodes, self.seed)
-
-    def save(self, directory) -> None:
-        self.agent.save(directory)
-
-    def close(self) -> None:
-        self.env.close()
-
-
-class GraphEngine:
-    """Whole episodes per XLA call on the env's TF twin (agents/graph_engine.py)."""
-
-    name = "graph"
-
-    def __init__(self, env_id: str, cfg: dict, seed: int):
-        from agents.graph_engine import GraphTrainer
-
-        self.trainer = GraphTrainer(env_id, cfg, seed)
-
-    def compile(self) -> float:
-        return self.trainer.compile()
-
-    def train(self, episodes: int):
-        return self.trainer.train(episodes)
-
-    def save(self, directory) -> None:
-        self.trainer.save(directory)
-
-    def close(self) -> None:
-        pass
-
-
-def make_engine(name: str, env_id: str, cfg: dict, seed: int):
-    return GraphEngine(env_id, cfg, seed) if name == "graph" else GymEngine(env_id, cfg, seed)
 
 
 def format_row(result, running_avg: float) -> list:

@@ -1,7 +1,7 @@
 """`reproduce bench`: env steps/s of three DDPG training paths, measured side by side in
 one process run on both paper envs with the `ddpg` and `ddpg-gwo-paper` presets:
 (a) the keras.io example's loop structure (agents/kerasio_loop.py, the baseline), (b) the
-gym engine and (c) the graph engine (reproduce.run.make_engine). Also the graph engine's
+gym engine and (c) the graph engine (agents.engines.make_engine). Also the graph engine's
 gradient step as GFLOP/s against NumPy float32 matmuls of the same run, and the engines
 with TF's default thread pools against one intra- and one inter-op thread (in
 subprocesses: TF fixes its pools when it starts). Writes bench.json and bench.md.
@@ -103,12 +103,12 @@ def summary(rates) -> dict:
 
 # -------------------------------------------------------------------- the three paths
 class KerasIOPath:
-    """(a): agents.kerasio_loop.KerasIOLoop; a round is a time box of steps."""
+    """(a): reproduce.bench.kerasio_loop.KerasIOLoop; a round is a time box of steps."""
 
     name = "kerasio"
 
     def __init__(self, env_id, cfg, seed, warmup_steps):
-        from agents.kerasio_loop import KerasIOLoop
+        from reproduce.bench.kerasio_loop import KerasIOLoop
 
         self.loop = KerasIOLoop(env_id, cfg, seed)
         self.warmup_steps = int(warmup_steps)
@@ -133,7 +133,7 @@ class GymPath:
     name = "gym"
 
     def __init__(self, env_id, cfg, seed, **_):
-        from reproduce.run import make_engine
+        from agents.engines import make_engine
 
         self.engine = make_engine("gym", env_id, cfg, seed)
 
@@ -167,7 +167,7 @@ class GraphPath:
     name = "graph"
 
     def __init__(self, env_id, cfg, seed, **_):
-        from reproduce.run import make_engine
+        from agents.engines import make_engine
 
         self.engine = make_engine("graph", env_id, cfg, seed)
         self.trainer = self.engine.trainer
@@ -344,7 +344,7 @@ def thread_env() -> dict:
 
 
 def machine_info() -> dict:
-    from reproduce.manifest import git_info, machine, versions
+    from reproduce.run.manifest import git_info, machine, versions
 
     info = machine()
     info.update({"cpu_model": cpu_model(), "cpu_count": os.cpu_count(),
@@ -355,9 +355,9 @@ def machine_info() -> dict:
 
 
 def _subprocess(args, env_updates: dict, timeout: float) -> dict:
-    """Run `python -m reproduce.bench ARGS --json FILE` with env changes; return its JSON
+    """Run `python -m reproduce.bench.bench ARGS --json FILE` with env changes; return its JSON
     or {"error": ...}."""
-    from reproduce.manifest import REPO_ROOT
+    from reproduce.run.manifest import REPO_ROOT
 
     env = dict(os.environ)
     env.update(env_updates)
@@ -365,7 +365,7 @@ def _subprocess(args, env_updates: dict, timeout: float) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "out.json"
         try:
-            done = subprocess.run([sys.executable, "-m", "reproduce.bench", *args, "--json", str(path)],
+            done = subprocess.run([sys.executable, "-m", "reproduce.bench.bench", *args, "--json", str(path)],
                                   cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=timeout)
         except subprocess.TimeoutExpired:
             return {"error": f"timed out after {timeout:.0f} s"}
@@ -432,10 +432,10 @@ def run_bench(envs=ENVS, presets=PRESETS, engines=ENGINES, seconds: float = 3.0,
     first only) or "none"; `threads`: run the thread comparison (`thread_configs` x
     `thread_engines`); `sets`: config overrides for every run (for tests; the report
     records them)."""
-    import agents  # noqa: F401  (TF environment defaults)
     import tensorflow as tf
 
-    from reproduce.manifest import now
+    import agents  # noqa: F401  (TF environment defaults)
+    from reproduce.run.manifest import now
 
     tf.get_logger().setLevel("ERROR")
     started = time.perf_counter()
@@ -547,7 +547,7 @@ def format_table(result: dict) -> str:
 
 def write_outputs(result: dict, out) -> tuple[Path, Path]:
     """Write bench.json and bench.md into `out` (replacing earlier ones); return their paths."""
-    from reproduce.manifest import write_json_atomic
+    from reproduce.run.manifest import write_json_atomic
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -564,7 +564,7 @@ def _log(message: str) -> None:
 def bench_command(args, argv) -> int:
     """`python -m reproduce bench`: run, print the table, write bench.json and bench.md."""
     from reproduce.config import ConfigError
-    from reproduce.manifest import command_line
+    from reproduce.run.manifest import command_line
 
     settings = dict(QUICK if args.quick else DEFAULTS)
     if args.seconds is not None:
@@ -587,9 +587,9 @@ def bench_command(args, argv) -> int:
 
 
 def main(argv=None) -> int:
-    """`python -m reproduce.bench`: the bench for chosen envs, presets and engines (also
+    """`python -m reproduce.bench.bench`: the bench for chosen envs, presets and engines (also
     the worker of the thread comparison: `--worker` runs one config, no extras)."""
-    parser = argparse.ArgumentParser(prog="python -m reproduce.bench", description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m reproduce.bench.bench", description=__doc__.split("\n\n")[0])
     parser.add_argument("--env", action="append", choices=ENVS, help="env id (repeatable; default both)")
     parser.add_argument("--preset", action="append", choices=PRESETS, help="preset (repeatable; default both)")
     parser.add_argument("--engine", action="append", choices=ENGINES, help="engine (repeatable; default all)")
@@ -607,8 +607,9 @@ def main(argv=None) -> int:
         result = {"numpy_matmul_gflop_s": round(numpy_matmul_gflops(), 1),
                   "numpy_layer_gflop_s": round(numpy_layer_gflops(), 1), "thread_env": thread_env()}
     elif args.worker:
-        import agents  # noqa: F401
         import tensorflow as tf
+
+        import agents  # noqa: F401
 
         tf.get_logger().setLevel("ERROR")
         run = measure_config(args.env[0], args.preset[0], tuple(args.engine or ENGINES), args.seconds,

@@ -24,9 +24,9 @@ from __future__ import annotations
 import math
 import time
 
+import keras
 import numpy as np
 import tensorflow as tf
-import keras
 
 from agents.networks import build_actor, build_critic
 from agents.noise import OUNoise
@@ -172,7 +172,7 @@ class KerasIOLoop:
                 self.episodes_done += 1
                 finished += 1
         wall = time.perf_counter() - start
-        mean = np.asarray(tf.reduce_mean(tf.stack([tf.stack(l) for l in losses]), axis=0)) \
+        mean = np.asarray(tf.reduce_mean(tf.stack([tf.stack(pair) for pair in losses]), axis=0)) \
             if losses else np.full(2, math.nan)
         return {"steps": steps, "wall_s": wall, "episodes": finished,
                 "critic_loss": float(mean[0]), "actor_loss": float(mean[1])}

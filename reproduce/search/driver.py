@@ -2,7 +2,7 @@
 
 This module's one job is driving a search: it checks the arguments, asks the optimizer
 (``optimizer.gwo``) for a pack of positions, decodes them (``optimizer.space``), has a
-backend (``optimizer.backends``) evaluate each wolf with ``reproduce.wolf.evaluate_wolf``
+backend (``reproduce.search.backends``) evaluate each wolf with ``reproduce.search.wolf.evaluate_wolf``
 on the search's engine (``--engine graph|gym``, resolved per env as for ``reproduce
 train``) and records everything in SEARCH_DIR:
 
@@ -24,7 +24,7 @@ worker processes being recycled (every :data:`WORKER_MAX_TASKS` wolves, to bound
 memory each GraphTrainer's compiled program leaves behind in its process).
 
 Test hook: ``REPRODUCE_SEARCH_FAULTS="ITER:WOLF=KIND,..."`` (KIND one of raise, nan,
-die, die-once) injects faults into those wolves; see ``reproduce.wolf``.
+die, die-once) injects faults into those wolves; see ``reproduce.search.wolf``.
 """
 
 from __future__ import annotations
@@ -42,15 +42,13 @@ from typing import Any
 
 import numpy as np
 
-from optimizer.backends import make_backend, ray_working_dir_excludes
+from agents.engines import ENGINES, resolve_engine
 from optimizer.gwo import GWO, RandomSearch
 from reproduce import argtypes
 from reproduce.config import SCHEMA, ConfigError, to_toml
-from reproduce.manifest import (REPO_ROOT, base_manifest, command_line, now, write_json_atomic,
-                                write_text_atomic)
-from reproduce.run import ENGINES, resolve_engine
-from reproduce.wolf import (FAULTS, THREAD_ENV, WORST_FITNESS, base_config, evaluate_wolf,
-                            wolf_config, wolf_seed)
+from reproduce.run.manifest import REPO_ROOT, base_manifest, command_line, now, write_json_atomic, write_text_atomic
+from reproduce.search.backends import make_backend, ray_working_dir_excludes
+from reproduce.search.wolf import FAULTS, THREAD_ENV, WORST_FITNESS, base_config, evaluate_wolf, wolf_config, wolf_seed
 
 WOLVES_CSV, STATE_JSON, BEST_TOML, SEARCH_JSON = ("wolves.csv", "state.json", "best.toml",
                                                   "search.json")
@@ -481,7 +479,7 @@ def run_search(args, argv) -> int:
         worker_env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(p for p in paths if p))
     try:
         backend = make_backend(args.backend, args.workers, args.address, worker_env,
-                               initializer="reproduce.wolf:init_worker", working_dir=REPO_ROOT,
+                               initializer="reproduce.search.wolf:init_worker", working_dir=REPO_ROOT,
                                excludes=ray_working_dir_excludes(REPO_ROOT, [out]),
                                max_tasks_per_worker=WORKER_MAX_TASKS)
     except ValueError as exc:

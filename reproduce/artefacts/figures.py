@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reproduce.results import ENVS, ResultsError, load_all_runs, load_search, published
+from reproduce.artefacts.results import ENVS, ResultsError, load_all_runs, load_search, published
 
 # figure number -> (env, preset) as in the paper: DDPG and DDPG-GWO on each env
 PAPER_FIGURES = {

@@ -49,8 +49,8 @@ def save_gif(frames, path, fps: int = 25) -> None:
 
 def _evaluate_graph(manifest: dict, cfg: dict, weights: Path, episodes: int, base: int) -> list[dict]:
     """Noiseless episodes on the env's TF twin, all in one compiled call."""
+    from agents.engines import resolve_engine
     from agents.graph_engine import GraphTrainer
-    from reproduce.run import resolve_engine
 
     resolve_engine(manifest["env_id"], "graph")  # a one-line error where there is no twin
     trainer = GraphTrainer(manifest["env_id"], cfg, base)
@@ -66,7 +66,7 @@ def evaluate_run(run_dir, episodes: int = 10, render: bool = False, seed: int | 
     `engine` "gym" (the default: gymnasium's seeded resets, the envs' definition) or
     "graph" (the TF twin: other start states for the same seeds, no rendering).
     `render` shows a window; `gif` writes the episodes (every `gif_every`-th frame) to a GIF."""
-    from reproduce.run import build
+    from agents.engines import build
 
     run_dir = Path(run_dir)
     manifest, cfg = load_run(run_dir)

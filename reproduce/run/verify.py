@@ -8,7 +8,7 @@ import tempfile
 from pathlib import Path
 
 from reproduce.config import ConfigError
-from reproduce.evaluate import load_run
+from reproduce.run.evaluate import load_run
 
 IGNORED = ("wall_s",)  # the only column allowed to differ between two runs
 
@@ -23,7 +23,7 @@ def _rows(path: Path) -> list[dict]:
 def verify_run(run_dir, episodes: int = 3) -> tuple[bool, str]:
     """(True, summary) if the first `episodes` re-executed rows equal the stored ones, else
     (False, the first difference)."""
-    from reproduce.run import train_run
+    from reproduce.run.train import train_run
 
     run_dir = Path(run_dir)
     manifest, cfg = load_run(run_dir)

@@ -8,8 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reproduce.results import (ALGORITHMS, ENVS, RunSet, load_all_runs, load_search,
-                               published)
+from reproduce.artefacts.results import ALGORITHMS, ENVS, RunSet, load_all_runs, load_search, published
 
 TABLE4_ROWS = ("episodes", "time_steps", "exploration", "critic_lr", "actor_lr", "gamma",
                "memory_size", "tau", "critic_layers", "actor_layers", "batch_size",

@@ -1,0 +1,115 @@
+"""The two training engines behind one interface, and how a run picks and builds one.
+
+* ``gym``: the reference loop (agents/loop.py) on the gymnasium env; any Box-action env.
+* ``graph``: whole episodes per XLA call on the env's TF twin (agents/graph_engine.py).
+
+An engine has ``name``, ``agent`` (its DDPGAgent), ``compile()`` (seconds of set-up
+before the first episode), ``train(episodes)`` (yields agents.episode.EpisodeResult),
+``save(directory)`` and ``close()``. Callers (training runs, search wolves, benchmarks,
+evaluation) build engines here and never reach into an engine's internals.
+"""
+
+from __future__ import annotations
+
+ENGINES = ("graph", "gym")
+
+
+class EngineError(ValueError):
+    """An engine that does not exist, or cannot run this env (no TF twin)."""
+
+
+def resolve_engine(env_id: str, engine: str | None) -> str:
+    """The engine a run uses: `graph` by default where a TF twin of the env exists, else
+    `gym`; `graph` for an env without a twin is an EngineError."""
+    from envs.tf_twins import TWIN_ENV_IDS, has_twin
+
+    if engine is None:
+        return "graph" if has_twin(env_id) else "gym"
+    if engine not in ENGINES:
+        raise EngineError(f"unknown engine {engine!r}; valid engines: {', '.join(ENGINES)}")
+    if engine == "graph" and not has_twin(env_id):
+        raise EngineError(f"--engine graph needs a TF twin of the env; {env_id} has none "
+                          f"(twins: {', '.join(TWIN_ENV_IDS)}); use --engine gym")
+    return engine
+
+
+def seed_everything(seed: int) -> None:
+    """Seed Python, NumPy and TensorFlow (Keras' global seed: the initial weights), and
+    make TF ops deterministic. Both engines seed through this one function."""
+    import keras
+    import tensorflow as tf
+
+    keras.utils.set_random_seed(int(seed))
+    tf.config.experimental.enable_op_determinism()
+
+
+def build(env_id: str, cfg: dict, seed: int, render_mode: str | None = None):
+    """Seeded gymnasium env and DDPG agent for a validated config."""
+    import envs
+    from agents.ddpg import DDPGAgent
+
+    env = envs.make_env(env_id, cfg["time_steps"], render_mode=render_mode,
+                        env_options=cfg["env_options"])
+    env.action_space.seed(int(seed))
+    seed_everything(seed)
+    agent = DDPGAgent(env.observation_space.shape[0], env.action_space.shape[0],
+                      env.action_space.low, env.action_space.high, cfg, seed=seed)
+    return env, agent
+
+
+class GymEngine:
+    """The reference engine: agents.loop on the gymnasium env (any Box-action env id)."""
+
+    name = "gym"
+
+    def __init__(self, env_id: str, cfg: dict, seed: int):
+        self.env, self.agent = build(env_id, cfg, seed)
+        self.seed = seed
+
+    def compile(self) -> float:
+        return 0.0
+
+    def train(self, episodes: int):
+        from agents.loop import train
+
+        return train(self.env, self.agent, episodes, self.seed)
+
+    def save(self, directory) -> None:
+        self.agent.save(directory)
+
+    def close(self) -> None:
+        self.env.close()
+
+
+class GraphEngine:
+    """Whole episodes per XLA call on the env's TF twin (agents/graph_engine.py)."""
+
+    name = "graph"
+
+    def __init__(self, env_id: str, cfg: dict, seed: int):
+        from agents.graph_engine import GraphTrainer
+
+        self.trainer = GraphTrainer(env_id, cfg, seed)
+
+    @property
+    def agent(self):
+        return self.trainer.agent
+
+    def compile(self) -> float:
+        return self.trainer.compile()
+
+    def train(self, episodes: int):
+        return self.trainer.train(episodes)
+
+    def save(self, directory) -> None:
+        self.trainer.save(directory)
+
+    def close(self) -> None:
+        pass
+
+
+def make_engine(name: str, env_id: str, cfg: dict, seed: int):
+    """A built engine `name` ("graph" or "gym") for a validated config and seed."""
+    if name not in ENGINES:
+        raise EngineError(f"unknown engine {name!r}; valid engines: {', '.join(ENGINES)}")
+    return GraphEngine(env_id, cfg, seed) if name == "graph" else GymEngine(env_id, cfg, seed)

@@ -1,0 +1,1 @@
+"""Speed measurements: the engines side by side, and the keras.io-style baseline loop."""
