@@ -54,9 +54,14 @@ def build_parser() -> Parser:
 
     ev = sub.add_parser("evaluate", help="run a trained actor without noise, write eval.csv")
     ev.add_argument("run_dir", metavar="RUN_DIR")
-    ev.add_argument("--episodes", type=int, default=10, metavar="N", help="episodes (default 10)")
+    ev.add_argument("--episodes", type=int, default=None, metavar="N",
+                    help="episodes (default: the protocol's 30)")
     ev.add_argument("--seed", type=argtypes.seed, default=None, metavar="S",
-                    help="first episode's env seed (default: the run's seed + 10000)")
+                    help="first episode's env seed (default: the protocol's fixed seed of the env)")
+    ev.add_argument("--time-steps", type=int, default=None, metavar="T",
+                    help="steps per episode (default: the protocol's 500, whatever the run trained with)")
+    ev.add_argument("--out", metavar="PATH", default=None,
+                    help="where to write the CSV (default RUN_DIR/eval.csv; its .json beside it)")
     ev.add_argument("--render", action="store_true", help="show the episodes in a window")
     ev.add_argument("--force", action="store_true", help="replace an existing eval.csv")
     ev.add_argument("--quiet", action="store_true", help="print only the summary")
@@ -128,11 +133,15 @@ def cmd_evaluate(args, argv) -> int:
     from reproduce.run.evaluate import evaluate_run
 
     rows = evaluate_run(args.run_dir, episodes=args.episodes, render=args.render, seed=args.seed,
-                        force=args.force, quiet=args.quiet, gif=args.gif, engine=args.engine)
+                        force=args.force, quiet=args.quiet, gif=args.gif, engine=args.engine,
+                        time_steps=args.time_steps, out=args.out)
     returns = [r["return"] for r in rows]
     mean = sum(returns) / len(returns)
+    success = [int(r["success"]) for r in rows if r["success"] != ""]
+    rate = f", success {sum(success)}/{len(success)}" if success else ""
+    out = args.out or f"{args.run_dir}/eval.csv"
     print(f"{len(rows)} evaluation episodes: mean return {mean:.3f}, min {min(returns):.3f}, "
-          f"max {max(returns):.3f} -> {args.run_dir}/eval.csv")
+          f"max {max(returns):.3f}{rate} -> {out}")
     return 0
 
 
