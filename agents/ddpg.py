@@ -14,7 +14,7 @@ import tensorflow as tf
 
 from agents.memory import ReplayMemory
 from agents.networks import build_actor, build_critic
-from agents.noise import OUNoise
+from agents.noise import Exploration
 
 
 def critic_targets(reward, terminated, next_q, gamma):
@@ -46,11 +46,11 @@ class DDPGAgent:
         self.gamma = float(cfg["gamma"])
         self.tau = float(cfg["tau"])
         self.batch_size = int(cfg["batch_size"])
-        self.epsilon = float(cfg["exploration"])
+        self.exploration = Exploration(act_dim, self.low, self.high, cfg["exploration"],
+                                       cfg["noise_std"], cfg["ou_theta"], cfg["ou_dt"])
 
         noise_seq, explore_seq, sample_seq = np.random.SeedSequence(seed).spawn(3)
-        self.noise = OUNoise(act_dim, cfg["noise_std"], cfg["ou_theta"], cfg["ou_dt"],
-                             rng=np.random.default_rng(noise_seq))
+        self.noise = self.exploration.noise(np.random.default_rng(noise_seq))
         self.explore_rng = np.random.default_rng(explore_seq)
         self.sample_rng = np.random.default_rng(sample_seq)
         self.memory = ReplayMemory(cfg["memory_size"], obs_dim, act_dim)
@@ -130,12 +130,9 @@ class DDPGAgent:
         self.noise.reset()
 
     def explore(self, mu: np.ndarray) -> np.ndarray:
-        """Exploratory action: mu + OU noise; with probability epsilon a uniform random
-        action instead; clipped to the action bounds. The noise advances every step."""
-        action = mu + self.noise.sample()
-        if self.explore_rng.random() < self.epsilon:
-            action = self.explore_rng.uniform(self.low, self.high)
-        return np.clip(action, self.low, self.high).astype(np.float32)
+        """Exploratory action (agents.noise.Exploration.action): mu + OU noise; with
+        probability epsilon a uniform random action instead; clipped to the bounds."""
+        return self.exploration.action(mu, self.noise, self.explore_rng)
 
     def remember(self, obs, action, reward, next_obs, terminated) -> None:
         self.memory.store(obs, action, reward, next_obs, terminated)

@@ -55,8 +55,10 @@ EVAL_KEY = 0x6576616C  # evaluation resets: key (EVAL_KEY, seed + k), whatever t
 class GraphTrainer:
     """DDPG on the TF twin of `env_id`, trained by whole-episode graph calls.
 
-    `cfg` is a validated run config (reproduce.config). `seed` seeds Keras/TF (initial
-    weights, as agents.engines.build does) and the engine's stateless random streams.
+    `cfg` is a validated run config (reproduce.config). It builds the DDPGAgent, seeded as
+    agents.engines.build seeds it; every DDPG setting (batch size, memory size,
+    exploration) is then read from that agent. `seed` also keys the engine's stateless
+    random streams.
     """
 
     def __init__(self, env_id: str, cfg: dict, seed: int = 0, episodes_per_call: int = 4):
@@ -71,16 +73,13 @@ class GraphTrainer:
         self.episodes_per_call = int(episodes_per_call)
         self.twin = twin = make_twin(env_id, cfg["time_steps"], cfg["env_options"])
         seed_everything(self.seed)
-        self.agent = DDPGAgent(twin.obs_dim, twin.act_dim, twin.low, twin.high, cfg, seed=self.seed)
+        self.agent = agent = DDPGAgent(twin.obs_dim, twin.act_dim, twin.low, twin.high, cfg,
+                                       seed=self.seed)
 
         self.obs_dim, self.act_dim = twin.obs_dim, twin.act_dim
-        self.time_steps = int(cfg["time_steps"])
-        self.capacity = int(cfg["memory_size"])
-        self.batch_size = int(cfg["batch_size"])
-        self.epsilon = float(cfg["exploration"])
-        self.sigma = float(cfg["noise_std"])
-        self.theta = float(cfg["ou_theta"])
-        self.dt = float(cfg["ou_dt"])
+        self.time_steps = twin.time_steps
+        self.capacity = agent.memory.capacity
+        self.batch_size = agent.batch_size
         # a memory row: obs | action | reward | next_obs | terminated
         o, a = self.obs_dim, self.act_dim
         self._cols = {"obs": (0, o), "action": (o, o + a), "reward": (o + a, o + a + 1),
@@ -91,26 +90,15 @@ class GraphTrainer:
         self.count = tf.Variable(tf.constant(0, tf.int64), trainable=False, name="transitions_stored")
         keys = np.random.SeedSequence([self.seed, 0x67726170]).generate_state(len(_STREAMS))
         self._keys = {name: tf.constant(int(k), tf.int64) for name, k in zip(_STREAMS, keys)}
-        self._low = tf.constant(twin.low)
-        self._high = tf.constant(twin.high)
         self.episode = 0  # episodes finished (the next episode's index)
-        self._run_fn = tf.function(lambda n, e0: self._run_graph(n, e0, trace=False), jit_compile=True)
+        self._run_fn = tf.function(lambda n, e0: self._run_graph(n, e0, _NoRecord()), jit_compile=True)
         self._trace_fn = None
         self._eval_fn = None
         self._update_fn = None
 
-    # -- graph pieces ------------------------------------------------------------------------
+    # -- the algorithm, in graph form --------------------------------------------------------
     def _seed(self, stream: str, counter):
         return tf.stack([self._keys[stream], tf.cast(counter, tf.int64)])
-
-    def explore(self, mu, x, gauss, u, uniform):
-        """Exploratory action from mu(s) and the OU state x, given the step's draws:
-        gauss ~ N(0, 1) [act_dim], u ~ U[0, 1), uniform ~ U[0, 1) [act_dim].
-        Returns (action, new x): as DDPGAgent.explore, the noise advances every step, and
-        with probability epsilon the action is a uniform random one instead."""
-        x = x + self.theta * (0.0 - x) * self.dt + self.sigma * math.sqrt(self.dt) * gauss
-        action = tf.where(u < self.epsilon, self._low + (self._high - self._low) * uniform, mu + x)
-        return tf.clip_by_value(action, self._low, self._high), x
 
     def _update_rows(self, rows):
         """One DDPGAgent.update_graph_step on memory rows [batch, width]."""
@@ -120,47 +108,45 @@ class GraphTrainer:
                                                     part["next_obs"], part["terminated"])
         return tf.cast(closs, F64), tf.cast(aloss, F64)
 
-    def _run_graph(self, n, e0, trace: bool):
-        """Run episodes e0 .. e0 + n - 1 (n <= episodes_per_call); see run_episodes."""
-        twin, k_max, T = self.twin, self.episodes_per_call, self.time_steps
-        cap, batch = self.capacity, self.batch_size
-        rows_max = k_max * T
+    def _step(self, c: dict) -> tuple[dict, dict]:
+        """One training step, as agents/loop.py: act and explore, step the twin, store the
+        transition, then one gradient step on a uniform minibatch once the memory holds
+        one. Returns the new carry and the step's values (for a recorder)."""
+        c = dict(c)
+        count, obs = c["count"], c["obs"]
+        mu = self.agent.policy(obs[None, :])[0]
+        gauss = tf.random.stateless_normal([self.act_dim], seed=self._seed("noise", count), alg="philox")
+        draws = tf.random.stateless_uniform([1 + self.act_dim], seed=self._seed("explore", count), alg="philox")
+        action, c["x"] = self.agent.exploration.action_graph(mu, c["x"], gauss, draws[0], draws[1:])
+        state, next_obs, reward, terminated, truncated = self.twin.step(c["state"], action)
+        row = tf.concat([obs, action, tf.cast(reward, tf.float32)[None], next_obs,
+                         tf.cast(terminated, tf.float32)[None]], 0)
+        slot = tf.cast(count % self.capacity, tf.int32)
+        c["mem"] = tf.tensor_scatter_nd_update(c["mem"], [[slot]], row[None, :])
+        count = count + 1
+        stored = tf.cast(tf.minimum(count, self.capacity), tf.int32)
+        idx = tf.random.stateless_uniform([self.batch_size], seed=self._seed("sample", count), minval=0,
+                                          maxval=stored, dtype=tf.int32, alg="philox")
+        ready = count >= self.batch_size
+        closs, aloss = tf.cond(ready, lambda: self._update_rows(tf.gather(c["mem"], idx)),
+                               lambda: (tf.constant(0.0, F64), tf.constant(0.0, F64)))
+        c.update(state=state, obs=next_obs, count=count, ret=c["ret"] + reward,
+                 steps=c["steps"] + 1, closs=c["closs"] + closs, aloss=c["aloss"] + aloss,
+                 updates=c["updates"] + tf.cast(ready, tf.int32), terminated=terminated,
+                 done=terminated | truncated)
+        record = {"obs": obs, "mu": mu, "action": action, "reward": reward, "next_obs": next_obs,
+                  "terminated": terminated, "truncated": truncated,
+                  "batch_idx": tf.where(ready, idx, -tf.ones_like(idx))}
+        return c, record
+
+    def _run_graph(self, n, e0, recorder):
+        """Run episodes e0 .. e0 + n - 1 (n <= episodes_per_call); see run_episodes.
+        `recorder` (_NoRecord, or _Trace for tests) sees every step and episode start."""
+        twin, k_max = self.twin, self.episodes_per_call
 
         def step(carry):
-            c = dict(carry)
-            count = c["count"]
-            obs = c["obs"]
-            mu = self.agent.policy(obs[None, :])[0]
-            gauss = tf.random.stateless_normal([self.act_dim], seed=self._seed("noise", count), alg="philox")
-            draws = tf.random.stateless_uniform([1 + self.act_dim], seed=self._seed("explore", count), alg="philox")
-            action, c["x"] = self.explore(mu, c["x"], gauss, draws[0], draws[1:])
-            state, next_obs, reward, terminated, truncated = twin.step(c["state"], action)
-            row = tf.concat([obs, action, tf.cast(reward, tf.float32)[None], next_obs,
-                             tf.cast(terminated, tf.float32)[None]], 0)
-            slot = tf.cast(count % cap, tf.int32)
-            c["mem"] = tf.tensor_scatter_nd_update(c["mem"], [[slot]], row[None, :])
-            count = count + 1
-            stored = tf.cast(tf.minimum(count, cap), tf.int32)
-            idx = tf.random.stateless_uniform([batch], seed=self._seed("sample", count), minval=0,
-                                              maxval=stored, dtype=tf.int32, alg="philox")
-            ready = count >= batch
-            closs, aloss = tf.cond(ready, lambda: self._update_rows(tf.gather(c["mem"], idx)),
-                                   lambda: (tf.constant(0.0, F64), tf.constant(0.0, F64)))
-            if trace:
-                r = [[c["row"]]]
-                tr = dict(c["trace"])
-                for key, value in (("obs", obs), ("mu", mu), ("action", action), ("reward", reward),
-                                   ("next_obs", next_obs), ("terminated", terminated),
-                                   ("truncated", truncated),
-                                   ("batch_idx", tf.where(ready, idx, -tf.ones_like(idx)))):
-                    tr[key] = tf.tensor_scatter_nd_update(tr[key], r, value[None])
-                c["trace"] = tr
-                c["row"] = c["row"] + 1
-            c.update(state=state, obs=next_obs, count=count, ret=c["ret"] + reward,
-                     steps=c["steps"] + 1, closs=c["closs"] + closs, aloss=c["aloss"] + aloss,
-                     updates=c["updates"] + tf.cast(ready, tf.int32), terminated=terminated,
-                     done=terminated | truncated)
-            return (c,)
+            c, record = self._step(carry)
+            return (recorder.step(c, record),)
 
         def episode(carry):
             c = dict(carry)
@@ -171,47 +157,25 @@ class GraphTrainer:
                      "ret": tf.constant(0.0, F64), "steps": tf.constant(0), "closs": tf.constant(0.0, F64),
                      "aloss": tf.constant(0.0, F64), "updates": tf.constant(0),
                      "terminated": tf.constant(False), "done": tf.constant(False)}
-            if trace:
-                inner["trace"], inner["row"] = c["trace"], c["row"]
-                starts = dict(c["starts"])
-                for key, value in state.items():
-                    starts[key] = tf.tensor_scatter_nd_update(starts[key], [[e]], value[None])
-                c["starts"] = starts
+            c, inner = recorder.episode_start(c, inner, e, state)
             (out,) = tf.while_loop(lambda s: tf.logical_not(s["done"]), step, (inner,),
-                                   maximum_iterations=T)
+                                   maximum_iterations=self.time_steps)
             at = [[e]]
             stats = dict(c["stats"])
             for key in ("ret", "steps", "terminated", "closs", "aloss", "updates"):
                 stats[key] = tf.tensor_scatter_nd_update(stats[key], at, out[key][None])
             c.update(e=e + 1, mem=out["mem"], count=out["count"], stats=stats)
-            if trace:
-                c["trace"], c["row"] = out["trace"], out["row"]
-            return (c,)
+            return (recorder.episode_end(c, out),)
 
         stats = {"ret": tf.zeros([k_max], F64), "steps": tf.zeros([k_max], tf.int32),
                  "terminated": tf.zeros([k_max], tf.bool), "closs": tf.zeros([k_max], F64),
                  "aloss": tf.zeros([k_max], F64), "updates": tf.zeros([k_max], tf.int32)}
-        carry = {"e": tf.constant(0), "mem": self.memory.read_value(), "count": self.count.read_value(),
-                 "stats": stats}
-        if trace:
-            o, a = self.obs_dim, self.act_dim
-            carry["row"] = tf.constant(0)
-            carry["trace"] = {
-                "obs": tf.zeros([rows_max, o]), "mu": tf.zeros([rows_max, a]), "action": tf.zeros([rows_max, a]),
-                "reward": tf.zeros([rows_max], F64), "next_obs": tf.zeros([rows_max, o]),
-                "terminated": tf.zeros([rows_max], tf.bool), "truncated": tf.zeros([rows_max], tf.bool),
-                "batch_idx": tf.zeros([rows_max, batch], tf.int32)}
-            proto = twin.reset(self._seed("reset", 0))
-            carry["starts"] = {k: tf.zeros([k_max] + v.shape.as_list(), v.dtype) for k, v in proto.items()}
+        carry = recorder.init(self, {"e": tf.constant(0), "mem": self.memory.read_value(),
+                                     "count": self.count.read_value(), "stats": stats})
         (out,) = tf.while_loop(lambda c: c["e"] < n, episode, (carry,), maximum_iterations=k_max)
         self.memory.assign(out["mem"])
         self.count.assign(out["count"])
-        result = dict(out["stats"])
-        if trace:
-            result["trace"] = out["trace"]
-            result["rows"] = out["row"]
-            result["starts"] = out["starts"]
-        return result
+        return recorder.result(out, dict(out["stats"]))
 
     # -- Python API ---------------------------------------------------------------------------
     def compile(self) -> float:
@@ -224,7 +188,7 @@ class GraphTrainer:
         e0 = tf.constant(self.episode, tf.int64)
         if trace:
             if self._trace_fn is None:
-                self._trace_fn = tf.function(lambda n, e0: self._run_graph(n, e0, trace=True),
+                self._trace_fn = tf.function(lambda n, e0: self._run_graph(n, e0, _Trace()),
                                              jit_compile=True)
             return self._trace_fn(tf.constant(n), e0)
         return self._run_fn(tf.constant(n), e0)
@@ -349,3 +313,66 @@ class GraphTrainer:
     def save(self, directory) -> None:
         """Write actor.weights.h5 and critic.weights.h5, as DDPGAgent.save."""
         self.agent.save(Path(directory))
+
+
+class _NoRecord:
+    """The training call's recorder: records nothing (the step values it is handed are
+    unused, and XLA drops them)."""
+
+    def init(self, trainer, carry: dict) -> dict:
+        return carry
+
+    def episode_start(self, c: dict, inner: dict, e, state) -> tuple[dict, dict]:
+        return c, inner
+
+    def step(self, c: dict, record: dict) -> dict:
+        return c
+
+    def episode_end(self, c: dict, out: dict) -> dict:
+        return c
+
+    def result(self, out: dict, result: dict) -> dict:
+        return result
+
+
+class _Trace(_NoRecord):
+    """The test variant's recorder (GraphTrainer.trace_episodes): every step's values in
+    row order, and each episode's start state, carried through the loops as tensors."""
+
+    def init(self, trainer, carry: dict) -> dict:
+        rows_max = trainer.episodes_per_call * trainer.time_steps
+        o, a, batch = trainer.obs_dim, trainer.act_dim, trainer.batch_size
+        carry["row"] = tf.constant(0)
+        carry["trace"] = {
+            "obs": tf.zeros([rows_max, o]), "mu": tf.zeros([rows_max, a]), "action": tf.zeros([rows_max, a]),
+            "reward": tf.zeros([rows_max], F64), "next_obs": tf.zeros([rows_max, o]),
+            "terminated": tf.zeros([rows_max], tf.bool), "truncated": tf.zeros([rows_max], tf.bool),
+            "batch_idx": tf.zeros([rows_max, batch], tf.int32)}
+        proto = trainer.twin.reset(trainer._seed("reset", 0))
+        carry["starts"] = {k: tf.zeros([trainer.episodes_per_call] + v.shape.as_list(), v.dtype)
+                           for k, v in proto.items()}
+        return carry
+
+    def episode_start(self, c, inner, e, state):
+        c = dict(c)
+        starts = dict(c["starts"])
+        for key, value in state.items():
+            starts[key] = tf.tensor_scatter_nd_update(starts[key], [[e]], value[None])
+        c["starts"] = starts
+        inner = dict(inner, trace=c["trace"], row=c["row"])
+        return c, inner
+
+    def step(self, c, record):
+        at = [[c["row"]]]
+        c["trace"] = {key: tf.tensor_scatter_nd_update(buf, at, record[key][None])
+                      for key, buf in c["trace"].items()}
+        c["row"] = c["row"] + 1
+        return c
+
+    def episode_end(self, c, out):
+        c["trace"], c["row"] = out["trace"], out["row"]
+        return c
+
+    def result(self, out, result):
+        result.update(trace=out["trace"], rows=out["row"], starts=out["starts"])
+        return result

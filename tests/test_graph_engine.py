@@ -88,7 +88,7 @@ def test_explore_is_ddpg_agents():
     agent.noise.rng = agent.explore_rng = draws
     agent.begin_episode()
     x = tf.zeros([2])
-    explore = tf.function(trainer.explore, jit_compile=True)
+    explore = tf.function(agent.exploration.action_graph, jit_compile=True)
     for i in range(40):
         draws.i = i
         mu = rng.uniform(-1.2, 1.2, 2).astype(np.float32)
