@@ -4,6 +4,7 @@ run's `time_steps` as its TimeLimit."""
 from __future__ import annotations
 
 import difflib
+import inspect
 
 import gymnasium as gym
 from gymnasium import spaces
@@ -29,6 +30,31 @@ def check_env_id(env_id: str) -> None:
     )
 
 
+def _option_names(env_id: str) -> tuple[str, ...] | None:
+    """The keyword options of the env's constructor, or None if it takes any (**kwargs)."""
+    try:
+        creator = gym.envs.registration.load_env_creator(gym.spec(env_id).entry_point)
+        params = inspect.signature(creator).parameters.values()
+    except (gym.error.Error, ImportError, AttributeError, TypeError, ValueError):
+        return None
+    if any(p.kind is p.VAR_KEYWORD for p in params):
+        return None
+    return tuple(p.name for p in params if p.name != "render_mode"
+                 and p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY))
+
+
+def unknown_options(env_id: str, env_options: dict) -> list[str]:
+    """The keys of `env_options` that `env_id`'s constructor does not take (e.g. scale_obs,
+    which only RobotArm-v0 has)."""
+    names = _option_names(env_id)
+    return [] if names is None else [k for k in env_options if k not in names]
+
+
+def _valid_options(env_id: str) -> str:
+    names = _option_names(env_id)
+    return f"its options are {', '.join(names)}" if names else "it takes no options"
+
+
 def check_env_usable(env_id: str, env_options: dict | None = None) -> None:
     """Raise EnvError unless `env_id` can be made and has Box actions and observations."""
     make_env(env_id, 1, env_options=env_options).close()
@@ -39,7 +65,8 @@ def make_env(env_id: str, time_steps: int, render_mode: str | None = None,
     """Make `env_id` with episodes capped at `time_steps` steps (gymnasium TimeLimit).
 
     `env_options` are passed to the env's constructor (for RobotArm-v0: rate, tolerance,
-    score_limit).
+    score_limit, scale_obs; see envs/robot_arm.py). An option the env does not have, or a
+    bad value, is an EnvError.
     """
     check_env_id(env_id)
     if int(time_steps) < 1:
@@ -48,6 +75,12 @@ def make_env(env_id: str, time_steps: int, render_mode: str | None = None,
         env = gym.make(env_id, max_episode_steps=int(time_steps), render_mode=render_mode,
                        **(env_options or {}))
     except TypeError as exc:
+        unknown = unknown_options(env_id, env_options or {})
+        if unknown:
+            raise EnvError(f"{env_id} has no env option {', '.join(map(repr, unknown))} "
+                           f"(env_options {env_options}); {_valid_options(env_id)}") from None
+        raise EnvError(f"cannot make {env_id} with options {env_options or {}}: {exc}") from None
+    except ValueError as exc:
         raise EnvError(f"cannot make {env_id} with options {env_options or {}}: {exc}") from None
     except (gym.error.Error, ImportError) as exc:
         raise EnvError(f"cannot make {env_id}: {exc}") from None

@@ -1,8 +1,73 @@
 """RobotArm-v0: the paper's two-link planar arm ("2DRobot") as a continuous-action gymnasium env.
 
 The geometry, reward and rendering follow the public gym-robot-arm `robot-arm-v0`
-environment; the continuous action, the gymnasium reset and the optional score limit are
-this project's documented adaptations (docs/REPRODUCTION.md section 2).
+environment; the continuous action, the gymnasium reset, the optional score limit and the
+optional observation scaling are this project's documented adaptations
+(docs/REPRODUCTION.md, section "Environments"). The TF twin (envs/tf_twins.py,
+`RobotArmTwin`) imports its constants and option checks from this module.
+
+## Description
+
+A planar arm of two links, 100 px each, is fixed at the centre of a 600 x 600 px window.
+Joint 1 turns link 1 about the base, joint 2 turns link 2 relative to link 1; both joints
+stay in [0, pi/2]. A red target is placed at a reachable point; the blue tip should reach
+it. Env coordinates are in pixels with y pointing up (down on screen).
+
+## Action Space
+
+`Box(-1, 1, (2,), float32)`: one command per joint. Joint i moves by `rate * a_i` radians
+(`rate` = 0.01 by default, the original's increment); actions outside [-1, 1] are clipped
+first. a = +1 / -1 / 0 reproduces the original's discrete increase / decrease / hold.
+
+## Observation Space
+
+`Box(low, high, (4,), float32)`:
+
+| Num | Observation | Min | Max | Unit | with `scale_obs=True` (Min, Max) |
+|-----|-------------|-----|-----|------|----------------------------------|
+| 0 | target x | -200 | 200 | px | target x / 200: -1, 1 |
+| 1 | target y | -200 | 200 | px | target y / 200: -1, 1 |
+| 2 | joint angle t1 | 0 | pi/2 | rad | t1 / (pi/2): 0, 1 |
+| 3 | joint angle t2 (relative to link 1) | 0 | pi/2 | rad | t2 / (pi/2): 0, 1 |
+
+The bounds of x and y are the arm's reach (2 x 100 px); targets actually lie in x in
+[-100, 200], y in [0, 200]. By default the observation is the paper's, unnormalised.
+`scale_obs=True` divides it by `OBS_SCALE` = [200, 200, pi/2, pi/2] (computed in float64
+as a product with `1 / OBS_SCALE`, then rounded to float32) and the bounds follow; this is
+a documented deviation from the paper, not its env.
+
+## Transition Dynamics
+
+`t_i <- clip(t_i + rate * clip(a_i, -1, 1), 0, pi/2)`; the target does not move. Forward
+kinematics: tip x = 100 cos t1 + 100 cos(t1 + t2), y = 100 sin t1 + 100 sin(t1 + t2).
+Angles, target and distances are float64; only the observation is float32.
+
+## Reward
+
+Per step, with d the new tip-to-target distance and d' the previous one: 0 by default;
+-1 if d >= d' (including not moving, e.g. a zero action or both joints pushed against
+their limits); +1, overriding -1, if d < `tolerance` (10 px by default).
+
+## Starting State
+
+`reset(seed=...)` draws, from the env's own `np_random`: two angles uniform in
+[0, pi/2) whose tip position becomes the target (always reachable), then the two joint
+angles uniform in [0, pi/2). The previous distance is set to the initial one. Reset
+options `{"target": [x, y], "angles": [t1, t2]}` replace either draw (angles are clipped).
+
+## Episode End
+
+- Termination: when |running score| >= `score_limit` (default 10, the original rule);
+  `score_limit=None` never terminates (the paper presets use it).
+- Truncation: the run's `time_steps` (gymnasium's TimeLimit, applied by `envs.make_env`;
+  500 when made with plain `gym.make`).
+
+## Arguments
+
+`gym.make("RobotArm-v0", render_mode=None, rate=0.01, tolerance=10.0, score_limit=10,
+scale_obs=False)`; render modes "human" (pygame window) and "rgb_array" (600 x 600 x 3
+frames). `info` holds `distance`, `tip_position`, `target_position` and `score`. These are
+the `env_options` of a run config (e.g. `--set env_options.scale_obs=true`).
 """
 
 from __future__ import annotations
@@ -16,13 +81,48 @@ from gymnasium import spaces
 
 WINDOW = 600
 LINK = 100.0
+REACH = 2 * LINK
 HALF_PI = math.pi / 2.0
+# scale_obs=True divides the observation [target_x, target_y, t1, t2] by these.
+OBS_SCALE = (REACH, REACH, HALF_PI, HALF_PI)
+# The constructor's options (the env_options of a run config) and their defaults.
+OPTIONS = {"rate": 0.01, "tolerance": 10.0, "score_limit": 10, "scale_obs": False}
 
 BACKGROUND = (50, 168, 52)
 TARGET_COLOUR = (255, 0, 0)
 LINK_COLOUR = (255, 255, 255)
 JOINT_COLOUR = (0, 0, 0)
 TIP_COLOUR = (0, 0, 255)
+
+
+def check_options(rate=OPTIONS["rate"], tolerance=OPTIONS["tolerance"],
+                  score_limit=OPTIONS["score_limit"], scale_obs=OPTIONS["scale_obs"]) -> dict:
+    """The env's options, typed, or ValueError naming the bad one (shared with the TF twin)."""
+    if not rate > 0:
+        raise ValueError(f"rate must be > 0, got {rate}")
+    if not tolerance > 0:
+        raise ValueError(f"tolerance must be > 0, got {tolerance}")
+    if score_limit is not None and not score_limit > 0:
+        raise ValueError(f"score_limit must be > 0 or None, got {score_limit}")
+    if not isinstance(scale_obs, (bool, np.bool_)):
+        raise ValueError(f"scale_obs must be true or false, got {scale_obs!r}")
+    return {"rate": float(rate), "tolerance": float(tolerance),
+            "score_limit": None if score_limit is None else float(score_limit),
+            "scale_obs": bool(scale_obs)}
+
+
+def obs_factor(scale_obs: bool) -> np.ndarray | None:
+    """The float64 factors the observation is multiplied by (1 / OBS_SCALE), or None."""
+    return 1.0 / np.array(OBS_SCALE, dtype=np.float64) if scale_obs else None
+
+
+def observation_bounds(scale_obs: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of the observation space, float32; scaled as the observations are."""
+    low = np.array([-REACH, -REACH, 0.0, 0.0], dtype=np.float64)
+    high = np.array([REACH, REACH, HALF_PI, HALF_PI], dtype=np.float64)
+    if scale_obs:
+        low, high = low * obs_factor(True), high * obs_factor(True)
+    return low.astype(np.float32), high.astype(np.float32)
 
 
 def forward_kinematics(t1, t2):
@@ -44,39 +144,28 @@ def tip_position(angles) -> np.ndarray:
 
 
 class RobotArmEnv(gym.Env):
-    """Two-link arm whose tip must reach a red target.
-
-    Observation: [target_x, target_y, t1, t2] (px, px, rad, rad), float32, unnormalised.
-    Action: Box([-1, 1]^2); joint i moves by ``rate * a_i`` and is clipped to [0, pi/2].
-    Reward per step: 0; -1 if the tip did not get closer to the target; +1 (overriding
-    -1) when the tip is within ``tolerance`` px of it.
-    Termination: when |running score| >= ``score_limit`` (None: never; episodes then end
-    only by the TimeLimit of the run).
-    """
+    """Two-link arm whose tip must reach a red target (the module docstring is the full
+    description: spaces, dynamics, reward, start state, episode end, options)."""
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
 
-    def __init__(self, render_mode: str | None = None, rate: float = 0.01,
-                 tolerance: float = 10.0, score_limit: float | None = 10):
+    def __init__(self, render_mode: str | None = None, rate: float = OPTIONS["rate"],
+                 tolerance: float = OPTIONS["tolerance"],
+                 score_limit: float | None = OPTIONS["score_limit"],
+                 scale_obs: bool = OPTIONS["scale_obs"]):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
-        if not rate > 0:
-            raise ValueError(f"rate must be > 0, got {rate}")
-        if not tolerance > 0:
-            raise ValueError(f"tolerance must be > 0, got {tolerance}")
-        if score_limit is not None and not score_limit > 0:
-            raise ValueError(f"score_limit must be > 0 or None, got {score_limit}")
+        options = check_options(rate, tolerance, score_limit, scale_obs)
         self.render_mode = render_mode
-        self.rate = float(rate)
-        self.tolerance = float(tolerance)
-        self.score_limit = None if score_limit is None else float(score_limit)
+        self.rate = options["rate"]
+        self.tolerance = options["tolerance"]
+        self.score_limit = options["score_limit"]
+        self.scale_obs = options["scale_obs"]
+        self._obs_factor = obs_factor(self.scale_obs)
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
-        self.observation_space = spaces.Box(
-            low=np.array([-2 * LINK, -2 * LINK, 0.0, 0.0], dtype=np.float32),
-            high=np.array([2 * LINK, 2 * LINK, HALF_PI, HALF_PI], dtype=np.float32),
-            dtype=np.float32,
-        )
+        low, high = observation_bounds(self.scale_obs)
+        self.observation_space = spaces.Box(low=low, high=high, dtype=np.float32)
         self.angles = np.zeros(2, dtype=np.float64)
         self.target = np.zeros(2, dtype=np.float64)
         self.prev_distance = 0.0
@@ -86,8 +175,11 @@ class RobotArmEnv(gym.Env):
 
     # -- helpers -----------------------------------------------------------------
     def _obs(self) -> np.ndarray:
-        return np.array([self.target[0], self.target[1], self.angles[0], self.angles[1]],
-                        dtype=np.float32)
+        obs = np.array([self.target[0], self.target[1], self.angles[0], self.angles[1]],
+                       dtype=np.float64)
+        if self._obs_factor is not None:
+            obs = obs * self._obs_factor
+        return obs.astype(np.float32)
 
     def _distance(self) -> float:
         return float(np.linalg.norm(tip_position(self.angles) - self.target))

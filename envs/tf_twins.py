@@ -45,14 +45,17 @@ up to 2 |a| px), so a comparison could only come out differently for a move belo
 about 1e-12 px, i.e. |a| below about 1e-12 without being 0, or for a distance within
 about 1e-13 px of the 10 px tolerance. Angles are float64 as in the env, so they do not
 drift over an episode (a float32 twin would accumulate 1e-7 rad per step and break ties).
+With `scale_obs` both multiply the float64 observation by the same float64 factors
+(1 / OBS_SCALE of envs/robot_arm.py) before rounding it to float32, so the scaled
+observations are the env's too.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import tensorflow as tf
+
+from envs import robot_arm
 
 F64 = tf.float64
 
@@ -180,7 +183,8 @@ class MountainCarTwin:
 
 
 class RobotArmTwin:
-    """RobotArm-v0 (envs/robot_arm.py) in TensorFlow, float64 like the env.
+    """RobotArm-v0 (envs/robot_arm.py) in TensorFlow, float64 like the env; its constants,
+    options and option checks are the env module's own (imported, not copied).
 
     State: angles [2], target [2], prev (previous distance), score, t (steps taken).
     """
@@ -188,21 +192,25 @@ class RobotArmTwin:
     env_id = "RobotArm-v0"
     obs_dim = 4
     act_dim = 2
-    LINK = 100.0
-    HALF_PI = math.pi / 2.0
+    LINK = robot_arm.LINK
+    HALF_PI = robot_arm.HALF_PI
 
-    def __init__(self, time_steps: int, rate: float = 0.01, tolerance: float = 10.0,
-                 score_limit: float | None = 10):
+    def __init__(self, time_steps: int, rate: float = robot_arm.OPTIONS["rate"],
+                 tolerance: float = robot_arm.OPTIONS["tolerance"],
+                 score_limit: float | None = robot_arm.OPTIONS["score_limit"],
+                 scale_obs: bool = robot_arm.OPTIONS["scale_obs"]):
         if int(time_steps) < 1:
             raise TwinError(f"time_steps must be >= 1, got {time_steps}")
-        if not rate > 0 or not tolerance > 0:
-            raise TwinError(f"rate and tolerance must be > 0, got {rate}, {tolerance}")
-        if score_limit is not None and not score_limit > 0:
-            raise TwinError(f"score_limit must be > 0 or None, got {score_limit}")
+        try:
+            options = robot_arm.check_options(rate, tolerance, score_limit, scale_obs)
+        except ValueError as exc:
+            raise TwinError(str(exc)) from None
         self.time_steps = int(time_steps)
-        self.rate = float(rate)
-        self.tolerance = float(tolerance)
-        self.score_limit = None if score_limit is None else float(score_limit)
+        self.rate = options["rate"]
+        self.tolerance = options["tolerance"]
+        self.score_limit = options["score_limit"]
+        self.scale_obs = options["scale_obs"]
+        self._obs_factor = robot_arm.obs_factor(self.scale_obs)
         self.low = np.array([-1.0, -1.0], np.float32)
         self.high = np.array([1.0, 1.0], np.float32)
 
@@ -244,7 +252,12 @@ class RobotArmTwin:
         u.score = float(state["score"])
 
     def observation(self, state):
-        return tf.cast(tf.concat([state["target"], state["angles"]], 0), tf.float32)
+        """[target_x, target_y, t1, t2] as float32; with scale_obs, first multiplied in
+        float64 by 1 / OBS_SCALE, as the env does."""
+        obs = tf.concat([state["target"], state["angles"]], 0)
+        if self._obs_factor is not None:
+            obs = obs * tf.constant(self._obs_factor, F64)
+        return tf.cast(obs, tf.float32)
 
     # -- dynamics ---------------------------------------------------------------------------
     def step(self, state, action):

@@ -115,6 +115,7 @@ def cmd_train(args, argv) -> int:
     check_env_usable(args.env)
     cfg = resolve(args.env, preset=args.preset, config_path=args.config, sets=args.set,
                   episodes=args.episodes, time_steps=args.time_steps)
+    check_env_usable(args.env, cfg["env_options"])  # e.g. scale_obs on an env without it
     try:
         manifest = train_run(args.env, cfg, args.seed, args.out, argv=argv, preset=args.preset,
                              config_file=args.config, force=args.force, quiet=args.quiet,

@@ -62,6 +62,7 @@ SCHEMA: dict[str, Param] = {
     "ou_dt": Param("float", "OU time step", low=0, low_open=True, default=0.01),
 }
 ENV_OPTIONS = "env_options"
+EXTENDS = "extends"  # a preset section's base preset (see load_preset)
 KEYS = tuple(SCHEMA) + (ENV_OPTIONS,)
 
 
@@ -167,7 +168,20 @@ def load_preset(name: str, env_id: str) -> dict:
     if env_id not in data:
         raise ConfigError(f"preset {name!r} has no values for {env_id}; it covers {', '.join(data)} "
                           "(use --config FILE.toml for other envs)")
-    return dict(data[env_id])
+    raw = dict(data[env_id])
+    base = raw.pop(EXTENDS, None)
+    if base is None:
+        return raw
+    # `extends = "ddpg"`: that preset's values for this env, then this section's on top
+    # (env_options merged key by key), so each table's numbers have one home.
+    if base == name or not isinstance(base, str) or base == SEARCHED_PRESET:
+        raise ConfigError(f"preset {name!r}: extends = {base!r} must name another preset file")
+    merged = load_preset(base, env_id)
+    options = {**merged.get(ENV_OPTIONS, {}), **raw.pop(ENV_OPTIONS, {})}
+    merged.update(raw)
+    if options:
+        merged[ENV_OPTIONS] = options
+    return merged
 
 
 def load_config_file(path) -> dict:

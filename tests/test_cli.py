@@ -132,6 +132,13 @@ def test_non_empty_run_dir_is_refused_without_force(robot_run, capsys):
     (["train", "--env", "RobotArm-v0", "--preset", "ddpg", "--seed", "-1", "--out", "X"], "seed must be in"),
     (["train", "--env", "RobotArm-v0", "--config", "missing.toml", "--out", "X"], "config file not found"),
     (["train", "--env", "RobotArm-v0", "--out", "X"], "one of the arguments --preset --config is required"),
+    (["train", "--env", "MountainCarContinuous-v0", "--preset", "ddpg", "--set",
+      "env_options.scale_obs=true", "--out", "X"],
+     "MountainCarContinuous-v0 has no env option 'scale_obs'"),
+    (["train", "--env", "MountainCarContinuous-v0", "--preset", "ddpg-scaled", "--out", "X"],
+     "preset 'ddpg-scaled' has no values for MountainCarContinuous-v0"),
+    (["train", "--env", "RobotArm-v0", "--preset", "ddpg", "--set", "env_options.scale_obs=2",
+      "--out", "X"], "scale_obs must be true or false"),
     (["evaluate", "no/such/run"], "run directory not found: no/such/run"),
     (["bogus"], "invalid choice: 'bogus'"),
 ])
@@ -150,7 +157,8 @@ def test_bad_input_in_a_real_process_has_no_traceback():
     done = run_cli("train", "--env", "RobotArm-v0", "--preset", "nope", "--out", "X")
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [
-        "error: unknown preset 'nope'; valid presets: ddpg, ddpg-gwo, ddpg-gwo-paper"]
+        "error: unknown preset 'nope'; valid presets: ddpg, ddpg-gwo, ddpg-gwo-paper, "
+        "ddpg-gwo-paper-scaled, ddpg-scaled"]
     assert "Traceback" not in done.stderr
 
 

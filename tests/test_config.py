@@ -130,3 +130,19 @@ def test_searched_preset_reads_the_stored_search(tmp_path, monkeypatch):
     path.parent.mkdir(parents=True)
     path.write_text(to_toml(resolve("RobotArm-v0", preset="ddpg", sets=["episodes=321"])))
     assert resolve("RobotArm-v0", preset="ddpg-gwo")["episodes"] == 321
+
+
+def test_scaled_presets_are_the_paper_presets_with_scale_obs_on_robot_arm_only():
+    """ddpg-scaled and ddpg-gwo-paper-scaled (a documented deviation): Table 1 and Table 4
+    values with scale_obs = true, for RobotArm-v0 only."""
+    assert {"ddpg-scaled", "ddpg-gwo-paper-scaled"} <= set(preset_names())
+    for scaled, base in (("ddpg-scaled", "ddpg"), ("ddpg-gwo-paper-scaled", "ddpg-gwo-paper")):
+        cfg, plain = resolve("RobotArm-v0", preset=scaled), resolve("RobotArm-v0", preset=base)
+        assert cfg["env_options"] == {**plain["env_options"], "scale_obs": True}
+        assert {k: v for k, v in cfg.items() if k != "env_options"} == \
+            {k: v for k, v in plain.items() if k != "env_options"}
+        with pytest.raises(ConfigError, match=f"preset '{scaled}' has no values for MountainCarContinuous-v0"):
+            resolve("MountainCarContinuous-v0", preset=scaled)
+    assert resolve("RobotArm-v0", preset="ddpg")["env_options"] == {"score_limit": None}
+    cfg = resolve("RobotArm-v0", preset="ddpg", sets=["env_options.scale_obs=true"])
+    assert cfg["env_options"]["scale_obs"] is True

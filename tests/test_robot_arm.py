@@ -173,3 +173,37 @@ def test_make_env_applies_time_limit_and_options():
 def test_make_env_rejects_unusable_ids(env_id, message):
     with pytest.raises(envs.EnvError, match=message):
         envs.make_env(env_id, 10)
+
+
+def test_scale_obs_divides_the_observation_and_its_bounds():
+    """scale_obs (a documented deviation, default off) divides [x, y, t1, t2] by
+    [200, 200, pi/2, pi/2]; dynamics and rewards are unchanged."""
+    from envs.robot_arm import OBS_SCALE
+
+    plain, scaled = RobotArmEnv(score_limit=None), RobotArmEnv(score_limit=None, scale_obs=True)
+    assert not plain.scale_obs and scaled.scale_obs
+    np.testing.assert_array_equal(plain.observation_space.high, np.float32([200, 200, HALF_PI, HALF_PI]))
+    np.testing.assert_array_equal(scaled.observation_space.low, [-1, -1, 0, 0])
+    np.testing.assert_array_equal(scaled.observation_space.high, [1, 1, 1, 1])
+    a, _ = plain.reset(seed=4)
+    b, _ = scaled.reset(seed=4)
+    np.testing.assert_allclose(b, a / np.float32(OBS_SCALE), rtol=1e-6)
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        action = rng.uniform(-1, 1, 2)
+        oa, ra, *_ = plain.step(action)
+        ob, rb, *_ = scaled.step(action)
+        assert ra == rb and scaled.observation_space.contains(ob)
+        np.testing.assert_allclose(ob, oa / np.float32(OBS_SCALE), rtol=1e-6)
+    check_env(gym.make("RobotArm-v0", scale_obs=True).unwrapped)
+
+
+def test_bad_options_raise():
+    for bad in ({"rate": 0}, {"tolerance": 0}, {"score_limit": -1}, {"scale_obs": 1}):
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            RobotArmEnv(**bad)
+
+
+def test_scale_obs_is_refused_on_an_env_without_it():
+    with pytest.raises(envs.EnvError, match="MountainCarContinuous-v0 has no env option 'scale_obs'"):
+        envs.make_env("MountainCarContinuous-v0", 10, env_options={"scale_obs": True})

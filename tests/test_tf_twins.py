@@ -11,6 +11,7 @@ import tensorflow as tf
 
 import envs
 from agents.networks import build_actor
+from envs.robot_arm import OBS_SCALE
 from envs.tf_twins import MountainCarTwin, RobotArmTwin, TwinError, has_twin, make_twin
 
 MC, ARM = "MountainCarContinuous-v0", "RobotArm-v0"
@@ -107,10 +108,10 @@ def actor_policy(obs_dim, act_dim, seed, scale):
 
 
 # ------------------------------------------------------------------ spaces, options
-@pytest.mark.parametrize("env_id", [MC, ARM])
-def test_twin_spaces_match_env(env_id):
-    env = envs.make_env(env_id, 50)
-    twin = make_twin(env_id, 50)
+@pytest.mark.parametrize("env_id, options", [(MC, None), (ARM, None), (ARM, {"scale_obs": True})])
+def test_twin_spaces_match_env(env_id, options):
+    env = envs.make_env(env_id, 50, env_options=options)
+    twin = make_twin(env_id, 50, options)
     assert (twin.obs_dim,) == env.observation_space.shape
     assert (twin.act_dim,) == env.action_space.shape
     np.testing.assert_array_equal(twin.low, env.action_space.low)
@@ -127,7 +128,21 @@ def test_make_twin_errors():
     with pytest.raises(TwinError):
         make_twin(MC, 0)
     twin = make_twin(ARM, 10, {"score_limit": None, "rate": 0.02})
-    assert twin.score_limit is None and twin.rate == 0.02
+    assert twin.score_limit is None and twin.rate == 0.02 and twin.scale_obs is False
+    # the env's own option checks, shared with the twin
+    for bad in ({"rate": 0}, {"tolerance": -1}, {"score_limit": 0}, {"scale_obs": "yes"}):
+        with pytest.raises(TwinError, match=next(iter(bad))):
+            make_twin(ARM, 10, bad)
+        with pytest.raises(envs.EnvError, match=next(iter(bad))):
+            envs.make_env(ARM, 10, env_options=bad)
+    with pytest.raises(TwinError, match="does not model"):
+        make_twin(MC, 10, {"scale_obs": True})
+
+
+def test_twin_shares_the_env_modules_constants():
+    from envs import robot_arm
+
+    assert RobotArmTwin.LINK is robot_arm.LINK and RobotArmTwin.HALF_PI is robot_arm.HALF_PI
 
 
 # ------------------------------------------------------------------ MountainCar
@@ -178,9 +193,12 @@ def test_mountain_car_goal_velocity_option():
 def reach_policy(twin, gain=0.05):
     """Jacobian-transpose controller towards the target: gets within 10 px (+1 rewards),
     then jitters around it and against the joint limits (ties)."""
+    scale = tf.constant(OBS_SCALE if twin.scale_obs else (1.0,) * 4, tf.float64)
+
     def policy(t, o):
-        angles = tf.cast(o[2:], tf.float64)
-        target = tf.cast(o[:2], tf.float64)
+        o = tf.cast(o, tf.float64) * scale  # back to px and rad under scale_obs
+        angles = o[2:]
+        target = o[:2]
         t1, t12 = angles[0], angles[0] + angles[1]
         err = target - twin.tip(angles)
         jac = tf.stack([[-100 * tf.sin(t1) - 100 * tf.sin(t12), -100 * tf.sin(t12)],
@@ -200,13 +218,35 @@ def arm_policies(rng, twin):
             reach_policy(twin), actor_policy(4, 2, seed=int(rng.integers(1 << 30)), scale=2.0)]
 
 
-def test_robot_arm_twin_matches_gymnasium_fixed_length():
+@pytest.mark.parametrize("scale_obs", [False, True])
+def test_robot_arm_twin_matches_gymnasium_fixed_length(scale_obs):
+    """The paper's observation and the scale_obs deviation: the same observations (bit for
+    bit in >= 99% of steps), rewards and episode ends as gymnasium."""
     rng = np.random.default_rng(3)
-    opts = {"score_limit": None}
+    opts = {"score_limit": None, "scale_obs": scale_obs}
     twin = make_twin(ARM, 500, opts)
+    assert twin.scale_obs is scale_obs
     steps, terminations, exact = compare_episodes(ARM, 500, arm_policies(rng, twin), seeds=[1, 2], env_options=opts)
     assert steps == 6000 and terminations == 0
     assert exact >= 0.99 * steps
+
+
+def test_robot_arm_scaled_observation_is_the_unscaled_one_divided():
+    """scale_obs divides [target_x, target_y, t1, t2] by [200, 200, pi/2, pi/2], in the
+    twin as in the env, and the env's observation space follows."""
+    plain = make_twin(ARM, 10)
+    scaled = make_twin(ARM, 10, {"scale_obs": True})
+    env = envs.make_env(ARM, 10, env_options={"scale_obs": True})
+    np.testing.assert_array_equal(env.observation_space.low, [-1, -1, 0, 0])
+    np.testing.assert_array_equal(env.observation_space.high, [1, 1, 1, 1])
+    for seed in range(20):
+        obs, _ = env.reset(seed=seed)
+        state = scaled.state_from_env(env)
+        np.testing.assert_array_equal(scaled.observation(state).numpy(), obs)
+        expected = plain.observation(state).numpy().astype(np.float64) / np.array(OBS_SCALE)
+        np.testing.assert_allclose(obs, expected, rtol=1e-6, atol=0)
+        assert env.observation_space.contains(obs)
+    env.close()
 
 
 def test_robot_arm_twin_rewards_cover_every_rule():

@@ -12,7 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-ENVS = ("RobotArm-v0", "MountainCarContinuous-v0")
+from envs.make import PAPER_ENVS
+
+ENVS = PAPER_ENVS  # the paper's envs, defined once in envs/make.py
 # preset -> (label, key of the published numbers it is compared with)
 ALGORITHMS = {
     "ddpg": ("DDPG", "ddpg"),
