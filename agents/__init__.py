@@ -10,7 +10,13 @@ settings of these variables win.
 
 import os
 
-os.environ.setdefault("TF_ENABLE_ONEDNN_OPTS", "0")
-os.environ.setdefault("TF_NUM_INTRAOP_THREADS", "1")
-os.environ.setdefault("TF_NUM_INTEROP_THREADS", "1")
-os.environ.setdefault("TF_CPP_MIN_LOG_LEVEL", "2")
+#: TensorFlow's environment defaults (the one home of the thread settings; search
+#: workers add the BLAS/OpenMP ones in reproduce.search.wolf.THREAD_ENV).
+TF_ENV_DEFAULTS = {
+    "TF_ENABLE_ONEDNN_OPTS": "0",
+    "TF_NUM_INTRAOP_THREADS": "1",
+    "TF_NUM_INTEROP_THREADS": "1",
+    "TF_CPP_MIN_LOG_LEVEL": "2",
+}
+for _key, _value in TF_ENV_DEFAULTS.items():
+    os.environ.setdefault(_key, _value)

@@ -16,6 +16,9 @@ from agents.memory import ReplayMemory
 from agents.networks import build_actor, build_critic
 from agents.noise import Exploration
 
+#: The files DDPGAgent.save writes (Keras weights of the two trained networks).
+WEIGHT_FILES = {"actor": "actor.weights.h5", "critic": "critic.weights.h5"}
+
 
 def critic_targets(reward, terminated, next_q, gamma):
     """y = r + gamma (1 - terminated) Q'(s', mu'(s')). Truncation is not termination."""
@@ -138,8 +141,9 @@ class DDPGAgent:
         self.memory.store(obs, action, reward, next_obs, terminated)
 
     def save(self, directory) -> None:
+        """Write the actor's and the critic's weights (WEIGHT_FILES) into `directory`."""
         from pathlib import Path
 
         directory = Path(directory)
-        self.actor.save_weights(directory / "actor.weights.h5")
-        self.critic.save_weights(directory / "critic.weights.h5")
+        self.actor.save_weights(directory / WEIGHT_FILES["actor"])
+        self.critic.save_weights(directory / WEIGHT_FILES["critic"])

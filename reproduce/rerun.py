@@ -18,6 +18,7 @@ from pathlib import Path
 
 from reproduce.artefacts.results import ENVS
 from reproduce.config import ConfigError, to_toml, validate
+from reproduce.run.rundir import RUN_JSON
 
 PAPER_PRESETS = ("ddpg", "ddpg-gwo-paper")
 
@@ -48,7 +49,7 @@ def _python() -> list[str]:
 
 def _completed(run_dir: Path) -> bool:
     try:
-        return json.loads((run_dir / "run.json").read_text()).get("status") == "completed"
+        return json.loads((run_dir / RUN_JSON).read_text()).get("status") == "completed"
     except (OSError, json.JSONDecodeError):
         return False
 

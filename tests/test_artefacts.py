@@ -11,7 +11,7 @@ from reproduce.artefacts.compare import compare, verdict
 from reproduce.artefacts.figures import figures
 from reproduce.artefacts.results import ResultsError, load_all_runs, read_episodes
 from reproduce.artefacts.tables import table3, table4
-from reproduce.run.train import CSV_COLUMNS
+from reproduce.run.rundir import EPISODE_COLUMNS as CSV_COLUMNS
 
 # (env, preset) -> per-seed return generators
 SPEC = {

@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from reproduce.cli import main
-from reproduce.run.train import CSV_COLUMNS
+from reproduce.run.rundir import EPISODE_COLUMNS as CSV_COLUMNS
 
 ROOT = Path(__file__).resolve().parent.parent
 SHORT = ["--episodes", "3", "--time-steps", "30", "--quiet"]

@@ -30,7 +30,8 @@ import tempfile
 import time
 from pathlib import Path
 
-ENVS = ("MountainCarContinuous-v0", "RobotArm-v0")
+from envs.make import PAPER_ENVS as ENVS  # the one list of the paper's envs
+
 PRESETS = ("ddpg", "ddpg-gwo-paper")
 ENGINES = ("kerasio", "gym", "graph")
 ENGINE_LABELS = {"kerasio": "keras.io-style loop", "gym": "gym engine", "graph": "graph engine"}

@@ -12,11 +12,7 @@ from pathlib import Path
 from agents.engines import make_engine, resolve_engine
 from reproduce.config import ConfigError, to_toml
 from reproduce.run.manifest import base_manifest, now, write_json_atomic
-
-CSV_COLUMNS = ("episode", "return", "steps", "terminated", "running_avg_100",
-               "critic_loss", "actor_loss", "wall_s")
-RUN_FILES = ("episodes.csv", "config.toml", "run.json", "run.json.tmp",
-             "actor.weights.h5", "critic.weights.h5", "eval.csv")
+from reproduce.run.rundir import CONFIG_TOML, EPISODE_COLUMNS, EPISODES_CSV, RUN_FILES, RUN_JSON
 
 
 class RunFailed(RuntimeError):
@@ -84,9 +80,9 @@ def train_run(env_id: str, cfg: dict, seed: int, out, argv=(), preset: str | Non
     manifest.update({"env_id": env_id, "preset": preset, "config_file": config_file,
                      "seed": int(seed), "engine": engine, "episodes_planned": cfg["episodes"],
                      "episodes_done": 0, "total_steps": 0, "status": "running"})
-    (out / "config.toml").write_text(to_toml(cfg, header=f"resolved config of this run ({env_id}, "
+    (out / CONFIG_TOML).write_text(to_toml(cfg, header=f"resolved config of this run ({env_id}, "
                                                          f"seed {seed}); usable with --config"))
-    write_json_atomic(out / "run.json", manifest)
+    write_json_atomic(out / RUN_JSON, manifest)
     runner = make_engine(engine, env_id, cfg, seed)
     manifest["compile_s"] = round(runner.compile(), 3)
     started = time.perf_counter()
@@ -95,9 +91,9 @@ def train_run(env_id: str, cfg: dict, seed: int, out, argv=(), preset: str | Non
     progress = Progress(cfg["episodes"], f"{env_id} seed {seed}", quiet)
     status = "running"
     try:
-        with open(out / "episodes.csv", "w", newline="") as fh:
+        with open(out / EPISODES_CSV, "w", newline="") as fh:
             writer = csv.writer(fh)
-            writer.writerow(CSV_COLUMNS)
+            writer.writerow(EPISODE_COLUMNS)
             fh.flush()
             for result in runner.train(cfg["episodes"]):
                 window.append(result.ret)
@@ -129,6 +125,6 @@ def train_run(env_id: str, cfg: dict, seed: int, out, argv=(), preset: str | Non
                 "mean_return": total_return / done if done else None,
                 "final_running_avg_100": (sum(window) / len(window)) if window else None,
             })
-            write_json_atomic(out / "run.json", manifest)
+            write_json_atomic(out / RUN_JSON, manifest)
         runner.close()
     return manifest

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from reproduce.config import ConfigError
 from reproduce.run.evaluate import load_run
+from reproduce.run.rundir import EPISODES_CSV
 
 IGNORED = ("wall_s",)  # the only column allowed to differ between two runs
 
@@ -27,7 +28,7 @@ def verify_run(run_dir, episodes: int = 3) -> tuple[bool, str]:
 
     run_dir = Path(run_dir)
     manifest, cfg = load_run(run_dir)
-    stored = _rows(run_dir / "episodes.csv")
+    stored = _rows(run_dir / EPISODES_CSV)
     if episodes < 1:
         raise ConfigError(f"--episodes must be >= 1, got {episodes}")
     n = min(episodes, len(stored))
@@ -38,7 +39,7 @@ def verify_run(run_dir, episodes: int = 3) -> tuple[bool, str]:
     with tempfile.TemporaryDirectory(prefix="verify-") as tmp:
         train_run(manifest["env_id"], cfg, int(manifest["seed"]), Path(tmp) / "run",
                   argv=["verify", str(run_dir)], quiet=True, **kwargs)
-        fresh = _rows(Path(tmp) / "run" / "episodes.csv")
+        fresh = _rows(Path(tmp) / "run" / EPISODES_CSV)
     for k in range(n):
         for column, value in stored[k].items():
             if column in IGNORED:

@@ -35,19 +35,17 @@ from typing import Any
 
 import numpy as np
 
+from agents import TF_ENV_DEFAULTS
 from reproduce.config import ConfigError, load_preset, preset_names, validate
 
 #: Environment of every search worker, applied before TensorFlow loads: one thread
 #: each for TF's intra- and inter-op pools (and for BLAS/OpenMP), so that parallel
 #: workers don't fight over the cores.
 THREAD_ENV = {
-    "TF_NUM_INTRAOP_THREADS": "1",
-    "TF_NUM_INTEROP_THREADS": "1",
+    **TF_ENV_DEFAULTS,
     "OMP_NUM_THREADS": "1",
     "OPENBLAS_NUM_THREADS": "1",
     "MKL_NUM_THREADS": "1",
-    "TF_ENABLE_ONEDNN_OPTS": "0",
-    "TF_CPP_MIN_LOG_LEVEL": "2",
     "PYGAME_HIDE_SUPPORT_PROMPT": "1",
     "SDL_VIDEODRIVER": "dummy",
     "SDL_AUDIODRIVER": "dummy",

@@ -1,0 +1,32 @@
+"""The run directory's schema, defined once: its file names and the columns of its CSVs.
+
+A run directory (written by reproduce.run.train, read by evaluate, verify, the rerun
+pipeline and the artefacts) holds:
+
+| file | written by | content |
+|---|---|---|
+| episodes.csv | train | one row per training episode (EPISODE_COLUMNS), flushed per episode |
+| config.toml | train | the resolved config, usable with --config |
+| run.json | train | the manifest (reproduce.run.manifest) |
+| actor.weights.h5, critic.weights.h5 | train | the final Keras weights (agents.ddpg.WEIGHT_FILES) |
+| eval.csv | evaluate | one row per noiseless evaluation episode |
+"""
+
+from __future__ import annotations
+
+from agents.ddpg import WEIGHT_FILES
+
+EPISODES_CSV = "episodes.csv"
+CONFIG_TOML = "config.toml"
+RUN_JSON = "run.json"
+EVAL_CSV = "eval.csv"
+ACTOR_WEIGHTS = WEIGHT_FILES["actor"]
+CRITIC_WEIGHTS = WEIGHT_FILES["critic"]
+
+#: episodes.csv, in order. The two losses are means over the episode's gradient steps.
+EPISODE_COLUMNS = ("episode", "return", "steps", "terminated", "running_avg_100",
+                   "critic_loss", "actor_loss", "wall_s")
+
+#: Every file a run directory may hold; `train --force` removes exactly these.
+RUN_FILES = (EPISODES_CSV, CONFIG_TOML, RUN_JSON, RUN_JSON + ".tmp", ACTOR_WEIGHTS,
+             CRITIC_WEIGHTS, EVAL_CSV)
