@@ -10,6 +10,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 import tomllib
 from concurrent.futures import ThreadPoolExecutor
@@ -21,6 +22,10 @@ from reproduce.config import ConfigError, to_toml, validate
 from reproduce.run.rundir import RUN_JSON
 
 PAPER_PRESETS = ("ddpg", "ddpg-gwo-paper")
+# A documented deviation, RobotArm-v0 only: the paper presets with scaled observations
+# (env option scale_obs; docs/REPRODUCTION.md, "2DRobot: what blocks learning").
+SCALED_PRESETS = ("ddpg-scaled", "ddpg-gwo-paper-scaled")
+SCALED_ENVS = ("RobotArm-v0",)
 
 
 @dataclass(frozen=True)
@@ -66,9 +71,10 @@ def _run(cmd: list[str], label: str, log) -> float:
     return wall
 
 
-def train_jobs(root: Path, plan: Plan, presets, config_for=None) -> list[tuple[list[str], str, Path]]:
+def train_jobs(root: Path, plan: Plan, presets, config_for=None,
+               envs=ENVS) -> list[tuple[list[str], str, Path]]:
     jobs = []
-    for env_id in ENVS:
+    for env_id in envs:
         for preset in presets:
             for seed in plan.seeds:
                 out = root / "runs" / env_id / preset / f"seed{seed}"
@@ -153,7 +159,8 @@ def rerun(root, quick: bool = False, workers: int | None = None, stages=("runs",
     started = time.perf_counter()
     print(f"rerun into {root} ({'quick' if quick else 'full'} plan: {plan})", file=log, flush=True)
     if "runs" in stages:
-        run_parallel(train_jobs(root, plan, PAPER_PRESETS), workers, log)
+        run_parallel(train_jobs(root, plan, PAPER_PRESETS)
+                     + train_jobs(root, plan, SCALED_PRESETS, envs=SCALED_ENVS), workers, log)
     if "search" in stages:
         for cmd, label in search_jobs(root, plan, workers):
             _run(cmd, label, log)
@@ -169,6 +176,11 @@ def rerun(root, quick: bool = False, workers: int | None = None, stages=("runs",
         arm = root / "runs" / "RobotArm-v0" / "ddpg-gwo-paper" / f"seed{plan.seeds[0]}"
         _run([*_python(), "evaluate", str(arm), "--episodes", "2", "--gif",
               str(figures_dir / "robotarm.gif"), "--force", "--quiet"], "robotarm.gif", log)
+        scaled = root / "runs" / "RobotArm-v0" / "ddpg-gwo-paper-scaled" / f"seed{plan.seeds[0]}"
+        with tempfile.TemporaryDirectory() as tmp:  # the GIF's 2 episodes are not the protocol's eval.csv
+            _run([*_python(), "evaluate", str(scaled), "--episodes", "2", "--gif",
+                  str(figures_dir / "robotarm_scaled.gif"), "--out", str(Path(tmp) / "eval.csv"),
+                  "--force", "--quiet"], "robotarm_scaled.gif", log)
     wall = time.perf_counter() - started
     print(f"rerun finished in {wall / 60:.1f} min", file=log, flush=True)
     return wall

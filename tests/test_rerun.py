@@ -20,6 +20,16 @@ def test_full_plan_covers_both_envs_presets_and_five_seeds(tmp_path):
     assert FULL.iterations >= 10 and FULL.wolves == 20
 
 
+def test_scaled_presets_are_planned_for_robot_arm_only(tmp_path):
+    from reproduce.rerun import SCALED_ENVS, SCALED_PRESETS
+
+    jobs = train_jobs(tmp_path, FULL, SCALED_PRESETS, envs=SCALED_ENVS)
+    assert len(jobs) == 2 * 5
+    assert {out.parts[-3] for _, _, out in jobs} == {"RobotArm-v0"}
+    assert "train RobotArm-v0 ddpg-gwo-paper-scaled seed 4" in {label for _, label, _ in jobs}
+    assert all("--preset" in cmd for cmd, _, _ in jobs)
+
+
 def test_finished_runs_are_kept(tmp_path):
     done = tmp_path / "runs" / "RobotArm-v0" / "ddpg" / "seed0"
     done.mkdir(parents=True)

@@ -20,6 +20,9 @@ ALGORITHMS = {
     "ddpg": ("DDPG", "ddpg"),
     "ddpg-gwo-paper": ("DDPG-GWO (paper's values)", "ddpg-gwo"),
     "ddpg-gwo": ("DDPG-GWO (our search)", "ddpg-gwo"),
+    # a documented deviation (RobotArm-v0's scale_obs), never the paper's result
+    "ddpg-scaled": ("DDPG, scaled obs (deviation)", "ddpg"),
+    "ddpg-gwo-paper-scaled": ("DDPG-GWO (paper's values), scaled obs (deviation)", "ddpg-gwo"),
 }
 EPISODE_COLUMNS = ("episode", "return", "steps", "running_avg_100")
 PUBLISHED_FILE = Path(__file__).with_name("published.toml")
