@@ -106,4 +106,48 @@ def figures(results, out_dir) -> list[Path]:
         written.append(out_dir / "gwo_convergence.png")
         fig.savefig(written[-1], dpi=110)
         plt.close(fig)
+    scaled = scaled_figure(runs, out_dir, plt)
+    if scaled is not None:
+        written.append(scaled)
     return written
+
+
+# The scale_obs deviation beside Figures 4-5: each paper preset against its scaled twin.
+SCALED_PAIRS = (("ddpg", "ddpg-scaled"), ("ddpg-gwo-paper", "ddpg-gwo-paper-scaled"))
+SCALED_ENV = "RobotArm-v0"
+
+
+def scaled_figure(runs: dict, out_dir: Path, plt) -> Path | None:
+    """fig_scaled.png: on RobotArm-v0, each paper preset (the paper's observation) against
+    the same preset with scale_obs (a documented deviation); every seed's 100-episode
+    running average as a thin line, the median over seeds bold. None without scaled runs."""
+    from reproduce.artefacts.results import ALGORITHMS
+
+    pairs = [p for p in SCALED_PAIRS if (SCALED_ENV, p[1]) in runs]
+    if not pairs:
+        return None
+    fig, axes = plt.subplots(1, len(pairs), figsize=(6.5 * len(pairs), 4.8), squeeze=False)
+    for ax, pair in zip(axes[0], pairs):
+        for preset, colour in zip(pair, ("tab:gray", "tab:purple")):
+            if (SCALED_ENV, preset) not in runs:
+                continue
+            rs = runs[(SCALED_ENV, preset)]
+            avg = _stack(rs.running_avg)
+            x = np.arange(1, avg.shape[1] + 1)
+            for k, curve in enumerate(avg):
+                ax.plot(x, curve, color=colour, lw=0.7, alpha=0.6,
+                        label=f"{rs.label}: each seed" if k == 0 else None)
+            n = len(rs.seeds)
+            ax.plot(x, np.median(avg, axis=0), color=colour, lw=2.4,
+                    label=f"{rs.label}: median of {n} seed{'s' if n > 1 else ''}")
+        ax.set(title=f"2DRobot, {ALGORITHMS[pair[0]][0]}: paper's observation vs scaled",
+               xlabel="episode", ylabel="running average reward (100)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=1)
+    fig.suptitle("Scaled observations (scale_obs, a DEVIATION from the paper) against the "
+                 "paper's observation, RobotArm-v0")
+    fig.tight_layout()
+    path = out_dir / "fig_scaled.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
