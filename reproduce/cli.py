@@ -93,8 +93,8 @@ def build_parser() -> Parser:
     rr.add_argument("--quick", action="store_true", help="the same pipeline on a tiny budget")
     rr.add_argument("--workers", type=int, default=None, metavar="N",
                     help="parallel runs (default: the CPU count)")
-    rr.add_argument("--stages", default="runs,search,ddpg-gwo,artefacts", metavar="LIST",
-                    help="comma-separated subset of runs,search,ddpg-gwo,artefacts")
+    rr.add_argument("--stages", default="runs,search,ddpg-gwo,evaluate,artefacts", metavar="LIST",
+                    help="comma-separated subset of runs,search,ddpg-gwo,evaluate,artefacts")
 
     ver = sub.add_parser("verify", help="re-execute a stored run's first episodes and compare")
     ver.add_argument("run_dir", metavar="RUN_DIR")
@@ -188,7 +188,7 @@ def cmd_rerun(args, argv) -> int:
     from reproduce.rerun import rerun
 
     stages = tuple(s.strip() for s in args.stages.split(",") if s.strip())
-    valid = ("runs", "search", "ddpg-gwo", "artefacts")
+    valid = ("runs", "search", "ddpg-gwo", "evaluate", "artefacts")
     bad = [s for s in stages if s not in valid]
     if bad or not stages:
         raise ConfigError(f"unknown stage {bad[0] if bad else '(none)'!r}; valid: {', '.join(valid)}")

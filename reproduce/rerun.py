@@ -150,8 +150,35 @@ def ddpg_gwo_config(root: Path, env_id: str, plan: Plan) -> Path:
     return out
 
 
+def _evaluated(run_dir: Path) -> bool:
+    """The run has an eval.csv of the evaluation protocol (eval.json says so)."""
+    try:
+        meta = json.loads((run_dir / "eval.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return False
+    return bool(meta.get("is_protocol")) and (run_dir / "eval.csv").is_file()
+
+
+def eval_jobs(root: Path) -> list[tuple[list[str], str, Path]]:
+    """`reproduce evaluate` (the protocol) for every completed run of the tree that lacks it."""
+    jobs = []
+    for out in sorted((root / "runs").glob("*/*/seed*")):
+        if _completed(out) and not _evaluated(out):
+            label = f"evaluate {out.parent.parent.name} {out.parent.name} {out.name}"
+            jobs.append(([*_python(), "evaluate", str(out), "--force", "--quiet"], label, out))
+    return jobs
+
+
+def run_evaluations(jobs, workers: int, log) -> None:
+    if not jobs:
+        return
+    print(f"{len(jobs)} evaluation(s) to do, {workers} at a time", file=log, flush=True)
+    with ThreadPoolExecutor(max_workers=workers) as pool:
+        list(pool.map(lambda j: _run(j[0], j[1], log), jobs))
+
+
 def rerun(root, quick: bool = False, workers: int | None = None, stages=("runs", "search",
-          "ddpg-gwo", "artefacts"), log=sys.stdout) -> float:
+          "ddpg-gwo", "evaluate", "artefacts"), log=sys.stdout) -> float:
     """Run the pipeline into `root`; return its wall time in seconds."""
     root = Path(root)
     plan = QUICK if quick else FULL
@@ -168,14 +195,18 @@ def rerun(root, quick: bool = False, workers: int | None = None, stages=("runs",
         configs = {env_id: ddpg_gwo_config(root, env_id, plan) for env_id in ENVS}
         run_parallel(train_jobs(root, plan, ("ddpg-gwo",), config_for=configs.__getitem__),
                      workers, log)
+    if "evaluate" in stages:  # the protocol's eval.csv of every run, behind the verdicts
+        run_evaluations(eval_jobs(root), workers, log)
     if "artefacts" in stages:
         figures_dir = Path("figures") if root.resolve() == Path("results").resolve() else root / "figures"
         for command in ("table3", "table4", "compare"):
             _run([*_python(), command, "--results", str(root)], command, log)
         _run([*_python(), "figures", "--results", str(root), "--out", str(figures_dir)], "figures", log)
         arm = root / "runs" / "RobotArm-v0" / "ddpg-gwo-paper" / f"seed{plan.seeds[0]}"
-        _run([*_python(), "evaluate", str(arm), "--episodes", "2", "--gif",
-              str(figures_dir / "robotarm.gif"), "--force", "--quiet"], "robotarm.gif", log)
+        with tempfile.TemporaryDirectory() as tmp:  # the GIF's 2 episodes are not the protocol's eval.csv
+            _run([*_python(), "evaluate", str(arm), "--episodes", "2", "--gif",
+                  str(figures_dir / "robotarm.gif"), "--out", str(Path(tmp) / "eval.csv"),
+                  "--force", "--quiet"], "robotarm.gif", log)
         scaled = root / "runs" / "RobotArm-v0" / "ddpg-gwo-paper-scaled" / f"seed{plan.seeds[0]}"
         with tempfile.TemporaryDirectory() as tmp:  # the GIF's 2 episodes are not the protocol's eval.csv
             _run([*_python(), "evaluate", str(scaled), "--episodes", "2", "--gif",

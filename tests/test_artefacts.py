@@ -7,9 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reproduce.artefacts.compare import compare, verdict
-from reproduce.artefacts.figures import figures
-from reproduce.artefacts.results import ResultsError, load_all_runs, read_episodes
+from reproduce.artefacts.compare import compare, poi_verdict, verdict
+from reproduce.artefacts.figures import draw_runs, figures
+from reproduce.artefacts.results import ResultsError, load_all_runs, load_runs, read_episodes
+from reproduce.artefacts.stats import iqm, performance_profile, probability_of_improvement
 from reproduce.artefacts.tables import table3, table4
 from reproduce.run.rundir import EPISODE_COLUMNS as CSV_COLUMNS
 
@@ -22,14 +23,27 @@ SPEC = {
 }
 
 
-def write_run(d: Path, returns):
+def write_run(d: Path, returns, steps: int = 100):
     d.mkdir(parents=True)
     with open(d / "episodes.csv", "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(CSV_COLUMNS)
         for k, r in enumerate(returns):
             avg = float(np.mean(returns[max(0, k - 99):k + 1]))
-            w.writerow([k, repr(float(r)), 100, 0, repr(avg), 0.1, -0.2, 0.01])
+            w.writerow([k, repr(float(r)), steps, 0, repr(avg), 0.1, -0.2, 0.01])
+
+
+def write_eval(d: Path, returns, success=None, protocol=True):
+    """An eval.csv (and eval.json) as `reproduce evaluate` writes them."""
+    success = [0] * len(returns) if success is None else success
+    with open(d / "eval.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["episode", "seed", "return", "steps", "terminated", "success",
+                    "within_tolerance_frac"])
+        for k, (r, s) in enumerate(zip(returns, success)):
+            w.writerow([k, 1000 + k, repr(float(r)), 500, 0, int(s), ""])
+    (d / "eval.json").write_text(json.dumps({"is_protocol": protocol,
+                                             "protocol": "protocol-2026-12-14" if protocol else "custom"}))
 
 
 def write_search(d: Path, fitness_by_iteration):
@@ -41,7 +55,8 @@ def write_search(d: Path, fitness_by_iteration):
             for k, f in enumerate(values):
                 w.writerow([it, k, f, "ok"])
     (d / "search.json").write_text(json.dumps({"budget": {"wolves": 3, "iterations": 2,
-                                                               "text": "3 wolves x 2 iterations"}}))
+                                                               "text": "3 wolves x 2 iterations"},
+                                               "settings": {"seed": 0}}))
     (d / "best.toml").write_text("episodes = 7\ngamma = 0.95\ncritic_layers = [32, 64]\n")
 
 
@@ -56,6 +71,9 @@ def tree(tmp_path_factory):
             returns = gen(rng, 150)
             data[(env_id, preset)].append(returns)
             write_run(root / "runs" / env_id / preset / f"seed{seed}", returns)
+            if env_id == "MountainCarContinuous-v0":  # evaluated; the RobotArm runs are not
+                write_eval(root / "runs" / env_id / preset / f"seed{seed}", gen(rng, 30),
+                           success=[preset != "ddpg"] * 30)
     write_search(root / "search" / "RobotArm-v0" / "gwo", [[1, 5, 2], [3, 9, 4]])
     write_search(root / "search" / "RobotArm-v0" / "random", [[1, 5, 2], [6, 0, 1]])
     return root, data
@@ -106,7 +124,8 @@ def test_figures_are_written(tree, tmp_path):
     root, _ = tree
     paths = figures(root, tmp_path)
     names = sorted(p.name for p in paths)
-    assert names == ["fig4.png", "fig5.png", "fig6.png", "fig7.png", "fig8.png", "gwo_convergence.png"]
+    assert names == ["eval_profiles.png", "fig4.png", "fig5.png", "fig6.png", "fig7.png", "fig8.png",
+                     "gwo_convergence.png"]
     from PIL import Image
 
     for p in paths:
@@ -123,8 +142,15 @@ def test_compare_reports_shares_and_verdicts(tree, tmp_path):
     share = 100 * np.mean((car >= 20) & (car <= 80))
     assert "| MountainCarContinuous | DDPG-GWO (paper's values) | 20 to 80 |" in text
     assert f"{share:.0f}%" in text
-    assert "MountainCarContinuous, DDPG-GWO (paper's values) over DDPG: yes" in text
-    assert "2DRobot: yes (best fitness GWO 9.000 vs random 6.000" in text
+    assert ("MountainCarContinuous, DDPG-GWO (paper's values) over DDPG, on evaluation return: "
+            "yes; P(improvement) 1.00 [1.00, 1.00]") in text
+    assert "| 100% (5 of 5 seeds) |" in text and "| 0% (0 of 5 seeds) |" in text
+    # the RobotArm runs have no eval.csv: a marked column, and no verdict
+    assert "**not evaluated (5 of 5 seeds lack eval.csv: `python -m reproduce evaluate RUN_DIR`)**" in text
+    assert "2DRobot, DDPG-GWO (paper's values) over DDPG, on evaluation return: no verdict" in text
+    assert ("2DRobot: one search seed (seed 0): GWO found the better wolf (best fitness GWO 9.000 "
+            "vs random 6.000; 6 vs 6 evaluations, env steps not recorded); with one search seed "
+            "this is not a general answer") in text
     assert "MountainCarContinuous: no stored GWO and random search pair" in text
 
 
@@ -150,3 +176,110 @@ def test_missing_and_malformed_results_name_the_file(tmp_path):
     (bad / "episodes.csv").write_text("episode,return,steps,running_avg_100\n0,1,1,1\n2,1,1,1\n")
     with pytest.raises(ResultsError, match="not numbered"):
         read_episodes(bad / "episodes.csv")
+
+
+def per_step_tree(root: Path, eval_per_step: dict, rng) -> Path:
+    """2DRobot runs whose training reward per step is the same for both presets (-0.6) but
+    whose episodes are 500 and 122 steps long, and evaluated at the common 500 steps with
+    the given per-step evaluation reward of each preset."""
+    for preset, steps in (("ddpg", 500), ("ddpg-gwo-paper", 122)):
+        for seed in range(5):
+            d = root / "runs" / "RobotArm-v0" / preset / f"seed{seed}"
+            write_run(d, steps * (-0.6 + rng.normal(0, 0.02, 150)), steps=steps)
+            write_eval(d, 500 * (eval_per_step[preset] + rng.normal(0, 0.02, 30)))
+    return root
+
+
+def test_episode_length_alone_does_not_win_the_verdict(tmp_path):
+    rng = np.random.default_rng(1)
+    same = per_step_tree(tmp_path / "same", {"ddpg": -0.6, "ddpg-gwo-paper": -0.6}, rng)
+    text = compare(same)
+    # the training returns differ about fourfold (-300 against -73), the old rule said yes
+    runs = load_all_runs(same)
+    assert verdict(tuple(np.percentile(runs[("RobotArm-v0", "ddpg-gwo-paper")].final_means(), [0, 100])),
+                   tuple(np.percentile(runs[("RobotArm-v0", "ddpg")].final_means(), [0, 100]))) == "yes"
+    line = next(ln for ln in text.splitlines() if ln.startswith("- 2DRobot, DDPG-GWO (paper's"))
+    assert "on evaluation return: " in line and ": yes" not in line
+    better = per_step_tree(tmp_path / "better", {"ddpg": -0.6, "ddpg-gwo-paper": -0.2}, rng)
+    line = next(ln for ln in compare(better).splitlines()
+                if ln.startswith("- 2DRobot, DDPG-GWO (paper's"))
+    assert "on evaluation return: yes; P(improvement) 1.00" in line
+    assert "Metric: evaluation return under the protocol" in compare(better)
+
+
+def test_a_results_tree_without_eval_csv_gets_a_marked_column(tmp_path):
+    rng = np.random.default_rng(2)
+    for preset in ("ddpg", "ddpg-gwo-paper"):
+        for seed in range(2):
+            write_run(tmp_path / "runs" / "MountainCarContinuous-v0" / preset / f"seed{seed}",
+                      rng.normal(0, 1, 120))
+    text = compare(tmp_path)
+    assert text.count("**not evaluated (2 of 2 seeds lack eval.csv: `python -m reproduce "
+                      "evaluate RUN_DIR`)**") == 2
+    assert "over DDPG, on evaluation return: no verdict, not evaluated" in text
+    md, _ = table3(tmp_path, tmp_path / "tables")
+    assert "**not evaluated" in md.read_text()
+    # an evaluation that is not the protocol's does not count either
+    for seed in range(2):
+        for preset in ("ddpg", "ddpg-gwo-paper"):
+            write_eval(tmp_path / "runs" / "MountainCarContinuous-v0" / preset / f"seed{seed}",
+                       rng.normal(0, 1, 30), protocol=False)
+    assert "not evaluated under the protocol (2 of 2 seeds" in compare(tmp_path)
+
+
+def test_a_figure_has_one_line_per_seed_and_its_range_covers_them(tree):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    root, data = tree
+    runs = load_runs(root, "RobotArm-v0", "ddpg")
+    fig, ax = plt.subplots()
+    draw_runs(ax, runs, "tab:blue")
+    seed_lines = [ln for ln in ax.lines if (ln.get_gid() or "").startswith("seed")]
+    assert sorted(ln.get_gid() for ln in seed_lines) == [f"seed{k}" for k in range(5)]
+    for ln, avg in zip(seed_lines, runs.running_avg):
+        np.testing.assert_allclose(ln.get_ydata(), avg)
+    assert [ln.get_gid() for ln in ax.lines].count("median") == 1
+    low, high = ax.get_ylim()
+    everything = np.concatenate(runs.returns + runs.running_avg)
+    assert low <= everything.min() and everything.max() <= high
+    plt.close(fig)
+
+
+def test_stats_follow_rliable_definitions():
+    assert iqm([1, 2, 3, 4, 100]) == pytest.approx(3.0)  # middle three of five
+    hi, lo = np.array([5.0, 6, 7, 8]), np.array([1.0, 2, 3, 4])
+    assert probability_of_improvement(hi, lo) == (1.0, 1.0, 1.0)
+    assert probability_of_improvement(lo, hi)[0] == 0.0
+    assert probability_of_improvement(lo, lo)[0] == pytest.approx(0.5)
+    p, low, high = probability_of_improvement(np.array([1.0, 5, 6]), np.array([2.0, 3, 4]))
+    assert p == pytest.approx(6 / 9) and 0 <= low <= p <= high <= 1
+    assert poi_verdict((0.9, 0.6, 1.0)) == "yes" and poi_verdict((0.1, 0.0, 0.4)) == "no"
+    assert poi_verdict((0.6, 0.3, 0.9)).startswith("unclear")
+    point, band_low, band_high = performance_profile([1.0, 2, 3, 4], [0, 2.5, 10])
+    np.testing.assert_allclose(point, [1.0, 0.5, 0.0])
+    assert np.all(band_low <= point) and np.all(point <= band_high)
+
+
+def test_table4_shows_the_reported_runs_config_and_marks_unsearched_values(tree, tmp_path):
+    import shutil
+
+    root, _ = tree
+    own = tmp_path / "results"
+    shutil.copytree(root, own)
+    search = own / "search" / "RobotArm-v0" / "gwo"
+    (search / "wolves.csv").write_text(
+        "iteration,wolf,episodes,time_steps,episodes_used,time_steps_used,env_steps,fitness\n"
+        "0,0,1000,122,5,122,610,-5\n0,1,300,400,5,200,1000,-9\n")
+    run = own / "runs" / "RobotArm-v0" / "ddpg-gwo" / "seed0"
+    write_run(run, np.zeros(10))
+    (run / "config.toml").write_text("episodes = 1000\ntime_steps = 122\ngamma = 0.9\n")
+    (run / "run.json").write_text(json.dumps({"config_file": "results/search/RobotArm-v0/gwo/ddpg-gwo.toml"}))
+    md, csv_path = table4(own, tmp_path / "t")
+    rows = {r["hyperparameter"]: r for r in read_rows(csv_path)}
+    assert rows["episodes"]["RobotArm-v0 DDPG-GWO (our search)"] == "1000 (searched at <= 5)"
+    assert rows["time_steps"]["RobotArm-v0 DDPG-GWO (our search)"] == "122"  # evaluated as is
+    assert rows["gamma"]["RobotArm-v0 DDPG-GWO (our search)"] == "0.9"
+    assert "2 evaluations, 1,610 env steps used, one search seed (seed 0)" in md.read_text()

@@ -1,15 +1,30 @@
 """Compare a results tree (the stored one or a user's rerun) with the paper's published
-reward ranges, DDPG-GWO with DDPG, and GWO with random search."""
+reward ranges, DDPG-GWO with DDPG, and GWO with random search.
+
+The paper's quantity, the training episode reward, is kept as published. The verdict
+between agents rests on the evaluation protocol (SPEC section 7, 2026-12-14; `reproduce
+evaluate`): every run of an env is evaluated without noise from the same start states, at
+the same episode length, so a preset that trains on shorter episodes cannot look better
+for that reason alone."""
 
 from __future__ import annotations
 
+import csv
 import math
 from pathlib import Path
 
 import numpy as np
 
+from reproduce.artefacts.evals import EVAL_COMMAND, load_evals, per_seed_text, per_step_final_means
 from reproduce.artefacts.results import ALGORITHMS, ENVS, load_all_runs, load_search, published
-from reproduce.artefacts.tables import _md_table, fmt, iqm, iqm_ci
+from reproduce.artefacts.stats import probability_of_improvement, stratified_bootstrap_ci
+from reproduce.artefacts.tables import _md_table, fmt, iqm
+
+# (challenger, baseline) pairs of presets that the verdict section compares, where stored
+VERDICT_PAIRS = (("ddpg-gwo-paper", "ddpg"), ("ddpg-gwo", "ddpg"),
+                 ("ddpg-gwo-paper-scaled", "ddpg-scaled"))
+PROTOCOL_TEXT = ("evaluation return under the protocol (30 noiseless episodes of 500 steps "
+                 "per seed, from start states fixed per env)")
 
 
 def verdict(better: tuple[float, float], worse: tuple[float, float]) -> str:
@@ -23,11 +38,65 @@ def verdict(better: tuple[float, float], worse: tuple[float, float]) -> str:
     return "unclear (CIs overlap)"
 
 
+def poi_verdict(poi: tuple[float, float, float]) -> str:
+    """'yes' if the CI of P(improvement) lies wholly above 0.5, 'no' if wholly below."""
+    _, low, high = poi
+    if math.isnan(low) or math.isnan(high):
+        return "unclear (needs 2+ seeds each)"
+    if low > 0.5:
+        return "yes"
+    if high < 0.5:
+        return "no"
+    return "unclear (the CI of P(improvement) contains 0.5)"
+
+
+def _ci_text(values, digits: int = 2) -> str:
+    low, high = stratified_bootstrap_ci(values)
+    return f"{fmt(iqm(values), digits)} [{fmt(low, digits)}, {fmt(high, digits)}]"
+
+
+def _search_env_steps(path: Path) -> int | None:
+    """Total env steps of a search's evaluations (wolves.csv's env_steps), if recorded."""
+    try:
+        with open(path / "wolves.csv", newline="") as fh:
+            reader = csv.DictReader(fh)
+            if "env_steps" not in (reader.fieldnames or []):
+                return None
+            return int(sum(float(r["env_steps"] or 0) for r in reader))
+    except (OSError, KeyError, ValueError):
+        return None
+
+
+def search_lines(results, pub) -> list[str]:
+    lines = []
+    for env_id in ENVS:
+        gwo, rnd = load_search(results, env_id, "gwo"), load_search(results, env_id, "random")
+        if gwo is None or rnd is None:
+            lines.append(f"- {pub[env_id]['name']}: no stored GWO and random search pair")
+            continue
+        g, r = gwo.best_per_iteration()[-1], rnd.best_per_iteration()[-1]
+        seeds = sorted({(s.manifest.get("settings") or {}).get("seed", "?") for s in (gwo, rnd)},
+                       key=str)
+        steps = [_search_env_steps(s.path) for s in (gwo, rnd)]
+        step_text = (f", {steps[0]:,} vs {steps[1]:,} env steps" if None not in steps
+                     else ", env steps not recorded")
+        which = "GWO" if g > r else ("random search" if r > g else "neither")
+        if len(seeds) == 1:
+            answer = f"one search seed (seed {seeds[0]}): {which} found the better wolf"
+            caveat = "; with one search seed this is not a general answer"
+        else:
+            answer, caveat = f"{len(seeds)} search seeds: {which} found the better wolf", ""
+        lines.append(f"- {pub[env_id]['name']}: {answer} (best fitness GWO {g:.3f} vs random "
+                     f"{r:.3f}; {len(gwo.fitness)} vs {len(rnd.fitness)} evaluations"
+                     f"{step_text}){caveat}")
+    return lines
+
+
 def compare(results, out_path=None) -> str:
     """The comparison as Markdown; written to `out_path` if given."""
     runs = load_all_runs(results)
     pub = published()
-    body, finals = [], {}
+    body, evals = [], {}
     for (env_id, preset), rs in runs.items():
         p = pub[env_id][ALGORITHMS[preset][1]]
         lo, hi = p["reward_range"]
@@ -36,40 +105,63 @@ def compare(results, out_path=None) -> str:
         text = p.get("text_reward_range")
         inside_text = (f"{100 * np.mean((returns >= text[0]) & (returns <= text[1])):.0f}% "
                        f"of {text[0]} to {text[1]}" if text else "")
-        f = rs.final_means()
-        ci = iqm_ci(f)
-        finals[(env_id, preset)] = ci
+        ev = load_evals(rs)
+        evals[(env_id, preset)] = ev
+        if ev.complete:
+            eval_cell = _ci_text(ev.scores())
+            rate = ev.success_rate()
+            success_cell = ("n/a" if math.isnan(rate) else
+                            f"{100 * rate:.0f}% ({ev.seeds_with_success()} of {len(rs.seeds)} seeds)")
+        else:
+            eval_cell, success_cell = f"**{ev.status()}**", "**not evaluated**"
         body.append([pub[env_id]["name"], rs.label, f"{lo} to {hi}",
                      f"{fmt(returns.min())} to {fmt(returns.max())}",
                      f"{100 * inside:.0f}%" + (f" ({inside_text})" if inside_text else ""),
-                     f"{fmt(iqm(f), 2)} [{fmt(ci[0], 2)}, {fmt(ci[1], 2)}]", str(len(rs.seeds))])
+                     _ci_text(rs.final_means()), _ci_text(per_step_final_means(rs), 3),
+                     eval_cell, success_cell, per_seed_text(rs, ev), str(len(rs.seeds))])
     md = ("# Rerun against the published results\n\n"
           f"Results tree: `{results}`. Published ranges are the paper's Table 3 (for 2DRobot the "
-          "abstract's ranges are given in brackets). Final-100 is each seed's mean return over "
-          "its last 100 episodes; IQM over seeds with a 95% percentile-bootstrap CI.\n\n")
+          "abstract's ranges are given in brackets); the training columns are the paper's "
+          "quantity, the training episode reward. Final-100 is each seed's mean return over its "
+          "last 100 training episodes; per-step is the same with each episode's return divided "
+          "by its steps, so presets that train on episodes of different length compare. "
+          f"Evaluation is the {PROTOCOL_TEXT}, written by `{EVAL_COMMAND}`: a seed's score is "
+          "its mean evaluation return. Success: MountainCar reached the goal; 2DRobot's tip is "
+          "within tolerance (10 px) at the last step. IQM is the interquartile mean over seeds, "
+          "with a 95% stratified percentile-bootstrap CI (reproduce/artefacts/stats.py: "
+          "rliable's definitions in NumPy and SciPy, because rliable 1.2.0 does not import "
+          "with the pinned pandas). Per seed: `s<seed>: final-100 mean / evaluation mean`.\n\n")
     md += _md_table(["env", "algorithm", "published reward", "rerun reward (min to max)",
-                     "episodes inside published range", "final-100 IQM [95% CI]", "seeds"], body)
+                     "episodes inside published range", "final-100 IQM [95% CI]",
+                     "final-100 per-step IQM [95% CI]", "evaluation return IQM [95% CI]",
+                     "evaluation success", "per seed: final-100 / evaluation", "seeds"], body)
     md += "\n## Does DDPG-GWO beat DDPG in this rerun?\n\n"
+    md += (f"Metric: {PROTOCOL_TEXT}. P(improvement) is the probability that a seed of the "
+           "first algorithm scores higher than a seed of the second (ties count half), with "
+           "its 95% bootstrap CI; the answer is yes when that CI lies above 0.5, no when it "
+           "lies below, and unclear otherwise.\n\n")
     lines = []
     for env_id in ENVS:
-        base = finals.get((env_id, "ddpg"))
-        for preset in ("ddpg-gwo-paper", "ddpg-gwo"):
-            if base is not None and (env_id, preset) in finals:
-                lines.append(f"- {pub[env_id]['name']}, {ALGORITHMS[preset][0]} over DDPG: "
-                             f"{verdict(finals[(env_id, preset)], base)}")
+        for challenger, baseline in VERDICT_PAIRS:
+            a, b = evals.get((env_id, challenger)), evals.get((env_id, baseline))
+            if a is None or b is None:
+                continue
+            head = (f"- {pub[env_id]['name']}, {a.runs.label} over {b.runs.label}, "
+                    "on evaluation return: ")
+            if not (a.complete and b.complete):
+                missing = a.status() or b.status()
+                lines.append(head + f"no verdict, {missing}")
+                continue
+            poi = probability_of_improvement(a.scores(), b.scores())
+            lines.append(head + f"{poi_verdict(poi)}; P(improvement) {poi[0]:.2f} "
+                         f"[{poi[1]:.2f}, {poi[2]:.2f}]; evaluation return IQM {_ci_text(a.scores())} vs "
+                         f"{_ci_text(b.scores())}")
     md += "\n".join(lines or ["- not enough stored runs to compare"]) + "\n"
     md += "\n## Did GWO beat random search at equal budget?\n\n"
-    lines = []
-    for env_id in ENVS:
-        gwo, rnd = load_search(results, env_id, "gwo"), load_search(results, env_id, "random")
-        if gwo is None or rnd is None:
-            lines.append(f"- {pub[env_id]['name']}: no stored GWO and random search pair")
-            continue
-        g, r = gwo.best_per_iteration(), rnd.best_per_iteration()
-        answer = "yes" if g[-1] > r[-1] else ("tie" if g[-1] == r[-1] else "no")
-        lines.append(f"- {pub[env_id]['name']}: {answer} (best fitness GWO {g[-1]:.3f} vs random "
-                     f"{r[-1]:.3f}, {len(gwo.fitness)} vs {len(rnd.fitness)} evaluations)")
-    md += "\n".join(lines) + "\n"
+    md += ("Equal budget means the same number of evaluations (wolves x iterations); the env "
+           "steps they used are given beside them, because each wolf's episode count and "
+           "length are searched values.\n\n")
+    md += "\n".join(search_lines(results, pub)) + "\n"
     if out_path is not None:
         Path(out_path).parent.mkdir(parents=True, exist_ok=True)
         Path(out_path).write_text(md)

@@ -15,7 +15,8 @@ PAPER_FIGURES = {
     6: ("MountainCarContinuous-v0", "ddpg"),
     7: ("MountainCarContinuous-v0", "ddpg-gwo-paper"),
 }
-COLOURS = {"ddpg": "tab:blue", "ddpg-gwo-paper": "tab:orange", "ddpg-gwo": "tab:green"}
+COLOURS = {"ddpg": "tab:blue", "ddpg-gwo-paper": "tab:orange", "ddpg-gwo": "tab:green",
+           "ddpg-scaled": "tab:purple", "ddpg-gwo-paper-scaled": "tab:brown"}
 
 
 def _pyplot():
@@ -33,19 +34,57 @@ def _stack(arrays) -> np.ndarray:
     return np.stack([a[:n] for a in arrays])
 
 
-def draw_runs(ax, runs, colour, raw: bool = True) -> None:
-    """Median over seeds of the running average with its IQR band; seed 0's raw rewards faintly."""
+def draw_runs(ax, runs, colour, raw: bool = True, seed_labels: bool = True) -> list:
+    """Every seed's 100-episode running average as a thin line (gid "seed<k>"), their median
+    bold (gid "median"); with `raw`, the episode rewards' range over seeds as a faint band.
+    The y-range covers every curve. Returns the seed lines."""
     returns, avg = _stack(runs.returns), _stack(runs.running_avg)
     x = np.arange(1, returns.shape[1] + 1)
     n = len(runs.seeds)
     if raw:
-        ax.plot(x, returns[0], color=colour, alpha=0.25, lw=0.6,
-                label=f"episode reward (seed {runs.seeds[0]})")
-    ax.plot(x, np.median(avg, axis=0), color=colour, lw=2,
-            label=f"{runs.label}: running avg 100, median of {n} seed{'s' if n > 1 else ''}")
-    if n > 1:
-        ax.fill_between(x, np.percentile(avg, 25, axis=0), np.percentile(avg, 75, axis=0),
-                        color=colour, alpha=0.25, lw=0, label="interquartile range over seeds")
+        ax.fill_between(x, returns.min(axis=0), returns.max(axis=0), color=colour, alpha=0.12,
+                        lw=0, label=f"episode reward, range over {n} seed{'s' if n > 1 else ''}")
+    lines = []
+    for k, (seed, curve) in enumerate(zip(runs.seeds, avg)):
+        (line,) = ax.plot(x, curve, color=colour, lw=0.8, alpha=0.7, gid=f"seed{seed}",
+                          label=f"{runs.label}: running avg 100, each seed" if k == 0 else None)
+        lines.append(line)
+        if seed_labels:
+            ax.annotate(f"s{seed}", (x[-1], curve[-1]), xytext=(3, 0), textcoords="offset points",
+                        fontsize=7, color=colour, va="center")
+    ax.plot(x, np.median(avg, axis=0), color=colour, lw=2.4, gid="median",
+            label=f"{runs.label}: median of {n} seed{'s' if n > 1 else ''}")
+    ax.relim()
+    ax.autoscale_view()  # every curve inside the y-range (nothing set by hand clips one)
+    return lines
+
+
+def draw_profiles(ax, env_id: str, runs: dict) -> int:
+    """Performance profiles (fraction of seeds whose mean evaluation return exceeds tau, with
+    a 95% bootstrap band) of every preset of `env_id` evaluated under the protocol."""
+    from reproduce.artefacts.evals import load_evals
+    from reproduce.artefacts.stats import performance_profile
+
+    sets = [load_evals(rs) for (e, _), rs in runs.items() if e == env_id]
+    done = [ev for ev in sets if ev.complete]
+    if not done:
+        ax.text(0.5, 0.5, "not evaluated\n(python -m reproduce evaluate RUN_DIR)", ha="center",
+                va="center", transform=ax.transAxes)
+        return 0
+    scores = np.concatenate([ev.scores() for ev in done])
+    pad = 0.05 * max(float(np.ptp(scores)), 1e-6)
+    taus = np.linspace(scores.min() - pad, scores.max() + pad, 400)
+    for ev in done:
+        colour = COLOURS.get(ev.runs.preset, None)
+        point, low, high = performance_profile(ev.scores(), taus)
+        (line,) = ax.step(taus, point, where="post", color=colour, lw=2,
+                          label=f"{ev.runs.label} ({len(ev.runs.seeds)} seeds)")
+        ax.fill_between(taus, low, high, step="post", color=line.get_color(), alpha=0.15, lw=0)
+    for ev in sets:
+        if not ev.complete:
+            ax.plot([], [], " ", label=f"{ev.runs.label}: not evaluated")
+    ax.set_ylim(-0.02, 1.02)
+    return len(done)
 
 
 def figures(results, out_dir) -> list[Path]:
@@ -71,17 +110,34 @@ def figures(results, out_dir) -> list[Path]:
         fig.savefig(written[-1], dpi=110)
         plt.close(fig)
 
-    fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.8))
     for ax, env_id in zip(axes, ENVS):
         for preset in ("ddpg", "ddpg-gwo-paper", "ddpg-gwo"):
             if (env_id, preset) in runs:
-                draw_runs(ax, runs[(env_id, preset)], COLOURS[preset], raw=False)
+                draw_runs(ax, runs[(env_id, preset)], COLOURS[preset], raw=False,
+                          seed_labels=False)
         ax.set(title=pub[env_id]["name"], xlabel="episode", ylabel="running average reward (100)")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
+        # below the axes, so that no seed's curve is hidden behind it
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
     fig.suptitle("Figure 8: DDPG against DDPG-GWO")
     fig.tight_layout()
     written.append(out_dir / "fig8.png")
+    fig.savefig(written[-1], dpi=110)
+    plt.close(fig)
+
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
+    for ax, env_id in zip(axes, ENVS):
+        draw_profiles(ax, env_id, runs)
+        ax.set(title=pub[env_id]["name"], xlabel="mean evaluation return of a seed (tau)",
+               ylabel="fraction of seeds with score > tau")
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8, loc="best")
+    fig.suptitle("Performance profiles of the evaluation returns (protocol: 30 noiseless "
+                 "500-step episodes per seed), 95% bootstrap bands")
+    fig.tight_layout()
+    written.append(out_dir / "eval_profiles.png")
     fig.savefig(written[-1], dpi=110)
     plt.close(fig)
 

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from reproduce.artefacts.evals import load_evals, per_seed_text, per_step_final_means
 from reproduce.artefacts.results import ALGORITHMS, ENVS, RunSet, load_all_runs, load_search, published
 
 TABLE4_ROWS = ("episodes", "time_steps", "exploration", "critic_lr", "actor_lr", "gamma",
@@ -23,16 +24,10 @@ def iqm(values) -> float:
 
 
 def iqm_ci(values, confidence: float = 0.95, seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap CI of the IQM over seeds (scipy.stats.bootstrap); nan with < 2."""
-    from scipy.stats import bootstrap, trim_mean
+    """95% stratified (here: over seeds) percentile-bootstrap CI of the IQM; nan with < 2."""
+    from reproduce.artefacts.stats import stratified_bootstrap_ci
 
-    values = np.asarray(values, float)
-    if len(values) < 2 or np.ptp(values) == 0:
-        return (math.nan, math.nan) if len(values) < 2 else (float(values[0]), float(values[0]))
-    res = bootstrap((values,), lambda x, axis: trim_mean(x, 0.25, axis=axis),
-                    confidence_level=confidence, n_resamples=9999, method="percentile",
-                    rng=np.random.default_rng(seed), vectorized=True)
-    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+    return stratified_bootstrap_ci(values, confidence=confidence, seed=seed)
 
 
 def run_stats(runs: RunSet) -> dict:
@@ -41,6 +36,11 @@ def run_stats(runs: RunSet) -> dict:
     all_avg = np.concatenate(runs.running_avg)
     finals = runs.final_means()
     low, high = iqm_ci(finals)
+    per_step = per_step_final_means(runs)
+    ps_low, ps_high = iqm_ci(per_step)
+    ev = load_evals(runs)
+    scores = ev.scores()
+    ev_low, ev_high = iqm_ci(scores) if ev.complete else (math.nan, math.nan)
     return {
         "seeds": len(runs.seeds),
         "episodes": sorted({len(r) for r in runs.returns}),
@@ -49,7 +49,25 @@ def run_stats(runs: RunSet) -> dict:
         "return_p95": float(np.percentile(all_returns, 95)),
         "avg100_min": float(all_avg.min()), "avg100_max": float(all_avg.max()),
         "final100_iqm": iqm(finals), "final100_ci_low": low, "final100_ci_high": high,
+        "final100_per_step_iqm": iqm(per_step), "final100_per_step_ci_low": ps_low,
+        "final100_per_step_ci_high": ps_high,
+        "eval_status": ev.status() or "protocol",
+        "eval_iqm": iqm(scores) if ev.complete else math.nan,
+        "eval_ci_low": ev_low, "eval_ci_high": ev_high,
+        "eval_success_rate": ev.success_rate() if ev.complete else math.nan,
+        "eval_seeds_with_success": ev.seeds_with_success() if ev.complete else "",
+        "per_seed": per_seed_text(runs, ev),
     }
+
+
+def _eval_cells(s: dict) -> list[str]:
+    if s["eval_status"] != "protocol":
+        return [f"**{s['eval_status']}**", "**not evaluated**"]
+    rate = s["eval_success_rate"]
+    success = ("n/a" if math.isnan(rate) else
+               f"{100 * rate:.0f}% ({s['eval_seeds_with_success']} of {s['seeds']} seeds)")
+    return [f"{fmt(s['eval_iqm'], 2)} [{fmt(s['eval_ci_low'], 2)}, {fmt(s['eval_ci_high'], 2)}]",
+            success]
 
 
 def fmt(x, digits: int = 1) -> str:
@@ -94,15 +112,26 @@ def table3(results, out_dir) -> tuple[Path, Path]:
                      f"{fmt(s['avg100_min'])} to {fmt(s['avg100_max'])}",
                      "/".join(map(str, s["episodes"])), str(s["seeds"]),
                      f"{fmt(s['final100_iqm'], 2)} [{fmt(s['final100_ci_low'], 2)}, "
-                     f"{fmt(s['final100_ci_high'], 2)}]"])
+                     f"{fmt(s['final100_ci_high'], 2)}]",
+                     f"{fmt(s['final100_per_step_iqm'], 3)} [{fmt(s['final100_per_step_ci_low'], 3)}, "
+                     f"{fmt(s['final100_per_step_ci_high'], 3)}]",
+                     *_eval_cells(s), s["per_seed"]])
     md = ("# Table 3: average episode reward, published and rerun\n\n"
           f"Regenerated from `{results}` by `make table3`. Published ranges are the paper's "
           "Table 3. Ranges of this code are over every episode of every seed; the last column "
           "is the interquartile mean over seeds of each seed's final-100-episode mean return, "
-          "with a 95% percentile-bootstrap confidence interval (scipy.stats.bootstrap).\n\n")
+          "with a 95% stratified percentile-bootstrap confidence interval "
+          "(reproduce/artefacts/stats.py). Per-step divides each episode's return by its "
+          "steps. Evaluation is the protocol of `python -m reproduce evaluate RUN_DIR` (30 "
+          "noiseless episodes of 500 steps per seed, start states fixed per env): the IQM over "
+          "seeds of each seed's mean evaluation return, and the share of successful episodes "
+          "(MountainCar: goal reached; 2DRobot: tip within tolerance at the last step). Per "
+          "seed: `s<seed>: final-100 mean / evaluation mean`.\n\n")
     md += _md_table(["env", "algorithm", "published reward", "rerun reward (min to max)",
                      "rerun reward (p5 to p95)", "rerun running avg 100", "episodes", "seeds",
-                     "final-100 IQM [95% CI]"], body)
+                     "final-100 IQM [95% CI]", "final-100 per-step IQM [95% CI]",
+                     "evaluation return IQM [95% CI]", "evaluation success",
+                     "per seed: final-100 / evaluation"], body)
     return _write(rows, Path(out_dir), "table3", md)
 
 
@@ -116,35 +145,107 @@ def _value(v) -> str:
     return str(v).upper() if v == "ou" else str(v)
 
 
+# searched coordinates whose evaluated value wolves.csv records after the search's cap
+CAPPED_KEYS = {"episodes": "episodes_used", "time_steps": "time_steps_used"}
+
+
+def _reported_config(results, env_id: str) -> tuple[dict | None, str | None]:
+    """The config the stored ddpg-gwo runs of `env_id` used (their config.toml) and the name
+    of the search it came from (run.json's config_file), or (None, None) without runs."""
+    import json
+    import tomllib
+
+    base = Path(results) / "runs" / env_id / "ddpg-gwo"
+    configs = sorted(base.glob("seed*/config.toml")) if base.is_dir() else []
+    if not configs:
+        return None, None
+    with open(configs[0], "rb") as fh:
+        cfg = tomllib.load(fh)
+    try:
+        source = json.loads((configs[0].parent / "run.json").read_text()).get("config_file") or ""
+    except (OSError, ValueError):
+        source = ""
+    parts = Path(source).parts
+    name = parts[parts.index("search") + 2] if "search" in parts[:-2] else "gwo"
+    return cfg, name
+
+
+def _evaluated(search) -> dict[str, set]:
+    """For each capped key, the values the search's wolves were actually trained with."""
+    if search is None:
+        return {}
+    try:
+        with open(search.path / "wolves.csv", newline="") as fh:
+            rows = list(csv.DictReader(fh))
+    except OSError:
+        return {}
+    found = {}
+    for key, column in CAPPED_KEYS.items():
+        values = {int(float(r[column])) for r in rows if r.get(column) not in (None, "")}
+        if values:
+            found[key] = values
+    return found
+
+
+def _search_facts(search) -> str:
+    """Evaluations, env steps and search seed of a stored search, from its files."""
+    steps = 0
+    try:
+        with open(search.path / "wolves.csv", newline="") as fh:
+            steps = int(sum(float(r.get("env_steps") or 0) for r in csv.DictReader(fh)))
+    except (OSError, ValueError):
+        pass
+    seed = (search.manifest.get("settings") or {}).get("seed", "?")
+    return (f"{len(search.fitness)} evaluations, {steps:,} env steps used, one search seed "
+            f"(seed {seed})")
+
+
 def table4(results, out_dir) -> tuple[Path, Path]:
-    """Table 4: hyperparameters of DDPG (Table 1), DDPG-GWO as published, and our search's best."""
+    """Table 4: hyperparameters of DDPG (Table 1), DDPG-GWO as published, and the config the
+    reported ddpg-gwo runs used (our search's best wolf), with unsearched values marked."""
     from reproduce.config import load_preset
 
     columns = []
     budgets = []
     for env_id in ENVS:
-        search = load_search(results, env_id, "gwo")
-        ours = search.best_config() if search else None
-        columns += [(env_id, "DDPG", load_preset("ddpg", env_id)),
-                    (env_id, "DDPG-GWO (paper)", load_preset("ddpg-gwo-paper", env_id)),
-                    (env_id, "DDPG-GWO (our search)", ours)]
-        budgets.append((env_id, search.manifest.get("budget") if search else None))
-    rows = [{"hyperparameter": key, **{f"{e} {name}": _value((c or {}).get(key))
-                                       for e, name, c in columns}} for key in TABLE4_ROWS]
+        ours, name = _reported_config(results, env_id)
+        search = load_search(results, env_id, name or "gwo")
+        if ours is None and search is not None:
+            ours = search.best_config()  # no ddpg-gwo runs stored: the best wolf as found
+        evaluated = _evaluated(search)
+        cells = {key: _value((ours or {}).get(key)) for key in TABLE4_ROWS}
+        for key, values in evaluated.items():
+            v = (ours or {}).get(key)
+            if isinstance(v, int) and v not in values:
+                cells[key] = f"{v} (searched at <= {max(values)})"
+        columns += [(env_id, "DDPG", {k: _value(v) for k, v in load_preset("ddpg", env_id).items()}),
+                    (env_id, "DDPG-GWO (paper)",
+                     {k: _value(v) for k, v in load_preset("ddpg-gwo-paper", env_id).items()}),
+                    (env_id, "DDPG-GWO (our search)", cells)]
+        budgets.append((env_id, search))
+    rows = [{"hyperparameter": key, **{f"{e} {name}": c.get(key, "n/a") for e, name, c in columns}}
+            for key in TABLE4_ROWS]
     header = ["hyperparameter"] + [f"{e} {name}" for e, name, _ in columns]
     body = [[r["hyperparameter"]] + [r[h] for h in header[1:]] for r in rows]
     md = ("# Table 4: hyperparameters of DDPG and DDPG-GWO\n\n"
           f"Regenerated from `{results}` by `make table4`. DDPG is the paper's Table 1; "
-          "DDPG-GWO (paper) is Table 4 as published; DDPG-GWO (our search) is the best wolf "
-          "of this project's stored GWO search (n/a where none is stored).\n\n")
+          "DDPG-GWO (paper) is Table 4 as published; DDPG-GWO (our search) is the config that "
+          "the reported `ddpg-gwo` runs used (their config.toml): the best wolf of this "
+          "project's stored GWO search at its own decoded episode count and length (the "
+          "search's best.toml where no ddpg-gwo run is stored; n/a where no search is). A "
+          "value the search never trained a wolf with, because of its caps, is marked "
+          "`(searched at <= cap)`.\n\n")
     md += _md_table(header, body)
     md += "\nSearch budgets:\n\n"
-    for env_id, budget in budgets:
+    for env_id, search in budgets:
+        budget = search.manifest.get("budget") if search is not None else None
         if not isinstance(budget, dict):
             text = "no stored search"
         elif "text" in budget:
             text = budget["text"]
         else:
             text = ", ".join(f"{k} = {v}" for k, v in budget.items())
+        if search is not None:
+            text += f"; {_search_facts(search)}"
         md += f"- {env_id}: {text}\n"
     return _write(rows, Path(out_dir), "table4", md)

@@ -1,0 +1,142 @@
+"""The evaluation side of a results tree: each run's eval.csv and eval.json (written by
+`python -m reproduce evaluate RUN_DIR`), and the per-step training return.
+
+A run without eval.csv, or whose eval.json does not name the protocol, is "not
+evaluated": the tables show a marked column instead of failing, so partial trees work."""
+
+from __future__ import annotations
+
+import csv
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from reproduce.artefacts.results import ResultsError, RunSet
+
+EVAL_COMMAND = "python -m reproduce evaluate RUN_DIR"
+EVAL_CSV_COLUMNS = ("episode", "seed", "return", "steps", "terminated", "success")
+
+
+@dataclass
+class EvalRun:
+    """One run's eval.csv: per episode its return, success (nan where undefined) and
+    fraction of steps within tolerance (nan where undefined)."""
+
+    path: Path
+    seeds: np.ndarray
+    returns: np.ndarray
+    steps: np.ndarray
+    success: np.ndarray
+    within: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def is_protocol(self) -> bool:
+        return bool(self.meta.get("is_protocol"))
+
+
+def _float(text: str) -> float:
+    return float(text) if text not in ("", None) else float("nan")
+
+
+def read_eval(run_dir) -> EvalRun | None:
+    """The run's eval.csv and eval.json; None when it has no eval.csv."""
+    path = Path(run_dir) / "eval.csv"
+    if not path.is_file():
+        return None
+    try:
+        with open(path, newline="") as fh:
+            reader = csv.DictReader(fh)
+            names = reader.fieldnames or []
+            missing = [c for c in EVAL_CSV_COLUMNS if c not in names]
+            rows = list(reader)
+        if missing and missing != ["success"]:
+            raise ResultsError(f"malformed {path}: no column {missing[0]!r}")
+        cols = {c: np.array([_float(r.get(c, "")) for r in rows])
+                for c in ("seed", "return", "steps", "success", "within_tolerance_frac")}
+    except ResultsError:
+        raise
+    except (ValueError, TypeError, csv.Error) as exc:
+        raise ResultsError(f"malformed {path}: {exc}") from None
+    if not rows:
+        raise ResultsError(f"malformed {path}: no episodes")
+    if missing:  # an evaluation from before the protocol: counted as not under it
+        return EvalRun(path, cols["seed"], cols["return"], cols["steps"], cols["success"],
+                       cols["within_tolerance_frac"], {"is_protocol": False})
+    meta_path = path.with_suffix(".json")
+    try:
+        meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
+    except json.JSONDecodeError as exc:
+        raise ResultsError(f"malformed {meta_path}: {exc}") from None
+    return EvalRun(path, cols["seed"], cols["return"], cols["steps"], cols["success"],
+                   cols["within_tolerance_frac"], meta)
+
+
+@dataclass
+class EvalSet:
+    """The evaluations of every seed of one env x preset."""
+
+    runs: RunSet
+    evals: list[EvalRun | None]
+
+    @property
+    def missing(self) -> list[int]:
+        return [s for s, e in zip(self.runs.seeds, self.evals) if e is None]
+
+    @property
+    def not_protocol(self) -> list[int]:
+        return [s for s, e in zip(self.runs.seeds, self.evals) if e is not None and not e.is_protocol]
+
+    @property
+    def complete(self) -> bool:
+        """Every seed evaluated under the protocol."""
+        return not self.missing and not self.not_protocol
+
+    def status(self) -> str:
+        """'' when complete, else a marked 'not evaluated' note naming the command."""
+        if self.missing:
+            return (f"not evaluated ({len(self.missing)} of {len(self.evals)} seeds lack "
+                    f"eval.csv: `{EVAL_COMMAND}`)")
+        if self.not_protocol:
+            return (f"not evaluated under the protocol ({len(self.not_protocol)} of "
+                    f"{len(self.evals)} seeds: `{EVAL_COMMAND} --force`)")
+        return ""
+
+    def scores(self) -> np.ndarray:
+        """Per seed, its mean evaluation return (only meaningful when complete)."""
+        return np.array([e.returns.mean() if e is not None else np.nan for e in self.evals])
+
+    def success_rate(self) -> float:
+        """Share of successful episodes over all seeds (nan where success is undefined)."""
+        values = np.concatenate([e.success for e in self.evals if e is not None] or [np.array([])])
+        values = values[np.isfinite(values)]
+        return float(values.mean()) if values.size else float("nan")
+
+    def seeds_with_success(self) -> int:
+        return sum(1 for e in self.evals if e is not None and np.nansum(e.success) > 0)
+
+    def within_frac(self) -> float:
+        values = np.concatenate([e.within for e in self.evals if e is not None] or [np.array([])])
+        values = values[np.isfinite(values)]
+        return float(values.mean()) if values.size else float("nan")
+
+
+def load_evals(runs: RunSet) -> EvalSet:
+    return EvalSet(runs, [read_eval(d) for d in runs.dirs])
+
+
+def per_step_final_means(runs: RunSet, last: int = 100) -> np.ndarray:
+    """Per seed, the mean over its last `last` episodes of return / steps: the training
+    return with the episode length divided out."""
+    return np.array([(r[-last:] / np.maximum(s[-last:], 1)).mean()
+                     for r, s in zip(runs.returns, runs.steps)])
+
+
+def per_seed_text(runs: RunSet, ev: EvalSet) -> str:
+    """`s<seed>: final-100 mean / evaluation mean` for every seed, so no seed is hidden."""
+    parts = []
+    for seed, f, e in zip(runs.seeds, runs.final_means(), ev.scores()):
+        parts.append(f"s{seed}: {f:.1f} / " + ("not evaluated" if np.isnan(e) else f"{e:.2f}"))
+    return "; ".join(parts)

@@ -1,0 +1,105 @@
+"""Aggregate statistics over runs, after Agarwal et al. (2021, "Deep RL at the edge of the
+statistical precipice") and their `rliable` library, in NumPy and SciPy.
+
+`rliable` (1.2.0) resolves against the pinned stack without changing a pin, but does not
+import with it: its dependency `arch` (7.2.0) calls pandas' `deprecate_kwarg` with the
+pandas 2 signature and fails under the pinned pandas 3.1.2 (TypeError at `import
+rliable.library`). The four functions below follow rliable's definitions instead:
+
+- `iqm`: the interquartile mean, scipy's trim_mean with 25% cut at each end (rliable's
+  `aggregate_iqm`);
+- `stratified_bootstrap_ci`: a percentile bootstrap that resamples runs with replacement
+  within each task (column) separately (rliable's `StratifiedBootstrap`);
+- `probability_of_improvement`: P(X > Y) + P(X = Y) / 2 for a run of X against a run of Y,
+  averaged over tasks (rliable's `probability_of_improvement`, the Mann-Whitney U
+  statistic divided by n m), with a bootstrap CI that resamples X's and Y's runs
+  independently;
+- `performance_profile`: the fraction of runs whose score exceeds tau, for each tau, with
+  pointwise bootstrap bands (rliable's `create_performance_profile`).
+
+Scores are arrays of shape (runs,) or (runs, tasks); here a task is one env, a run one
+seed, and its score the mean evaluation return of that seed."""
+
+from __future__ import annotations
+
+import numpy as np
+
+REPS = 5000  # bootstrap resamples
+SEED = 0     # fixed, so the tables are the same on every regeneration
+
+
+def _matrix(scores) -> np.ndarray:
+    a = np.asarray(scores, dtype=float)
+    return a[:, None] if a.ndim == 1 else a
+
+
+def iqm(scores, axis=None) -> float | np.ndarray:
+    """Interquartile mean over all entries (axis None) or along `axis`."""
+    from scipy.stats import trim_mean
+
+    a = np.asarray(scores, dtype=float)
+    if axis is None:
+        return float(trim_mean(a.ravel(), 0.25))
+    return trim_mean(a, 0.25, axis=axis)
+
+
+def _resample(a: np.ndarray, rng, reps: int) -> np.ndarray:
+    """reps x runs x tasks: runs drawn with replacement within each task."""
+    n, tasks = a.shape
+    idx = rng.integers(0, n, size=(reps, n, tasks))
+    return np.take_along_axis(np.broadcast_to(a, (reps, n, tasks)), idx, axis=1)
+
+
+def stratified_bootstrap_ci(scores, statistic=None, confidence: float = 0.95, reps: int = REPS,
+                            seed: int = SEED) -> tuple[float, float]:
+    """Percentile CI of `statistic` (default IQM over runs x tasks) of a runs x tasks score
+    matrix; nan with fewer than 2 runs."""
+    a = _matrix(scores)
+    if a.shape[0] < 2:
+        return float("nan"), float("nan")
+    samples = _resample(a, np.random.default_rng(seed), reps).reshape(reps, -1)
+    if statistic is None:
+        values = iqm(samples, axis=1)
+    else:
+        values = np.array([statistic(s) for s in samples])
+    alpha = (1 - confidence) / 2
+    low, high = np.quantile(values, [alpha, 1 - alpha])
+    return float(low), float(high)
+
+
+def _poi(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """P(X > Y) + P(X = Y)/2 per task; x, y: (..., runs, tasks)."""
+    gt = (x[..., :, None, :] > y[..., None, :, :]).mean(axis=(-3, -2))
+    eq = (x[..., :, None, :] == y[..., None, :, :]).mean(axis=(-3, -2))
+    return gt + 0.5 * eq
+
+
+def probability_of_improvement(x, y, confidence: float = 0.95, reps: int = REPS,
+                               seed: int = SEED) -> tuple[float, float, float]:
+    """(P(X > Y), CI low, CI high): the chance that a run of X scores higher than a run of Y
+    (ties count half), averaged over tasks; nan CI with fewer than 2 runs on either side."""
+    a, b = _matrix(x), _matrix(y)
+    point = float(_poi(a, b).mean())
+    if a.shape[0] < 2 or b.shape[0] < 2:
+        return point, float("nan"), float("nan")
+    rng = np.random.default_rng(seed)
+    values = _poi(_resample(a, rng, reps), _resample(b, rng, reps)).mean(axis=-1)
+    alpha = (1 - confidence) / 2
+    low, high = np.quantile(values, [alpha, 1 - alpha])
+    return point, float(low), float(high)
+
+
+def performance_profile(scores, taus, confidence: float = 0.95, reps: int = REPS,
+                        seed: int = SEED) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(fraction of runs with score > tau, band low, band high) for each tau; the band is a
+    pointwise percentile bootstrap over runs (stratified by task)."""
+    a = _matrix(scores)
+    taus = np.asarray(taus, dtype=float)
+    point = (a.ravel()[:, None] > taus[None, :]).mean(axis=0)
+    if a.shape[0] < 2:
+        return point, point.copy(), point.copy()
+    samples = _resample(a, np.random.default_rng(seed), reps).reshape(reps, -1)
+    fractions = (samples[:, :, None] > taus[None, None, :]).mean(axis=1)
+    alpha = (1 - confidence) / 2
+    low, high = np.quantile(fractions, [alpha, 1 - alpha], axis=0)
+    return point, low, high
