@@ -54,6 +54,12 @@ figures: venv
 compare: venv
 	$(VENV)/bin/reproduce compare --results $(RESULTS)
 
+# 2DRobot: what blocks learning -- joint limits, tanh saturation and success of the stored
+# RobotArm-v0 actors under the evaluation protocol (a few minutes: it runs the actors).
+.PHONY: diagnose
+diagnose: venv
+	$(PY) -m reproduce.artefacts.diagnose --results $(RESULTS)
+
 # The stored-results pipeline: every run and search behind results/, then the artefacts.
 # Finished runs are kept (a stopped rerun resumes); rerun-quick is the same pipeline on a
 # tiny budget into a scratch directory.
