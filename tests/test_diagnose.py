@@ -1,0 +1,48 @@
+"""The 2DRobot diagnosis (reproduce/artefacts/diagnose.py): it runs the episodes of the
+evaluation protocol (checked against `evaluate`'s eval.csv) and its fractions are sane."""
+
+import pytest
+
+from reproduce.artefacts import diagnose
+from reproduce.config import resolve
+from reproduce.run import evaluate
+from reproduce.run.train import train_run
+
+
+@pytest.fixture(scope="module")
+def tiny_runs(tmp_path_factory):
+    root = tmp_path_factory.mktemp("results")
+    for preset in ("ddpg", "ddpg-scaled"):
+        cfg = resolve("RobotArm-v0", preset=preset, sets=["batch_size=8"], episodes=1, time_steps=20)
+        train_run("RobotArm-v0", cfg, 0, root / "runs" / "RobotArm-v0" / preset / "seed0",
+                  preset=preset, quiet=True, engine="gym")
+    return root
+
+
+def test_diagnosis_runs_the_protocols_episodes(tiny_runs, monkeypatch):
+    monkeypatch.setattr(evaluate, "PROTOCOL_EPISODES", 2)
+    monkeypatch.setattr(evaluate, "PROTOCOL_TIME_STEPS", 30)
+    for preset in ("ddpg", "ddpg-scaled"):
+        run = tiny_runs / "runs" / "RobotArm-v0" / preset / "seed0"
+        rows = evaluate.evaluate_run(run, quiet=True)  # the protocol (patched to 2 x 30)
+        r = diagnose.diagnose_run(run)
+        assert r["steps"] == 60 and r["episodes"] == 2
+        assert r["_returns"] == [row["return"] for row in rows]
+        assert r["matches_eval_csv"] == "yes"
+        assert r["success_rate"] == sum(int(row["success"]) for row in rows) / 2
+        for key in ("joint_at_limit_frac", "t1_at_limit_frac", "t2_at_limit_frac",
+                    "both_at_limit_frac", "saturated_action_frac", "within_tolerance_frac"):
+            assert 0.0 <= r[key] <= 1.0, key
+        assert r["both_at_limit_frac"] <= min(r["t1_at_limit_frac"], r["t2_at_limit_frac"])
+        assert r["joint_at_limit_frac"] >= max(r["t1_at_limit_frac"], r["t2_at_limit_frac"])
+
+
+def test_diagnosis_table_names_the_deviation(tiny_runs, monkeypatch, tmp_path):
+    monkeypatch.setattr(evaluate, "PROTOCOL_EPISODES", 1)
+    monkeypatch.setattr(evaluate, "PROTOCOL_TIME_STEPS", 10)
+    path = diagnose.diagnose(tiny_runs, tmp_path)
+    text = path.read_text()
+    assert path.name == "diagnosis_robotarm.md" and (tmp_path / "diagnosis_robotarm.csv").is_file()
+    assert "DDPG, scaled obs (deviation) (`ddpg-scaled`)" in text
+    assert "| DDPG (`ddpg`) | 1 |" in text
+    assert diagnose.main(["--results", str(tmp_path / "none")]) == 2
