@@ -118,10 +118,15 @@ def figures(results, out_dir) -> list[Path]:
                           seed_labels=False)
         ax.set(title=pub[env_id]["name"], xlabel="episode", ylabel="running average reward (100)")
         ax.grid(alpha=0.3)
-        # below the axes, so that no seed's curve is hidden behind it
-        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=2)
+    # one legend below both panels, so that no seed's curve is hidden behind it
+    entries = {}
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels()):
+            entries.setdefault(label, handle)
+    fig.legend(list(entries.values()), list(entries.keys()), loc="lower center", ncol=3,
+               fontsize=8, frameon=False)
     fig.suptitle("Figure 8: DDPG against DDPG-GWO")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
     written.append(out_dir / "fig8.png")
     fig.savefig(written[-1], dpi=110)
     plt.close(fig)
