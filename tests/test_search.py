@@ -604,29 +604,6 @@ def test_budget_at_paper_scale_and_capped():
     assert b["episodes_per_wolf"] == [10, 10] and b["time_steps_per_episode"] == [100, 200]
 
 
-def test_first_eta_uses_the_engines_documented_rate_then_the_measured_one():
-    from reproduce.search.driver import DOC_RATES, DOC_WORKER_START_S, _Rate
-
-    graph, gym = _Rate(2, "graph", 25), _Rate(2, "gym", 25)
-    for rate, name in ((graph, "graph"), (gym, "gym")):
-        doc = DOC_RATES[name]
-        want = (50 * doc["setup_s"] + 50 * 2000 / doc["steps_per_s"] + 4 * DOC_WORKER_START_S) / 2
-        assert rate.eta(50, 50 * 2000, fresh=True) == pytest.approx(want)
-        assert f"({name} engine)" in rate.source() and "documented rate" in rate.source()
-    assert DOC_RATES["graph"]["setup_s"] > DOC_RATES["gym"]["setup_s"]
-    assert DOC_RATES["graph"]["steps_per_s"] > DOC_RATES["gym"]["steps_per_s"]
-    # big wolves favour the graph engine, tiny ones the gym engine
-    assert graph.eta(10, 10 * 165_000) < gym.eta(10, 10 * 165_000) / 3
-    assert graph.eta(10, 10 * 100) > gym.eta(10, 10 * 100)
-    # measured: set-up where the evaluation reported it, else the documented one
-    graph.add(4000, 6.0, setup_s=4.0)
-    graph.add(2000, 5.0 + 1.0)  # a row read back from wolves.csv: 5 s documented set-up
-    assert graph.per_wolf() == pytest.approx((4.5, 6000 / 3.0))
-    assert graph.eta(2, 4000) == pytest.approx((2 * 4.5 + 2.0) / 2)
-    assert "measured on 2 finished" in graph.source()
-    assert graph.eta(0, 0) == 0.0
-
-
 def test_fault_hook_parsing(tmp_path):
     f = parse_faults("0:1=raise, 2:3=die-once,1:0=nan", tmp_path)
     assert f[(0, 1)] == "raise" and f[(1, 0)] == "nan"

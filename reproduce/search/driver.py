@@ -37,6 +37,7 @@ import math
 import os
 import signal
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +49,7 @@ from reproduce import argtypes
 from reproduce.config import SCHEMA, ConfigError, to_toml
 from reproduce.run.manifest import REPO_ROOT, base_manifest, command_line, now, write_json_atomic, write_text_atomic
 from reproduce.search.backends import make_backend, ray_working_dir_excludes
+from reproduce.search.cost import SearchEta, lpt_order
 from reproduce.search.wolf import FAULTS, THREAD_ENV, WORST_FITNESS, base_config, evaluate_wolf, wolf_config, wolf_seed
 
 WOLVES_CSV, STATE_JSON, BEST_TOML, SEARCH_JSON = ("wolves.csv", "state.json", "best.toml",
@@ -58,14 +60,6 @@ DEFAULTS = {"wolves": 20, "iterations": 100, "seed": 0, "method": "gwo",
 USED_COLUMNS = ("episodes_used", "time_steps_used", "env_steps", "fitness", "status", "wall_s")
 FAULTS_VAR = "REPRODUCE_SEARCH_FAULTS"
 
-#: Documented speed of one search worker (one TF thread) on the development machine
-#: (docs/SEARCH.md), per engine: env steps per second while training, and set-up
-#: seconds per wolf (building the networks, and tracing the TF functions or, for the
-#: graph engine, compiling its XLA program). Used for the ETA printed before a new
-#: search starts, until evaluations have been measured.
-DOC_RATES = {"graph": {"steps_per_s": 3000.0, "setup_s": 5.0},
-             "gym": {"steps_per_s": 500.0, "setup_s": 1.0}}
-DOC_WORKER_START_S = 5.0  # a new worker process loading TensorFlow
 #: Wolves a worker process trains before it is replaced by a fresh one: TensorFlow keeps
 #: each GraphTrainer's compiled program (about 45 MB measured) in its process until it exits.
 WORKER_MAX_TASKS = 25
@@ -103,6 +97,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", required=True, metavar="SEARCH_DIR", help="search directory")
     p.add_argument("--resume", action="store_true", help="continue the search in SEARCH_DIR")
     p.add_argument("--quiet", action="store_true", help="no budget line, progress or summary")
+    p.add_argument("--estimate", type=argtypes.count, metavar="K",
+                   help="train K fixed sample wolves and print the ETA of the search the other "
+                        "flags describe; writes nothing into SEARCH_DIR")
 
 
 # ------------------------------------------------------------------ settings
@@ -229,63 +226,6 @@ def _fmt_eta(seconds: float) -> str:
     return (f"{days}d " if days else "") + f"{h}:{m:02d}:{s:02d}"
 
 
-class _Rate:
-    """Seconds per evaluation, as set-up per wolf plus env steps at a rate: measured from
-    finished evaluations, else the engine's documented rate (DOC_RATES).
-
-    A finished evaluation's set-up (``setup_s``: building the agent and compiling) is
-    known for the evaluations of this session; for rows read back from wolves.csv the
-    documented set-up is assumed. Worker processes started for the evaluations left
-    (the first ones, then one per WORKER_MAX_TASKS wolves) add DOC_WORKER_START_S each.
-    """
-
-    def __init__(self, concurrency: int, engine: str, max_tasks: int | None) -> None:
-        self.concurrency = max(1, concurrency)
-        self.engine = engine
-        self.doc = DOC_RATES[engine]
-        self.max_tasks = max_tasks
-        self.steps = 0
-        self.train = 0.0  # seconds of training, set-up excluded
-        self.setup = 0.0
-        self.count = 0
-
-    def add(self, env_steps: int, wall_s: float, setup_s: float | None = None) -> None:
-        if math.isfinite(wall_s) and wall_s > 0 and env_steps > 0:
-            setup = self.doc["setup_s"] if setup_s is None or not math.isfinite(setup_s) \
-                else setup_s
-            setup = min(max(setup, 0.0), wall_s)
-            self.steps += env_steps
-            self.train += wall_s - setup
-            self.setup += setup
-            self.count += 1
-
-    def per_wolf(self) -> tuple[float, float]:
-        """(set-up seconds per wolf, env steps per second while training)."""
-        if self.count and self.train > 0:
-            return self.setup / self.count, self.steps / self.train
-        return self.doc["setup_s"], self.doc["steps_per_s"]
-
-    def eta(self, evals: float, steps: float, fresh: bool = False) -> float:
-        """Wall seconds for ``evals`` more evaluations totalling ``steps`` env steps;
-        ``fresh``: the workers have still to be started."""
-        if not evals:
-            return 0.0
-        setup, rate = self.per_wolf()
-        starts = self.concurrency if fresh else 0
-        if self.max_tasks:
-            starts += int(evals // self.max_tasks)
-        return (evals * setup + steps / rate + starts * DOC_WORKER_START_S) / self.concurrency
-
-    def source(self) -> str:
-        setup, rate = self.per_wolf()
-        what = (f"{rate:.0f} env steps/s per worker plus {setup:.1f} s set-up per wolf "
-                f"({self.engine} engine)")
-        if self.count and self.train > 0:
-            return f"rate measured on {self.count} finished evaluation(s): {what}"
-        return (f"documented rate of {what} and {DOC_WORKER_START_S:g} s per worker start "
-                "(docs/SEARCH.md); replaced by the measured rate once evaluations finish")
-
-
 class _Progress:
     """tqdm bar on a terminal, one line per finished evaluation otherwise, or nothing."""
 
@@ -300,17 +240,19 @@ class _Progress:
                                        "[{elapsed}{postfix}]")
 
     def update(self, iteration: int, iterations: int, done: int, row: dict, best: float,
-               eta: float) -> None:
+               eta: float, utilisation: float) -> None:
         best_s = f"{best:.3f}" if math.isfinite(best) else "none"
+        util_s = f"{utilisation:.0%}" if math.isfinite(utilisation) else "?"
         if self.bar is not None:
             self.bar.update(1)
             self.bar.set_postfix_str(f"iteration {iteration + 1}/{iterations}, best {best_s}, "
-                                     f"ETA {_fmt_eta(eta)}")
+                                     f"workers busy {util_s}, ETA {_fmt_eta(eta)}")
         elif not self.quiet:
             fit = row["fitness"]
             print(f"search: iteration {iteration + 1}/{iterations}, {done}/{self.total} "
                   f"evaluations, wolf {row['wolf']} fitness {fit:.3f} ({row['status']}, "
-                  f"{row['wall_s']:.1f} s), best {best_s}, ETA {_fmt_eta(eta)}",
+                  f"{row['wall_s']:.1f} s), best {best_s}, workers busy {util_s}, "
+                  f"ETA {_fmt_eta(eta)}",
                   file=sys.stderr, flush=True)
 
     def close(self) -> None:
@@ -469,7 +411,9 @@ def run_search(args, argv) -> int:
     except ConfigError as exc:
         raise ConfigError(f"the search space and the base config ({base_source or 'none'}) do "
                           f"not make a valid config: {exc}") from None
-    make_env(env_id, 1, env_options=probe["env_options"]).close()  # EnvError -> exit 2
+    env = make_env(env_id, 1, env_options=probe["env_options"])  # EnvError -> exit 2
+    dims = (env.observation_space.shape[0], env.action_space.shape[0])
+    env.close()
     faults = parse_faults(os.environ.get(FAULTS_VAR), out)
     plan = budget(settings, space, base)
 
@@ -486,39 +430,22 @@ def run_search(args, argv) -> int:
         raise ConfigError(str(exc)) from None
 
     try:
+        if args.estimate:
+            from reproduce.search.estimate import run_estimate
+
+            return run_estimate(args.estimate, settings, space, base, backend, dims,
+                                WORKER_MAX_TASKS, args.quiet)
         return _drive(args, argv, out, stored, settings, space, base, base_source, faults, plan,
-                      backend)
+                      backend, dims)
     finally:
         backend.close()
 
 
-def _drive(args, argv, out, stored, settings, space, base, base_source, faults, plan,
-           backend) -> int:
-    """The search loop proper, on a checked SEARCH_DIR and a started backend."""
-    quiet, worst = args.quiet, WORST_FITNESS
-    caps = (settings["max_episodes"], settings["max_time_steps"])
+def _open(out, stored, settings, space, base, base_source, plan, argv):
+    """(manifest, optimizer, rows, cut) of a new search (its files created) or of the
+    stored one being resumed (checked against its optimizer state)."""
     columns = _columns(space)
-    env_id = settings["env_id"]
-    if stored is None:
-        out.mkdir(parents=True, exist_ok=True)
-        cls = GWO if settings["method"] == "gwo" else RandomSearch
-        opt = cls(space.lower, space.upper, wolves=settings["wolves"],
-                  iterations=settings["iterations"], seed=settings["seed"], maximize=True)
-        manifest = base_manifest(list(argv))
-        manifest.update({"kind": "search", "status": "starting", "settings": settings,
-                         "base_config": {"source": base_source, "values": base},
-                         "budget": plan,
-                         "fitness": "mean episode return over the wolf's whole DDPG training; "
-                                    "a failed wolf gets -inf", "sessions": []})
-        write_json_atomic(out / SEARCH_JSON, manifest)
-        write_json_atomic(out / STATE_JSON, opt.state_dict())
-        with open(out / WOLVES_CSV, "w") as fh:
-            fh.write(_row_line(columns, {c: c for c in columns}))
-            fh.flush()
-            os.fsync(fh.fileno())
-        rows: dict = {}
-        cut = None
-    else:
+    if stored is not None:
         manifest = stored
         manifest["settings"] = settings  # as stored, with the engine of an older search
         for old in manifest.get("sessions", []):
@@ -527,18 +454,114 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
         opt = _load_optimizer(out, settings, space)
         rows, cut = _read_rows(out / WOLVES_CSV, columns)
         _check_rows(rows, opt, space, out / WOLVES_CSV)
+        return manifest, opt, rows, cut
+    out.mkdir(parents=True, exist_ok=True)
+    cls = GWO if settings["method"] == "gwo" else RandomSearch
+    opt = cls(space.lower, space.upper, wolves=settings["wolves"],
+              iterations=settings["iterations"], seed=settings["seed"], maximize=True)
+    manifest = base_manifest(list(argv))
+    manifest.update({"kind": "search", "status": "starting", "settings": settings,
+                     "base_config": {"source": base_source, "values": base},
+                     "budget": plan,
+                     "fitness": "mean episode return over the wolf's whole DDPG training; "
+                                "a failed wolf gets -inf", "sessions": [], "iterations": []})
+    write_json_atomic(out / SEARCH_JSON, manifest)
+    write_json_atomic(out / STATE_JSON, opt.state_dict())
+    with open(out / WOLVES_CSV, "w") as fh:
+        fh.write(_row_line(columns, {c: c for c in columns}))
+        fh.flush()
+        os.fsync(fh.fileno())
+    return manifest, opt, {}, None
+
+
+def _check_unfinished_iteration(out, opt, space, rows) -> None:
+    """Rows of the iteration in progress must be this search's wolves."""
+    if opt.done:
+        return
+    for w, hp in enumerate(space.decode_population(opt.ask())):
+        row = rows.get((opt.iteration, w))
+        if row is not None and any(_fmt(hp[n]) != row[n] for n in space.names):
+            raise ConfigError(f"{out / WOLVES_CSV}: the row of iteration {opt.iteration}, "
+                              f"wolf {w} is not this search's wolf; cannot resume")
+
+
+class _Iteration:
+    """One iteration's wolves: the reused rows, the config errors, and the tasks to run,
+    costliest first (so the last wolves before the barrier are the short ones)."""
+
+    def __init__(self, t, decoded, rows, settings, base, caps, faults, eta) -> None:
+        self.t = t
+        self.fitness = np.full(settings["wolves"], np.nan)
+        self.invalid: list[dict] = []
+        tasks, meta, work = [], [], []
+        for w, hp in enumerate(decoded):
+            if (t, w) in rows:  # finished before a kill: reused, not redone
+                self.fitness[w] = rows[(t, w)]["fitness"]
+                continue
+            seed = wolf_seed(settings["seed"], t, w)
+            row = {"iteration": t, "wolf": w, "seed": seed, **hp}
+            try:
+                cfg = wolf_config(hp, base, *caps)
+            except ConfigError as exc:
+                row.update({"episodes_used": 0, "time_steps_used": 0, "env_steps": 0,
+                            "fitness": WORST_FITNESS, "status": f"failed: ConfigError: {exc}",
+                            "wall_s": 0.0})
+                self.fitness[w] = WORST_FITNESS
+                self.invalid.append(row)
+                continue
+            tasks.append({"env_id": settings["env_id"], "engine": settings["engine"], "config": cfg,
+                          "seed": seed, "fault": faults.get((t, w))})
+            meta.append(row)
+            work.append(eta.work(hp))
+        order = lpt_order([eta.cost(x) for x in work])
+        self.tasks = [tasks[i] for i in order]
+        self.meta = [meta[i] for i in order]
+        self.work = [work[i] for i in order]
+        self.pending = set(range(len(self.tasks)))
+        self.busy_s = 0.0
+
+    def record(self, i, outcome) -> dict:
+        """The row of task i from its outcome (a crash becomes a failed row)."""
+        row, cfg = self.meta[i], self.tasks[i]["config"]
+        if outcome.ok:
+            res = outcome.value
+        else:
+            res = {"status": f"failed: {outcome.error}", "fitness": WORST_FITNESS,
+                   "episodes": 0, "env_steps": 0, "wall_s": math.nan}
+        row.update({"episodes_used": res["episodes"], "time_steps_used": cfg["time_steps"],
+                    "env_steps": res["env_steps"], "fitness": float(res["fitness"]),
+                    "status": res["status"], "wall_s": round(res["wall_s"], 4)})
+        self.fitness[row["wolf"]] = row["fitness"]
+        self.pending.discard(i)
+        if math.isfinite(res["wall_s"]):
+            self.busy_s += res["wall_s"]
+        return res
+
+
+def _utilisation(t, busy_s, wall_s, workers, evaluations) -> dict:
+    return {"iteration": t, "evaluations": evaluations, "wall_s": round(wall_s, 3),
+            "busy_worker_s": round(busy_s, 3), "workers": workers,
+            "utilisation": round(busy_s / (workers * wall_s), 4) if wall_s > 0 else None}
+
+
+def _drive(args, argv, out, stored, settings, space, base, base_source, faults, plan,
+           backend, dims) -> int:
+    """The search loop proper, on a checked SEARCH_DIR and a started backend."""
+    quiet = args.quiet
+    caps = (settings["max_episodes"], settings["max_time_steps"])
+    columns = _columns(space)
+    env_id = settings["env_id"]
+    manifest, opt, rows, cut = _open(out, stored, settings, space, base, base_source, plan, argv)
+    _check_unfinished_iteration(out, opt, space, rows)
+    manifest.setdefault("iterations", [])
     session = {"start_time": now(), "command": command_line(list(argv)), **backend.describe(),
                "evaluations_run": 0, "status": "running"}
-
     total = settings["wolves"] * settings["iterations"]
     concurrency = min(backend.concurrency, settings["wolves"])
-    rate = _Rate(concurrency, settings["engine"], WORKER_MAX_TASKS)
+    eta = SearchEta(space, base, caps, *dims, settings["engine"], concurrency, settings["wolves"],
+                    WORKER_MAX_TASKS)
     for row in rows.values():
-        rate.add(row["env_steps"], row["wall_s"])
-
-    def remaining(pending_steps: float, pending: int) -> tuple[float, float]:
-        later = (settings["iterations"] - opt.iteration - 1) * settings["wolves"]
-        return pending + later, pending_steps + later * plan["env_steps_per_wolf_mean"]
+        eta.add_row(row)
 
     def update_manifest(status: str) -> None:
         best = _best(rows)
@@ -553,26 +576,12 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
         session.update({"status": status, "end_time": now()})
         write_json_atomic(out / SEARCH_JSON, manifest)
 
-    if not opt.done:  # rows of the unfinished iteration must be this search's wolves
-        for w, hp in enumerate(space.decode_population(opt.ask())):
-            row = rows.get((opt.iteration, w))
-            if row is not None and any(_fmt(hp[n]) != row[n] for n in space.names):
-                raise ConfigError(f"{out / WOLVES_CSV}: the row of iteration {opt.iteration}, "
-                                  f"wolf {w} is not this search's wolf; cannot resume")
     if cut is not None:
         _drop_unfinished_line(out / WOLVES_CSV, cut)
     manifest["sessions"].append(session)
     update_manifest("running")
     if not quiet:
-        left = total - len(rows)
-        eta = rate.eta(left, left * plan["env_steps_per_wolf_mean"], fresh=True)
-        print(f"search budget: {plan['text']}", file=sys.stderr)
-        if rows:
-            print(f"resuming: {len(rows)} of {total} evaluations are already in "
-                  f"{out / WOLVES_CSV}", file=sys.stderr)
-        print(f"ETA: about {_fmt_eta(eta)} for {left} evaluation(s) with {concurrency} "
-              f"{backend.name} worker(s) and the {settings['engine']} engine, from the "
-              f"{rate.source()}", file=sys.stderr, flush=True)
+        _announce(out, plan, rows, total, eta, opt, space, settings, concurrency, backend.name)
 
     progress = _Progress(total, len(rows), quiet)
     previous = {}
@@ -585,53 +594,28 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
     try:
         with open(out / WOLVES_CSV, "a") as fh:
             while not opt.done:
-                t = opt.iteration
-                decoded = space.decode_population(opt.ask())
-                fitness = np.full(settings["wolves"], np.nan)
-                tasks, meta = [], []
-                for w, hp in enumerate(decoded):
-                    if (t, w) in rows:  # finished before a kill: reused, not redone
-                        fitness[w] = rows[(t, w)]["fitness"]
-                        continue
-                    seed = wolf_seed(settings["seed"], t, w)
-                    row = {"iteration": t, "wolf": w, "seed": seed, **hp}
-                    try:
-                        cfg = wolf_config(hp, base, *caps)
-                    except ConfigError as exc:
-                        row.update({"episodes_used": 0, "time_steps_used": 0, "env_steps": 0,
-                                    "fitness": worst, "status": f"failed: ConfigError: {exc}",
-                                    "wall_s": 0.0})
-                        fitness[w] = worst
-                        _append(fh, columns, row, rows, space.names)
-                        continue
-                    tasks.append({"env_id": env_id, "engine": settings["engine"], "config": cfg,
-                                  "seed": seed, "fault": faults.get((t, w))})
-                    meta.append(row)
-                pend_steps = float(sum(task["config"]["episodes"] * task["config"]["time_steps"]
-                                       for task in tasks))
-                for i, outcome in backend.map_unordered(evaluate_wolf, tasks):
-                    row, cfg = meta[i], tasks[i]["config"]
-                    if outcome.ok:
-                        res = outcome.value
-                    else:
-                        res = {"status": f"failed: {outcome.error}", "fitness": worst,
-                               "episodes": 0, "env_steps": 0, "wall_s": math.nan}
-                    row.update({"episodes_used": res["episodes"],
-                                "time_steps_used": cfg["time_steps"],
-                                "env_steps": res["env_steps"], "fitness": float(res["fitness"]),
-                                "status": res["status"], "wall_s": round(res["wall_s"], 4)})
-                    fitness[row["wolf"]] = row["fitness"]
+                it = _Iteration(opt.iteration, space.decode_population(opt.ask()), rows, settings,
+                                base, caps, faults, eta)
+                for row in it.invalid:
+                    _append(fh, columns, row, rows, space.names)
+                started = time.perf_counter()
+                for i, outcome in backend.map_unordered(evaluate_wolf, it.tasks):
+                    res = it.record(i, outcome)
+                    row = it.meta[i]
                     _append(fh, columns, row, rows, space.names)
                     session["evaluations_run"] += 1
-                    rate.add(row["env_steps"], row["wall_s"], res.get("setup_s"))
-                    pend_steps -= cfg["episodes"] * cfg["time_steps"]
+                    eta.add(it.work[i], row["env_steps"], row["wall_s"], res.get("setup_s"))
                     best = _best(rows)
-                    n_left, steps_left = remaining(max(pend_steps, 0.0),
-                                                   int(np.isnan(fitness).sum()))
-                    progress.update(t, settings["iterations"], len(rows), row,
-                                    best["fitness"] if best else -math.inf,
-                                    rate.eta(n_left, steps_left))
-                opt.tell(fitness)
+                    elapsed = time.perf_counter() - started
+                    util = it.busy_s / (concurrency * elapsed) if elapsed > 0 else math.nan
+                    left = eta.remaining([it.work[j] for j in sorted(it.pending)],
+                                         settings["iterations"] - it.t - 1)
+                    progress.update(it.t, settings["iterations"], len(rows), row,
+                                    best["fitness"] if best else -math.inf, left, util)
+                if it.tasks:
+                    manifest["iterations"].append(_utilisation(
+                        it.t, it.busy_s, time.perf_counter() - started, concurrency, len(it.tasks)))
+                opt.tell(it.fitness)
                 write_json_atomic(out / STATE_JSON, opt.state_dict())
                 _write_best(out, rows, opt, space, base, caps, env_id, settings)
                 update_manifest("running")
@@ -642,10 +626,29 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
         progress.close()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-        if status != "running":
-            update_manifest(status)
-        else:  # an unexpected error: say so in the manifest, then let it propagate
-            update_manifest("failed")
+        update_manifest(status if status != "running" else "failed")
+    return _finish(status, rows, total, out, env_id, quiet)
+
+
+def _announce(out, plan, rows, total, eta, opt, space, settings, concurrency, backend_name) -> None:
+    """The budget line and the first ETA, on stderr."""
+    left = total - len(rows)
+    pending = [] if opt.done else [
+        eta.work(hp) for w, hp in enumerate(space.decode_population(opt.ask()))
+        if (opt.iteration, w) not in rows]
+    iterations_left = max(settings["iterations"] - opt.iteration - 1, 0) if not opt.done else 0
+    seconds = eta.remaining(pending, iterations_left, fresh=True)
+    print(f"search budget: {plan['text']}", file=sys.stderr)
+    if rows:
+        print(f"resuming: {len(rows)} of {total} evaluations are already in "
+              f"{out / WOLVES_CSV}", file=sys.stderr)
+    print(f"ETA: about {_fmt_eta(seconds)} for {left} evaluation(s) with {concurrency} "
+          f"{backend_name} worker(s) and the {settings['engine']} engine, from "
+          f"{eta.model.describe()}", file=sys.stderr, flush=True)
+
+
+def _finish(status, rows, total, out, env_id, quiet) -> int:
+    """The closing message and the exit status."""
     if status == "interrupted":
         print(f"interrupted: {len(rows)} of {total} evaluations are in {out / WOLVES_CSV}; "
               f"continue with the same command and --resume", file=sys.stderr)

@@ -1,0 +1,103 @@
+"""`reproduce search ... --estimate K`: what the search the other flags describe would
+cost on this machine, from K sample wolves trained for real, before committing hours to it.
+
+The sample is fixed: K points of a Latin hypercube of the search space drawn from a fixed
+seed (the same K always gives the same wolves), each capped by the search's budget and
+trained by the search's own backend, workers and engine, costliest first. Their wall
+times fit the cost model of reproduce.search.cost (set-up, per-step overhead, FLOP rate),
+and the search is then scheduled wolf by wolf across the workers, iteration barrier
+included. Nothing is written into SEARCH_DIR.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import numpy as np
+
+from reproduce.config import ConfigError
+from reproduce.search.cost import FUTURE_PACKS, SearchEta, lpt_order, makespan, stratified_unit
+from reproduce.search.wolf import evaluate_wolf, wolf_config, wolf_seed
+
+ESTIMATE_SEED = 0x65737469    # the sample's Latin hypercube
+ESTIMATE_ITERATION = 1_000_000  # sample wolf k trains with wolf_seed(search seed, this, k)
+
+
+def sample_wolves(space, k: int) -> list[dict]:
+    """The K decoded sample wolves of the estimate (always the same for the same K)."""
+    unit = stratified_unit(k, space.dims, ESTIMATE_SEED)
+    lo, hi = np.asarray(space.lower), np.asarray(space.upper)
+    return space.decode_population(lo + unit * (hi - lo))
+
+
+def _fmt(seconds: float) -> str:
+    from reproduce.search.driver import _fmt_eta
+
+    return _fmt_eta(seconds)
+
+
+def run_estimate(k: int, settings: dict, space, base: dict, backend, dims: tuple[int, int],
+                 max_tasks: int | None, quiet: bool = False) -> int:
+    """Train the K sample wolves, print the measured rates and the search's ETA; 0 if at
+    least one wolf trained, else 1."""
+    caps = (settings["max_episodes"], settings["max_time_steps"])
+    workers = min(backend.concurrency, settings["wolves"])
+    eta = SearchEta(space, base, caps, *dims, settings["engine"], workers, settings["wolves"],
+                    max_tasks)
+    tasks, works = [], []
+    for j, hp in enumerate(sample_wolves(space, k)):
+        try:
+            cfg = wolf_config(hp, base, *caps)
+        except ConfigError:
+            continue
+        tasks.append({"env_id": settings["env_id"], "engine": settings["engine"], "config": cfg,
+                      "seed": wolf_seed(settings["seed"], ESTIMATE_ITERATION, j)})
+        works.append(eta.work(hp))
+    if not tasks:
+        raise ConfigError("no sample wolf makes a valid config with this space and base config")
+    order = lpt_order([eta.cost(w) for w in works])
+    tasks, works = [tasks[i] for i in order], [works[i] for i in order]
+    if not quiet:
+        print(f"estimate: training {len(tasks)} sample wolves with {workers} {backend.name} "
+              f"worker(s) and the {settings['engine']} engine", file=sys.stderr, flush=True)
+    started = time.perf_counter()
+    done, failed, steps, train_s, flop = 0, 0, 0, 0.0, 0.0
+    for i, outcome in backend.map_unordered(evaluate_wolf, tasks):
+        res = outcome.value if outcome.ok else None
+        done += 1
+        if res is None or res["status"] != "ok":
+            failed += 1
+            continue
+        setup = res["setup_s"] if math.isfinite(res["setup_s"]) else 0.0
+        eta.add(works[i], res["env_steps"], res["wall_s"], setup)
+        steps += res["env_steps"]
+        train_s += res["wall_s"] - setup
+        flop += res["env_steps"] * works[i][1]
+        if not quiet:
+            print(f"estimate: {done}/{len(tasks)} wolves, {res['env_steps']:,} env steps in "
+                  f"{res['wall_s']:.1f} s ({setup:.1f} s set-up)", file=sys.stderr, flush=True)
+    wall = time.perf_counter() - started
+    if not eta.samples:
+        print("error: every sample wolf failed; no estimate", file=sys.stderr)
+        return 1
+    model = eta.model
+    n = settings["wolves"] * settings["iterations"]
+    seconds = eta.remaining([], settings["iterations"], fresh=True)
+    costs = [eta.cost(w) for w in eta.future]
+    packs = [costs[i:i + settings["wolves"]] for i in range(0, len(costs), settings["wolves"])]
+    busy = sum(costs) / (workers * sum(makespan(p, workers) for p in packs))
+    caps_s = ", ".join(f"--{key.replace('_', '-')} {settings[key]}"
+                       for key in ("max_episodes", "max_time_steps") if settings[key] is not None)
+    print(f"measured: {len(eta.samples)} sample wolves ({failed} failed) trained {steps:,} env "
+          f"steps in {_fmt(wall)} wall: {steps / train_s:,.0f} env steps/s and "
+          f"{flop / train_s / 1e9:.1f} GFLOP/s per worker while training, "
+          f"{model.setup_s:.1f} s set-up per wolf")
+    print(f"model: {model.describe()}")
+    print(f"ETA: {_fmt(seconds)} for {n} evaluations ({settings['wolves']} wolves x "
+          f"{settings['iterations']} iterations, {caps_s or 'uncapped'}) with {workers} "
+          f"{backend.name} worker(s) and the {settings['engine']} engine; workers busy "
+          f"{busy:.0%} across the iteration barrier (wolves drawn from the space, "
+          f"{FUTURE_PACKS} packs)")
+    return 0
