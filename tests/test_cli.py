@@ -86,13 +86,14 @@ def test_mountain_car_run_and_evaluate(tmp_path):
     rows = read_csv(out / "episodes.csv")
     assert len(rows) == 3 and all(int(r["steps"]) == 30 for r in rows)
     assert json.loads((out / "run.json").read_text())["status"] == "completed"
-    assert main(["evaluate", str(out), "--episodes", "2", "--quiet"]) == 0
+    short = ["--episodes", "2", "--time-steps", "30", "--quiet"]  # the protocol is 30 x 500
+    assert main(["evaluate", str(out), *short]) == 0
     first = read_csv(out / "eval.csv")
-    assert [int(r["seed"]) for r in first] == [10_000, 10_001]
+    assert [int(r["seed"]) for r in first] == [2_000_000, 2_000_001]  # MountainCar's fixed seeds
     assert all(int(r["steps"]) == 30 for r in first)
     # noiseless and seeded: evaluating again gives the same returns; no overwrite without --force
-    assert main(["evaluate", str(out), "--episodes", "2", "--quiet"]) == 2
-    assert main(["evaluate", str(out), "--episodes", "2", "--quiet", "--force"]) == 0
+    assert main(["evaluate", str(out), *short]) == 2
+    assert main(["evaluate", str(out), *short, "--force"]) == 0
     assert [r["return"] for r in read_csv(out / "eval.csv")] == [r["return"] for r in first]
 
 
@@ -218,9 +219,10 @@ def test_evaluate_on_the_graph_engine(tmp_path, capsys):
     out = tmp_path / "car"
     assert main(["train", "--env", "MountainCarContinuous-v0", "--preset", "ddpg", "--episodes", "2",
                  "--time-steps", "40", "--quiet", "--out", str(out)]) == 0
-    assert main(["evaluate", str(out), "--episodes", "3", "--engine", "graph", "--quiet"]) == 0
+    assert main(["evaluate", str(out), "--episodes", "3", "--time-steps", "40", "--engine", "graph",
+                 "--quiet"]) == 0
     rows = read_csv(out / "eval.csv")
-    assert [int(r["seed"]) for r in rows] == [10_000, 10_001, 10_002]
+    assert [int(r["seed"]) for r in rows] == [2_000_000, 2_000_001, 2_000_002]
     assert all(int(r["steps"]) == 40 for r in rows)
     assert main(["evaluate", str(out), "--engine", "graph", "--gif", str(tmp_path / "a.gif"),
                  "--force"]) == 2

@@ -109,3 +109,23 @@ def test_success_and_within_tolerance_come_from_the_env(tmp_path):
     assert all(r["success"] == r["terminated"] for r in rows)
     assert all(r["within_tolerance_frac"] == "" for r in rows)  # not defined for the car
     assert rows_of(car / "eval.csv")[0].keys() == set(ev.EVAL_COLUMNS)
+
+
+def test_rerun_evaluates_every_completed_run_without_a_protocol_eval(tmp_path):
+    from reproduce.rerun import eval_jobs
+
+    base = tmp_path / "runs" / "RobotArm-v0" / "ddpg"
+    for name, status, meta in (("seed0", "completed", {"is_protocol": True}),
+                               ("seed1", "completed", {"is_protocol": False}),
+                               ("seed2", "completed", None),
+                               ("seed3", "interrupted", None)):
+        d = base / name
+        d.mkdir(parents=True)
+        (d / "run.json").write_text(json.dumps({"status": status}))
+        if meta is not None:
+            (d / "eval.csv").write_text("episode\n")
+            (d / "eval.json").write_text(json.dumps(meta))
+    jobs = eval_jobs(tmp_path)
+    assert [out.name for _, _, out in jobs] == ["seed1", "seed2"]
+    cmd = jobs[0][0]
+    assert cmd[-4:-2] == ["evaluate", str(base / "seed1")] and "--episodes" not in cmd
