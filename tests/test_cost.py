@@ -12,8 +12,18 @@ import numpy as np
 import pytest
 
 from optimizer.space import SearchSpace
-from reproduce.search.cost import (DEFAULT_MODELS, WORKER_START_S, CostModel, Sample, SearchEta,
-                                   flops_per_step, lpt_order, makespan, schedule, stratified_unit)
+from reproduce.search.cost import (
+    DEFAULT_MODELS,
+    WORKER_START_S,
+    CostModel,
+    Sample,
+    SearchEta,
+    flops_per_step,
+    lpt_order,
+    makespan,
+    schedule,
+    stratified_unit,
+)
 from reproduce.search.estimate import sample_wolves
 from reproduce.search.wolf import base_config
 
