@@ -87,6 +87,9 @@ def build_parser() -> Parser:
     bench.add_argument("--out", default="results/bench", metavar="DIR",
                        help="where bench.json and bench.md go (default results/bench)")
     bench.add_argument("--quick", action="store_true", help="a short run (for trying it out)")
+    bench.add_argument("--search-mix-only", action="store_true",
+                       help="only the search-mix rows (8 uncapped wolves per env, 2 workers, both "
+                            "hand-out orders; about 20 min), into search_mix.md/.json")
 
     rr = sub.add_parser("rerun", help="regenerate a results tree: runs, searches, artefacts")
     rr.add_argument("--results", default="results", metavar="DIR", help="tree to fill (default results)")

@@ -40,9 +40,9 @@ THREAD_CONFIGS = (("MountainCarContinuous-v0", "ddpg"), ("MountainCarContinuous-
 THREAD_ENGINES = ("kerasio", "graph")
 THREAD_SETTINGS = (("tf-default", "0", "0"), ("1x1", "1", "1"))  # name, intra, inter (0 = TF's default)
 DEFAULTS = {"seconds": 3.0, "kerasio_warmup_steps": 100, "breakdown": "full",
-            "thread_configs": THREAD_CONFIGS, "thread_engines": THREAD_ENGINES}
+            "thread_configs": THREAD_CONFIGS, "thread_engines": THREAD_ENGINES, "search_mix": True}
 QUICK = {"seconds": 1.0, "kerasio_warmup_steps": 50, "breakdown": "flops",
-         "thread_configs": THREAD_CONFIGS[:1], "thread_engines": ("graph",)}
+         "thread_configs": THREAD_CONFIGS[:1], "thread_engines": ("graph",), "search_mix": False}
 SEED = 0
 
 
@@ -427,7 +427,8 @@ def thread_comparison(configs=THREAD_CONFIGS, engines=THREAD_ENGINES, seconds: f
 # -------------------------------------------------------------------- the whole run
 def run_bench(envs=ENVS, presets=PRESETS, engines=ENGINES, seconds: float = 3.0, repeats: int = 3,
               breakdown: str = "full", threads: bool = True, kerasio_warmup_steps: int = 100,
-              thread_configs=THREAD_CONFIGS, thread_engines=THREAD_ENGINES, sets=(), log=None) -> dict:
+              thread_configs=THREAD_CONFIGS, thread_engines=THREAD_ENGINES, sets=(), log=None,
+              search_mix: bool = False) -> dict:
     """Everything `reproduce bench` reports, as a dict (see the module docstring).
     `breakdown`: "full" (update GFLOP/s and the loop without updates), "flops" (the
     first only) or "none"; `threads`: run the thread comparison (`thread_configs` x
@@ -470,6 +471,10 @@ def run_bench(envs=ENVS, presets=PRESETS, engines=ENGINES, seconds: float = 3.0,
         result["threads"] = thread_comparison(thread_configs, thread_engines, seconds, repeats,
                                               sets=sets, log=log)
     result["machine"]["loadavg_end"] = [round(x, 2) for x in os.getloadavg()]
+    if search_mix:  # last: its worker processes get the cores to themselves
+        from reproduce.bench.searchmix import search_mix as measure_mix
+
+        result["search_mix"] = [row for env_id in envs for row in measure_mix(env_id, log=log)]
     result["bench_wall_s"] = round(time.perf_counter() - started, 1)
     return result
 
@@ -534,6 +539,13 @@ def format_table(result: dict) -> str:
     v = m["versions"]
     git = m["git"]
     env = m["thread_env"]
+    if result.get("search_mix"):
+        from reproduce.bench.searchmix import SEARCH_MIX_WOLVES, format_rows
+
+        lines += ["", f"Search mix: {SEARCH_MIX_WOLVES} uncapped sample wolves per env (the `search "
+                  "--estimate` sample) trained by 2 local workers, handed out in sample order as "
+                  "before and costliest first as `reproduce search` does now; the ETA is the cost "
+                  "model's, fitted to each run.", "", format_rows(result["search_mix"])]
     lines += ["", f"Machine: {m['cpu_model']}, {m['cpu_count']} CPUs ({m.get('cpus_usable')} usable), "
               f"{m['platform']}; load average {m['loadavg_start']} at start, {m.get('loadavg_end')} at end. "
               f"Python {v.get('python')}, TensorFlow {v.get('tensorflow-cpu') or v.get('tensorflow')}, "
@@ -567,6 +579,8 @@ def bench_command(args, argv) -> int:
     from reproduce.config import ConfigError
     from reproduce.run.manifest import command_line
 
+    if getattr(args, "search_mix_only", False):
+        return search_mix_command(args, argv)
     settings = dict(QUICK if args.quick else DEFAULTS)
     if args.seconds is not None:
         if not args.seconds > 0:
@@ -577,7 +591,7 @@ def bench_command(args, argv) -> int:
     result = run_bench(seconds=settings["seconds"], repeats=args.repeats, breakdown=settings["breakdown"],
                        kerasio_warmup_steps=settings["kerasio_warmup_steps"],
                        thread_configs=settings["thread_configs"], thread_engines=settings["thread_engines"],
-                       log=_log)
+                       log=_log, search_mix=settings["search_mix"])
     result["quick"] = bool(args.quick)
     result["command"] = command_line(list(argv))
     print(format_table(result))
@@ -585,6 +599,28 @@ def bench_command(args, argv) -> int:
     print(f"\nwrote {json_path} and {md_path} (replacing any earlier ones)")
     failed = [r for r in result.get("threads", []) for s in r["settings"].values() if "error" in s]
     return 1 if failed or "error" in result.get("numpy_one_thread", {}) else 0
+
+
+def search_mix_command(args, argv) -> int:
+    """`reproduce bench --search-mix-only`: the search-mix rows and the NumPy peak of the
+    same run, into search_mix.json and search_mix.md."""
+    from reproduce.bench.searchmix import SEARCH_MIX_WOLVES, format_rows, search_mix
+    from reproduce.run.manifest import base_manifest, write_json_atomic
+
+    result = {**base_manifest(list(argv)), "machine": machine_info(),
+              "numpy_matmul_gflop_s": round(numpy_matmul_gflops(), 1)}
+    result["search_mix"] = [row for env_id in ENVS for row in search_mix(env_id, log=_log)]
+    table = format_rows(result["search_mix"], result["numpy_matmul_gflop_s"])
+    print(table)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    write_json_atomic(out / "search_mix.json", result)
+    (out / "search_mix.md").write_text(
+        f"# Search mix (`reproduce bench --search-mix-only`)\n\n{SEARCH_MIX_WOLVES} uncapped sample "
+        "wolves per env, 2 local workers, handed out in sample order (before) and costliest first "
+        f"(now).\n\n{table}\n")
+    print(f"\nwrote {out / 'search_mix.json'} and {out / 'search_mix.md'}")
+    return 0
 
 
 def main(argv=None) -> int:

@@ -390,6 +390,20 @@ def _check_rows(rows: dict, opt, space, path: Path) -> None:
                                   f"{w}; cannot resume")
 
 
+def search_backend(name: str, workers: int | None, address: str | None = None, excluded=()):
+    """The backend a search evaluates its wolves on: `name` ("local" or "ray") with the
+    worker environment (one thread each, THREAD_ENV), the worker initialiser and recycling
+    every WORKER_MAX_TASKS wolves; `excluded`: paths kept out of Ray's working_dir."""
+    worker_env = dict(THREAD_ENV)
+    if not address:
+        paths = [str(REPO_ROOT)] + os.environ.get("PYTHONPATH", "").split(os.pathsep)
+        worker_env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(p for p in paths if p))
+    return make_backend(name, workers, address, worker_env,
+                        initializer="reproduce.search.wolf:init_worker", working_dir=REPO_ROOT,
+                        excludes=ray_working_dir_excludes(REPO_ROOT, list(excluded)),
+                        max_tasks_per_worker=WORKER_MAX_TASKS)
+
+
 def run_search(args, argv) -> int:
     """Run or resume the search described by the parsed arguments; return the exit status."""
     from envs.make import check_env_id, make_env
@@ -417,15 +431,8 @@ def run_search(args, argv) -> int:
     faults = parse_faults(os.environ.get(FAULTS_VAR), out)
     plan = budget(settings, space, base)
 
-    worker_env = dict(THREAD_ENV)
-    if not args.address:
-        paths = [str(REPO_ROOT)] + os.environ.get("PYTHONPATH", "").split(os.pathsep)
-        worker_env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(p for p in paths if p))
     try:
-        backend = make_backend(args.backend, args.workers, args.address, worker_env,
-                               initializer="reproduce.search.wolf:init_worker", working_dir=REPO_ROOT,
-                               excludes=ray_working_dir_excludes(REPO_ROOT, [out]),
-                               max_tasks_per_worker=WORKER_MAX_TASKS)
+        backend = search_backend(args.backend, args.workers, args.address, [out])
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
 

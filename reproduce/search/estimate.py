@@ -38,12 +38,11 @@ def _fmt(seconds: float) -> str:
     return _fmt_eta(seconds)
 
 
-def run_estimate(k: int, settings: dict, space, base: dict, backend, dims: tuple[int, int],
-                 max_tasks: int | None, quiet: bool = False) -> int:
-    """Train the K sample wolves, print the measured rates and the search's ETA; 0 if at
-    least one wolf trained, else 1."""
+def prepare(k: int, settings: dict, space, base: dict, dims: tuple[int, int], workers: int,
+            max_tasks: int | None):
+    """(SearchEta of the search `settings` describes, the K sample wolves' tasks, their
+    (planned steps, FLOPs per step)), in sample order."""
     caps = (settings["max_episodes"], settings["max_time_steps"])
-    workers = min(backend.concurrency, settings["wolves"])
     eta = SearchEta(space, base, caps, *dims, settings["engine"], workers, settings["wolves"],
                     max_tasks)
     tasks, works = [], []
@@ -57,42 +56,72 @@ def run_estimate(k: int, settings: dict, space, base: dict, backend, dims: tuple
         works.append(eta.work(hp))
     if not tasks:
         raise ConfigError("no sample wolf makes a valid config with this space and base config")
-    order = lpt_order([eta.cost(w) for w in works])
-    tasks, works = [tasks[i] for i in order], [works[i] for i in order]
-    if not quiet:
-        print(f"estimate: training {len(tasks)} sample wolves with {workers} {backend.name} "
-              f"worker(s) and the {settings['engine']} engine", file=sys.stderr, flush=True)
+    return eta, tasks, works
+
+
+def train_sample(eta, tasks, works, backend, order: str = "lpt", log=None) -> dict:
+    """Train the sample wolves on `backend`, costliest first (`order` "lpt", as the search
+    does) or in sample order ("arrival", as searches did before); add each finished wolf
+    to `eta`. Returns the totals."""
+    idx = lpt_order([eta.cost(w) for w in works]) if order == "lpt" else list(range(len(tasks)))
+    tasks, works = [tasks[i] for i in idx], [works[i] for i in idx]
     started = time.perf_counter()
-    done, failed, steps, train_s, flop = 0, 0, 0, 0.0, 0.0
-    for i, outcome in backend.map_unordered(evaluate_wolf, tasks):
+    done = {"wolves": len(tasks), "failed": 0, "env_steps": 0, "train_s": 0.0, "flop": 0.0,
+            "busy_s": 0.0, "setup_s": []}
+    for n, (i, outcome) in enumerate(backend.map_unordered(evaluate_wolf, tasks), start=1):
         res = outcome.value if outcome.ok else None
-        done += 1
         if res is None or res["status"] != "ok":
-            failed += 1
+            done["failed"] += 1
             continue
         setup = res["setup_s"] if math.isfinite(res["setup_s"]) else 0.0
         eta.add(works[i], res["env_steps"], res["wall_s"], setup)
-        steps += res["env_steps"]
-        train_s += res["wall_s"] - setup
-        flop += res["env_steps"] * works[i][1]
+        done["env_steps"] += res["env_steps"]
+        done["train_s"] += res["wall_s"] - setup
+        done["busy_s"] += res["wall_s"]
+        done["flop"] += res["env_steps"] * works[i][1]
+        done["setup_s"].append(setup)
+        if log:
+            log(f"estimate: {n}/{len(tasks)} wolves, {res['env_steps']:,} env steps in "
+                f"{res['wall_s']:.1f} s ({setup:.1f} s set-up)")
+    done["wall_s"] = time.perf_counter() - started
+    return done
+
+
+def paper_eta(eta, settings: dict, workers: int) -> tuple[float, float]:
+    """(wall seconds, worker utilisation) of the whole search `settings` describes, from
+    the fitted model and packs drawn from the space."""
+    seconds = eta.remaining([], settings["iterations"], fresh=True)
+    costs = [eta.cost(w) for w in eta.future]
+    packs = [costs[i:i + settings["wolves"]] for i in range(0, len(costs), settings["wolves"])]
+    return seconds, sum(costs) / (workers * sum(makespan(p, workers) for p in packs))
+
+
+def run_estimate(k: int, settings: dict, space, base: dict, backend, dims: tuple[int, int],
+                 max_tasks: int | None, quiet: bool = False) -> int:
+    """Train the K sample wolves, print the measured rates and the search's ETA; 0 if at
+    least one wolf trained, else 1."""
+    workers = min(backend.concurrency, settings["wolves"])
+    eta, tasks, works = prepare(k, settings, space, base, dims, workers, max_tasks)
+
+    def log(message):
         if not quiet:
-            print(f"estimate: {done}/{len(tasks)} wolves, {res['env_steps']:,} env steps in "
-                  f"{res['wall_s']:.1f} s ({setup:.1f} s set-up)", file=sys.stderr, flush=True)
-    wall = time.perf_counter() - started
+            print(message, file=sys.stderr, flush=True)
+
+    log(f"estimate: training {len(tasks)} sample wolves with {workers} {backend.name} "
+        f"worker(s) and the {settings['engine']} engine")
+    done = train_sample(eta, tasks, works, backend, "lpt", log)
     if not eta.samples:
         print("error: every sample wolf failed; no estimate", file=sys.stderr)
         return 1
     model = eta.model
     n = settings["wolves"] * settings["iterations"]
-    seconds = eta.remaining([], settings["iterations"], fresh=True)
-    costs = [eta.cost(w) for w in eta.future]
-    packs = [costs[i:i + settings["wolves"]] for i in range(0, len(costs), settings["wolves"])]
-    busy = sum(costs) / (workers * sum(makespan(p, workers) for p in packs))
+    seconds, busy = paper_eta(eta, settings, workers)
     caps_s = ", ".join(f"--{key.replace('_', '-')} {settings[key]}"
                        for key in ("max_episodes", "max_time_steps") if settings[key] is not None)
-    print(f"measured: {len(eta.samples)} sample wolves ({failed} failed) trained {steps:,} env "
-          f"steps in {_fmt(wall)} wall: {steps / train_s:,.0f} env steps/s and "
-          f"{flop / train_s / 1e9:.1f} GFLOP/s per worker while training, "
+    print(f"measured: {len(eta.samples)} sample wolves ({done['failed']} failed) trained "
+          f"{done['env_steps']:,} env steps in {_fmt(done['wall_s'])} wall: "
+          f"{done['env_steps'] / done['train_s']:,.0f} env steps/s and "
+          f"{done['flop'] / done['train_s'] / 1e9:.1f} GFLOP/s per worker while training, "
           f"{model.setup_s:.1f} s set-up per wolf")
     print(f"model: {model.describe()}")
     print(f"ETA: {_fmt(seconds)} for {n} evaluations ({settings['wolves']} wolves x "
