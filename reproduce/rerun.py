@@ -151,12 +151,16 @@ def ddpg_gwo_config(root: Path, env_id: str, plan: Plan) -> Path:
 
 
 def _evaluated(run_dir: Path) -> bool:
-    """The run has an eval.csv of the evaluation protocol (eval.json says so)."""
+    """The run has an eval.csv of the evaluation protocol (eval.json says so) for its
+    current actor weights."""
+    from reproduce.artefacts.evals import is_stale
+
     try:
         meta = json.loads((run_dir / "eval.json").read_text())
     except (OSError, json.JSONDecodeError):
         return False
-    return bool(meta.get("is_protocol")) and (run_dir / "eval.csv").is_file()
+    return (bool(meta.get("is_protocol")) and (run_dir / "eval.csv").is_file()
+            and not is_stale(run_dir, meta))
 
 
 def eval_jobs(root: Path) -> list[tuple[list[str], str, Path]]:

@@ -129,3 +129,21 @@ def test_rerun_evaluates_every_completed_run_without_a_protocol_eval(tmp_path):
     assert [out.name for _, _, out in jobs] == ["seed1", "seed2"]
     cmd = jobs[0][0]
     assert cmd[-4:-2] == ["evaluate", str(base / "seed1")] and "--episodes" not in cmd
+
+
+def test_an_eval_csv_left_behind_by_a_retrained_run_is_stale(tmp_path, monkeypatch):
+    from agents.engines import build
+    from reproduce.artefacts.evals import read_eval
+    from reproduce.rerun import eval_jobs
+
+    monkeypatch.setattr(ev, "PROTOCOL_EPISODES", 1)
+    monkeypatch.setattr(ev, "PROTOCOL_TIME_STEPS", 3)
+    run = make_run(tmp_path / "runs" / "RobotArm-v0" / "ddpg" / "seed0", "RobotArm-v0", 0)
+    ev.evaluate_run(run, quiet=True)
+    assert read_eval(run).is_protocol and eval_jobs(tmp_path) == []
+    env, agent = build("RobotArm-v0", resolve("RobotArm-v0", preset="ddpg"), 5)  # "trained again"
+    env.close()
+    agent.save(run)
+    stale = read_eval(run)
+    assert not stale.is_protocol and stale.meta["stale"]
+    assert [out for _, _, out in eval_jobs(tmp_path)] == [run]

@@ -19,6 +19,17 @@ EVAL_COMMAND = "python -m reproduce evaluate RUN_DIR"
 EVAL_CSV_COLUMNS = ("episode", "seed", "return", "steps", "terminated", "success")
 
 
+def is_stale(run_dir, meta: dict) -> bool:
+    """eval.json names other actor weights than the run directory now holds."""
+    import hashlib
+
+    recorded = meta.get("actor_sha256")
+    weights = Path(run_dir) / "actor.weights.h5"
+    if not recorded or not weights.is_file():
+        return False
+    return hashlib.sha256(weights.read_bytes()).hexdigest() != recorded
+
+
 @dataclass
 class EvalRun:
     """One run's eval.csv: per episode its return, success (nan where undefined) and
@@ -70,6 +81,8 @@ def read_eval(run_dir) -> EvalRun | None:
         meta = json.loads(meta_path.read_text()) if meta_path.is_file() else {}
     except json.JSONDecodeError as exc:
         raise ResultsError(f"malformed {meta_path}: {exc}") from None
+    if is_stale(run_dir, meta):  # the run was trained again after this evaluation
+        meta = {**meta, "is_protocol": False, "stale": True}
     return EvalRun(path, cols["seed"], cols["return"], cols["steps"], cols["success"],
                    cols["within_tolerance_frac"], meta)
 
@@ -99,6 +112,10 @@ class EvalSet:
         if self.missing:
             return (f"not evaluated ({len(self.missing)} of {len(self.evals)} seeds lack "
                     f"eval.csv: `{EVAL_COMMAND}`)")
+        stale = [e for e in self.evals if e is not None and e.meta.get("stale")]
+        if stale:
+            return (f"not evaluated: stale eval.csv ({len(stale)} of {len(self.evals)} seeds "
+                    f"were trained again since: `{EVAL_COMMAND} --force`)")
         if self.not_protocol:
             return (f"not evaluated under the protocol ({len(self.not_protocol)} of "
                     f"{len(self.evals)} seeds: `{EVAL_COMMAND} --force`)")

@@ -34,6 +34,14 @@ def protocol_base_seed(env_id: str) -> int:
     return PROTOCOL_BASE_SEEDS.get(env_id, DEFAULT_BASE_SEED)
 
 
+def weights_sha256(path) -> str:
+    """SHA-256 of the actor's weights file: eval.json records it, so that an eval.csv left
+    behind by a run that was trained again (`train --force`) is seen to be stale."""
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def _rows_csv(rows: list[dict]) -> str:
     buf = io.StringIO()
     writer = csv.DictWriter(buf, fieldnames=EVAL_COLUMNS, lineterminator="\n")
@@ -152,7 +160,8 @@ def evaluate_run(run_dir, episodes: int | None = None, render: bool = False,
             "env_id": env_id, "episodes": episodes, "time_steps": length, "first_seed": base,
             "engine": engine, "env_options": cfg.get("env_options") or {},
             "noise": "none (deterministic actor)", "run_seed": manifest.get("seed"),
-            "trained_time_steps": trained_length, "start_time": now(), "git": git_info(),
+            "trained_time_steps": trained_length, "actor_sha256": weights_sha256(weights),
+            "start_time": now(), "git": git_info(),
             "versions": versions()}
     if engine == "graph":
         if render or gif is not None:
