@@ -20,3 +20,46 @@ TF_ENV_DEFAULTS = {
 }
 for _key, _value in TF_ENV_DEFAULTS.items():
     os.environ.setdefault(_key, _value)
+
+#: TensorFlow's persistent XLA compilation cache: a compiled program is stored on disk
+#: under a key of the whole program (shapes, constants, options), and a later process that
+#: compiles the same program (a wolf retrained or verified with its seed, a run verified,
+#: a test rerun) loads it instead of compiling it again: about 1 s instead of 4-7 s of
+#: set-up (docs/SEARCH.md). The programs and their results are the same either way.
+#: REPRODUCE_XLA_CACHE names another directory, or "off" turns it off.
+XLA_CACHE_VAR = "REPRODUCE_XLA_CACHE"
+
+
+def xla_cache_dir() -> str | None:
+    """The cache directory in use (per TensorFlow version), or None when it is off."""
+    setting = os.environ.get(XLA_CACHE_VAR, "")
+    if setting.lower() == "off":
+        return None
+    if setting:
+        return setting
+    from importlib import metadata
+
+    version = "unknown"
+    for dist in ("tensorflow-cpu", "tensorflow"):
+        try:
+            version = metadata.version(dist)
+            break
+        except metadata.PackageNotFoundError:
+            continue
+    home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(home, "ddpg-gwo-reproduction", f"xla-tf{version}")
+
+
+def _use_xla_cache() -> None:
+    flags = os.environ.get("TF_XLA_FLAGS", "")
+    directory = xla_cache_dir()
+    if directory is None or "tf_xla_persistent_cache_directory" in flags:
+        return
+    try:
+        os.makedirs(directory, exist_ok=True)
+    except OSError:  # an unwritable home: compile every time, as without the cache
+        return
+    os.environ["TF_XLA_FLAGS"] = f"{flags} --tf_xla_persistent_cache_directory={directory}".strip()
+
+
+_use_xla_cache()

@@ -7,11 +7,15 @@ by side in one run: handed out in sample order, one after another as workers fre
 (how searches ran before wolves were scheduled, "arrival order"), and costliest first, as
 `reproduce search` does now ("costliest first"). Each row gives the env steps of all the
 wolves over the wall time from the first hand-out to the last result, the workers'
-utilisation (busy worker-seconds over workers x wall), the mean set-up per wolf, the GFLOP/s
+utilisation (busy worker-seconds over workers x wall), the mean set-up per wolf (each
+order starts with an empty XLA compilation cache, so every wolf compiles), the GFLOP/s
 per worker while training, and the paper-scale ETA from the cost model fitted to that run.
 """
 
 from __future__ import annotations
+
+import shutil
+import tempfile
 
 SEARCH_MIX_WOLVES = 8
 SEARCH_MIX_WORKERS = 2
@@ -36,13 +40,16 @@ def search_mix(env_id: str, wolves: int = SEARCH_MIX_WOLVES, workers: int = SEAR
     rows = []
     for order in orders:
         eta, tasks, works = prepare(wolves, settings, space, base, dims, workers, WORKER_MAX_TASKS)
-        backend = search_backend("local", workers)
+        cold = tempfile.mkdtemp(prefix="searchmix-xla-")  # each order compiles every wolf
+        backend = search_backend("local", workers, extra_env={
+            "TF_XLA_FLAGS": f"--tf_xla_persistent_cache_directory={cold}"})
         try:
             if log:
                 log(f"search mix: {env_id}, {len(tasks)} uncapped wolves, {ORDERS[order]}")
             done = train_sample(eta, tasks, works, backend, order, log)
         finally:
             backend.close()
+            shutil.rmtree(cold, ignore_errors=True)
         seconds, busy = paper_eta(eta, settings, workers)
         train_s = max(done["train_s"], 1e-9)
         rows.append({

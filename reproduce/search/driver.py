@@ -390,11 +390,13 @@ def _check_rows(rows: dict, opt, space, path: Path) -> None:
                                   f"{w}; cannot resume")
 
 
-def search_backend(name: str, workers: int | None, address: str | None = None, excluded=()):
+def search_backend(name: str, workers: int | None, address: str | None = None, excluded=(),
+                   extra_env: dict | None = None):
     """The backend a search evaluates its wolves on: `name` ("local" or "ray") with the
-    worker environment (one thread each, THREAD_ENV), the worker initialiser and recycling
-    every WORKER_MAX_TASKS wolves; `excluded`: paths kept out of Ray's working_dir."""
-    worker_env = dict(THREAD_ENV)
+    worker environment (one thread each, THREAD_ENV, plus `extra_env`), the worker
+    initialiser and recycling every WORKER_MAX_TASKS wolves; `excluded`: paths kept out of
+    Ray's working_dir."""
+    worker_env = {**THREAD_ENV, **(extra_env or {})}
     if not address:
         paths = [str(REPO_ROOT)] + os.environ.get("PYTHONPATH", "").split(os.pathsep)
         worker_env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(p for p in paths if p))
