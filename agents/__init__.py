@@ -31,7 +31,9 @@ XLA_CACHE_VAR = "REPRODUCE_XLA_CACHE"
 
 
 def xla_cache_dir() -> str | None:
-    """The cache directory in use (per TensorFlow version), or None when it is off."""
+    """The cache directory in use, or None when it is off. The default is per TensorFlow
+    version and per host (a compiled program is code for this CPU; a home directory shared
+    by the machines of a cluster must not mix them)."""
     setting = os.environ.get(XLA_CACHE_VAR, "")
     if setting.lower() == "off":
         return None
@@ -47,7 +49,9 @@ def xla_cache_dir() -> str | None:
         except metadata.PackageNotFoundError:
             continue
     home = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return os.path.join(home, "ddpg-gwo-reproduction", f"xla-tf{version}")
+    import socket
+
+    return os.path.join(home, "ddpg-gwo-reproduction", f"xla-tf{version}-{socket.gethostname()}")
 
 
 def _use_xla_cache() -> None:
