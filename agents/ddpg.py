@@ -81,7 +81,14 @@ class DDPGAgent:
         return self._mid + self._half * self.actor(obs, training=False)
 
     def update_graph_step(self, s, a, r, s2, term):
-        """One DDPG gradient step on a minibatch; returns (critic_loss, actor_loss)."""
+        """One DDPG gradient step on a minibatch (s, a, r, s', terminated), top to bottom:
+
+            y      = r + gamma (1 - terminated) Q'(s', mu'(s'))     targets, no gradient
+            L_Q    = mean (y - Q(s, a))^2                           Adam step on the critic
+            L_mu   = -mean Q(s, mu(s))   (with the updated critic)  Adam step on the actor
+            theta' <- tau theta + (1 - tau) theta'                 both target networks
+
+        Returns (L_Q, L_mu)."""
         next_a = self._mid + self._half * self.target_actor(s2, training=False)
         y = critic_targets(r, term, self.target_critic([s2, next_a], training=False), self.gamma)
         with tf.GradientTape() as tape:

@@ -2,7 +2,19 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
+
+
+class ReplaySample(NamedTuple):
+    """A minibatch of transitions, each field [batch, width] float32."""
+
+    obs: np.ndarray
+    action: np.ndarray
+    reward: np.ndarray
+    next_obs: np.ndarray
+    terminated: np.ndarray
 
 
 class ReplayMemory:
@@ -35,6 +47,7 @@ class ReplayMemory:
         self.term[i, 0] = float(terminated)
         self.count += 1
 
-    def sample(self, batch_size: int, rng: np.random.Generator):
+    def sample(self, batch_size: int, rng: np.random.Generator) -> ReplaySample:
         idx = rng.integers(0, len(self), size=batch_size)
-        return self.obs[idx], self.act[idx], self.rew[idx], self.next_obs[idx], self.term[idx]
+        return ReplaySample(self.obs[idx], self.act[idx], self.rew[idx], self.next_obs[idx],
+                            self.term[idx])
