@@ -99,9 +99,12 @@ def build_parser() -> Parser:
     rr.add_argument("--stages", default="runs,search,ddpg-gwo,evaluate,artefacts", metavar="LIST",
                     help="comma-separated subset of runs,search,ddpg-gwo,evaluate,artefacts")
 
-    ver = sub.add_parser("verify", help="re-execute a stored run's first episodes and compare")
-    ver.add_argument("run_dir", metavar="RUN_DIR")
+    ver = sub.add_parser("verify", help="re-execute a stored run's first episodes, or one wolf of a "
+                                        "stored search, and compare")
+    ver.add_argument("run_dir", metavar="RUN_DIR|SEARCH_DIR")
     ver.add_argument("--episodes", type=int, default=3, metavar="N", help="episodes (default 3)")
+    ver.add_argument("--wolf", metavar="ITERATION:WOLF",
+                     help="for a search directory: the wolf to re-train, or `random` (the default)")
 
     from reproduce.search.driver import add_arguments as add_search_arguments
 
@@ -202,9 +205,18 @@ def cmd_rerun(args, argv) -> int:
 
 
 def cmd_verify(args, argv) -> int:
+    from pathlib import Path
+
     from reproduce.run.verify import verify_run
 
-    ok, message = verify_run(args.run_dir, episodes=args.episodes)
+    if (Path(args.run_dir) / "search.json").is_file():
+        from reproduce.search.verify import verify_wolf
+
+        ok, message = verify_wolf(args.run_dir, args.wolf or "random")
+    elif args.wolf is not None:
+        raise ConfigError(f"--wolf needs a search directory; {args.run_dir} has no search.json")
+    else:
+        ok, message = verify_run(args.run_dir, episodes=args.episodes)
     print(("verified: " if ok else "MISMATCH: ") + message, file=sys.stdout if ok else sys.stderr)
     return 0 if ok else 1
 

@@ -1,5 +1,7 @@
 """`reproduce verify` re-executes a run and catches a tampered CSV; artefact commands' errors."""
 
+from pathlib import Path
+
 import pytest
 
 from reproduce.cli import main
@@ -51,3 +53,65 @@ def test_verify_passes_on_stored_runs(run, capsys):
     run_dir = Path(__file__).resolve().parent.parent / "results" / "runs" / run
     assert main(["verify", str(run_dir), "--episodes", "2"]) == 0
     assert "identical" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------ a stored search's wolf
+STORED_SEARCH = Path(__file__).resolve().parent.parent / "results" / "search" / "RobotArm-v0" / "gwo"
+
+
+def test_verify_retrains_a_stored_search_wolf(capsys):
+    """Wolf 3 of iteration 0 of the stored small-budget GWO search (gym engine, 5 episodes
+    of <= 200 steps) re-trains to exactly its recorded fitness."""
+    assert main(["verify", str(STORED_SEARCH), "--wolf", "0:3"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("verified: iteration 0, wolf 3") and "identical to wolves.csv" in out
+
+
+def test_verify_fails_on_a_tampered_search_row(tmp_path, capsys):
+    import csv
+    import shutil
+
+    copy = tmp_path / "search"
+    shutil.copytree(STORED_SEARCH, copy)
+    with open(copy / "wolves.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    fields = list(rows[0])
+    for row in rows:
+        if (row["iteration"], row["wolf"]) == ("0", "3"):
+            row["fitness"] = repr(float(row["fitness"]) + 0.5)
+    with open(copy / "wolves.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=fields, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+    assert main(["verify", str(copy), "--wolf", "0:3"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("MISMATCH: iteration 0, wolf 3") and "fitness stored" in err
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--wolf", "3-7"], "--wolf must be ITERATION:WOLF"),
+    (["--wolf", "99:0"], "no row for iteration 99, wolf 0"),
+])
+def test_verify_search_bad_wolf(args, message, capsys):
+    assert main(["verify", str(STORED_SEARCH), *args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and message in err[0]
+
+
+def test_verify_wolf_needs_a_search_dir(short_run, capsys):
+    assert main(["verify", str(short_run), "--wolf", "0:0"]) == 2
+    assert "--wolf needs a search directory" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ the engine stays the same
+ENGINE_REFERENCE = Path(__file__).resolve().parent / "data" / "engine_reference"
+
+
+@pytest.mark.parametrize("env_id", ["MountainCarContinuous-v0", "RobotArm-v0"])
+def test_graph_engine_wolves_keep_their_fitness(env_id, capsys):
+    """Three graph-engine wolves per env, trained by the code before the layout, agent and
+    search-throughput changes (commit a9afdbc, recorded in the reference's search.json;
+    3 episodes x 120 steps each), re-train to exactly the same fitness now."""
+    for wolf in range(3):
+        assert main(["verify", str(ENGINE_REFERENCE / env_id), "--wolf", f"0:{wolf}"]) == 0
+        assert "identical to wolves.csv" in capsys.readouterr().out

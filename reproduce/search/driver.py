@@ -30,6 +30,7 @@ die, die-once) injects faults into those wolves; see ``reproduce.search.wolf``.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
 import io
 import json
@@ -573,17 +574,7 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
         eta.add_row(row)
 
     def update_manifest(status: str) -> None:
-        best = _best(rows)
-        manifest.update({
-            "status": status, "iterations_done": opt.iteration,
-            "evaluations_done": len(rows),
-            "evaluations_failed": sum(1 for r in rows.values() if r["status"] != "ok"),
-            "env_steps_done": sum(r["env_steps"] for r in rows.values()),
-            "best": None if best is None else {
-                "iteration": best["iteration"], "wolf": best["wolf"], "seed": best["seed"],
-                "fitness": best["fitness"], "config": BEST_TOML}})
-        session.update({"status": status, "end_time": now()})
-        write_json_atomic(out / SEARCH_JSON, manifest)
+        _update_manifest(out, manifest, session, opt, rows, status)
 
     if cut is not None:
         _drop_unfinished_line(out / WOLVES_CSV, cut)
@@ -593,15 +584,9 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
         _announce(out, plan, rows, total, eta, opt, space, settings, concurrency, backend.name)
 
     progress = _Progress(total, len(rows), quiet)
-    previous = {}
-    for sig in (signal.SIGTERM,):
-        try:
-            previous[sig] = signal.signal(sig, _raise_interrupt)
-        except ValueError:  # not the main thread
-            pass
     status = "running"
     try:
-        with open(out / WOLVES_CSV, "a") as fh:
+        with _sigterm_interrupts(), open(out / WOLVES_CSV, "a") as fh:
             while not opt.done:
                 it = _Iteration(opt.iteration, space.decode_population(opt.ask()), rows, settings,
                                 base, caps, faults, eta)
@@ -633,8 +618,6 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
         status = "interrupted"
     finally:
         progress.close()
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
         update_manifest(status if status != "running" else "failed")
     return _finish(status, rows, total, out, env_id, quiet)
 
@@ -674,8 +657,37 @@ def _finish(status, rows, total, out, env_id, quiet) -> int:
     return 0
 
 
+def _update_manifest(out, manifest, session, opt, rows, status: str) -> None:
+    """search.json with the progress so far and the session's status, written atomically."""
+    best = _best(rows)
+    manifest.update({
+        "status": status, "iterations_done": opt.iteration,
+        "evaluations_done": len(rows),
+        "evaluations_failed": sum(1 for r in rows.values() if r["status"] != "ok"),
+        "env_steps_done": sum(r["env_steps"] for r in rows.values()),
+        "best": None if best is None else {
+            "iteration": best["iteration"], "wolf": best["wolf"], "seed": best["seed"],
+            "fitness": best["fitness"], "config": BEST_TOML}})
+    session.update({"status": status, "end_time": now()})
+    write_json_atomic(out / SEARCH_JSON, manifest)
+
+
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _sigterm_interrupts():
+    """SIGTERM stops the search as Ctrl-C does (status interrupted, exit 130, resumable)."""
+    try:
+        previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    except ValueError:  # not the main thread: leave the handler alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _append(fh, columns, row, rows, names) -> None:

@@ -1,0 +1,64 @@
+"""`reproduce verify SEARCH_DIR --wolf ITERATION:WOLF|random`: re-check a stored search by
+re-training one of its wolves, with the seed, config and engine that search recorded, and
+comparing its fitness (and env steps) with its row of wolves.csv, exactly."""
+
+from __future__ import annotations
+
+import json
+import math
+import random
+from pathlib import Path
+
+from reproduce.config import ConfigError
+
+
+def _pick(rows: dict, which: str, path: Path) -> tuple[int, int]:
+    if which == "random":
+        keys = sorted(k for k, r in rows.items() if r["status"] == "ok")
+        if not keys:
+            raise ConfigError(f"{path} has no successful evaluation to verify")
+        return random.SystemRandom().choice(keys)
+    try:
+        it, w = (int(v) for v in which.split(":"))
+    except ValueError:
+        raise ConfigError(f"--wolf must be ITERATION:WOLF (e.g. 3:7) or random, got {which!r}") from None
+    if (it, w) not in rows:
+        raise ConfigError(f"{path} has no row for iteration {it}, wolf {w}")
+    return it, w
+
+
+def verify_wolf(search_dir, which: str = "random") -> tuple[bool, str]:
+    """(True, summary) if the re-trained wolf's fitness and env steps equal its stored row,
+    else (False, the difference)."""
+    from optimizer.space import SearchSpace
+    from reproduce.search.cost import parse_value
+    from reproduce.search.driver import SEARCH_JSON, WOLVES_CSV, _columns, _read_rows
+    from reproduce.search.wolf import evaluate_wolf, wolf_config, wolf_seed
+
+    out = Path(search_dir)
+    if not (out / SEARCH_JSON).is_file() or not (out / WOLVES_CSV).is_file():
+        raise ConfigError(f"{out} is not a search directory: it needs {SEARCH_JSON} and {WOLVES_CSV}")
+    try:
+        manifest = json.loads((out / SEARCH_JSON).read_text())
+        settings, base = manifest["settings"], manifest["base_config"]["values"]
+        space = SearchSpace.from_dict(settings["space"], source=str(out / SEARCH_JSON))
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"{out / SEARCH_JSON} is not a search manifest ({exc})") from None
+    rows, _ = _read_rows(out / WOLVES_CSV, _columns(space))
+    it, w = _pick(rows, which, out / WOLVES_CSV)
+    row = rows[(it, w)]
+    where = f"iteration {it}, wolf {w} of {out}"
+    if row["seed"] != wolf_seed(settings["seed"], it, w):
+        return False, f"{where}: seed {row['seed']} is not the search's seed for it"
+    cfg = wolf_config({n: parse_value(row[n]) for n in space.names}, base,
+                      settings["max_episodes"], settings["max_time_steps"])
+    engine = settings.get("engine", "gym")  # searches from before --engine trained with gym
+    res = evaluate_wolf({"env_id": settings["env_id"], "engine": engine, "config": cfg,
+                         "seed": row["seed"]})
+    stored, fresh = row["fitness"], float(res["fitness"])
+    if not (stored == fresh or (math.isnan(stored) and math.isnan(fresh))):
+        return False, f"{where}: fitness stored {stored!r}, re-trained {fresh!r} ({res['status']})"
+    if res["env_steps"] != row["env_steps"]:
+        return False, f"{where}: env steps stored {row['env_steps']}, re-trained {res['env_steps']}"
+    return True, (f"{where} re-trained with seed {row['seed']} on the {engine} engine: fitness "
+                  f"{fresh!r} and {res['env_steps']:,} env steps, identical to wolves.csv")
