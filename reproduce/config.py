@@ -153,7 +153,7 @@ def _read_toml(path: Path) -> dict:
         raise ConfigError(f"malformed TOML in {path}: {exc}") from None
 
 
-def load_preset(name: str, env_id: str) -> dict:
+def load_preset(name: str, env_id: str, _chain: tuple = ()) -> dict:
     """The preset `name`'s raw values for `env_id` (not yet validated)."""
     names = preset_names()
     if name not in names:
@@ -174,9 +174,11 @@ def load_preset(name: str, env_id: str) -> dict:
         return raw
     # `extends = "ddpg"`: that preset's values for this env, then this section's on top
     # (env_options merged key by key), so each table's numbers have one home.
-    if base == name or not isinstance(base, str) or base == SEARCHED_PRESET:
-        raise ConfigError(f"preset {name!r}: extends = {base!r} must name another preset file")
-    merged = load_preset(base, env_id)
+    chain = (*_chain, name)
+    if not isinstance(base, str) or base in chain or base == SEARCHED_PRESET:
+        raise ConfigError(f"preset {name!r}: extends = {base!r} must name another preset file "
+                          f"(not one of {', '.join(chain)}, nor {SEARCHED_PRESET})")
+    merged = load_preset(base, env_id, chain)
     options = {**merged.get(ENV_OPTIONS, {}), **raw.pop(ENV_OPTIONS, {})}
     merged.update(raw)
     if options:

@@ -146,3 +146,13 @@ def test_scaled_presets_are_the_paper_presets_with_scale_obs_on_robot_arm_only()
     assert resolve("RobotArm-v0", preset="ddpg")["env_options"] == {"score_limit": None}
     cfg = resolve("RobotArm-v0", preset="ddpg", sets=["env_options.scale_obs=true"])
     assert cfg["env_options"]["scale_obs"] is True
+
+
+def test_preset_extends_refuses_cycles(tmp_path, monkeypatch):
+    from reproduce import config
+
+    (tmp_path / "a.toml").write_text('["RobotArm-v0"]\nextends = "b"\n')
+    (tmp_path / "b.toml").write_text('["RobotArm-v0"]\nextends = "a"\n')
+    monkeypatch.setattr(config, "PRESET_DIR", tmp_path)
+    with pytest.raises(ConfigError, match="extends = 'a' must name another preset file"):
+        resolve("RobotArm-v0", preset="a")
