@@ -131,14 +131,15 @@ def figures(results, out_dir) -> list[Path]:
     fig.savefig(written[-1], dpi=110)
     plt.close(fig)
 
-    fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
+    fig, axes = plt.subplots(1, 2, figsize=(13, 5.6))
     for ax, env_id in zip(axes, ENVS):
         draw_profiles(ax, env_id, runs)
         ax.set(title=pub[env_id]["name"], xlabel="mean evaluation return of a seed (tau)",
                ylabel="fraction of seeds with score > tau")
         ax.grid(alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=8, loc="best")
+        if ax.get_legend_handles_labels()[0]:  # below the panel: it hides no profile
+            ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2,
+                      frameon=False)
     fig.suptitle("Performance profiles of the evaluation returns (protocol: 30 noiseless "
                  "500-step episodes per seed), 95% bootstrap bands")
     fig.tight_layout()
