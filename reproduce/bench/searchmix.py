@@ -23,20 +23,25 @@ ORDERS = {"arrival": "arrival order (before)", "lpt": "costliest first (now)"}
 
 
 def search_mix(env_id: str, wolves: int = SEARCH_MIX_WOLVES, workers: int = SEARCH_MIX_WORKERS,
-               orders=tuple(ORDERS), log=None) -> list[dict]:
-    """One row per hand-out order for `wolves` uncapped sample wolves on `workers` workers."""
+               orders=tuple(ORDERS), log=None, caps: tuple = (None, None)) -> list[dict]:
+    """One row per hand-out order for `wolves` sample wolves (uncapped unless `caps`, the
+    search's (max_episodes, max_time_steps), say otherwise: for tests) on `workers` workers."""
+    import numpy as np
+
     import envs
     from optimizer.space import SearchSpace
     from reproduce.search.driver import DEFAULTS, WORKER_MAX_TASKS, search_backend
     from reproduce.search.estimate import paper_eta, prepare, train_sample
-    from reproduce.search.wolf import base_config
+    from reproduce.search.wolf import base_config, wolf_config
 
     space = SearchSpace.load()
     base = base_config(env_id)[0]
-    env = envs.make_env(env_id, 1, env_options=base.get("env_options") or {})
+    probe = wolf_config(space.decode(np.full(space.dims, 0.5)), base)  # validated env options
+    env = envs.make_env(env_id, 1, env_options=probe["env_options"])
     dims = (env.observation_space.shape[0], env.action_space.shape[0])
     env.close()
-    settings = {**DEFAULTS, "env_id": env_id, "engine": "graph"}
+    settings = {**DEFAULTS, "env_id": env_id, "engine": "graph", "max_episodes": caps[0],
+                "max_time_steps": caps[1]}
     rows = []
     for order in orders:
         eta, tasks, works = prepare(wolves, settings, space, base, dims, workers, WORKER_MAX_TASKS)
