@@ -10,6 +10,10 @@ settings of these variables win.
 
 import os
 
+#: The files DDPGAgent.save writes (the Keras weights of the two trained networks); here,
+#: where importing them loads no TensorFlow.
+WEIGHT_FILES = {"actor": "actor.weights.h5", "critic": "critic.weights.h5"}
+
 #: TensorFlow's environment defaults (the one home of the thread settings; search
 #: workers add the BLAS/OpenMP ones in reproduce.search.wolf.THREAD_ENV).
 TF_ENV_DEFAULTS = {

@@ -12,12 +12,10 @@ import keras
 import numpy as np
 import tensorflow as tf
 
+from agents import WEIGHT_FILES
 from agents.memory import ReplayMemory
 from agents.networks import build_actor, build_critic
 from agents.noise import Exploration
-
-#: The files DDPGAgent.save writes (Keras weights of the two trained networks).
-WEIGHT_FILES = {"actor": "actor.weights.h5", "critic": "critic.weights.h5"}
 
 
 def critic_targets(reward, terminated, next_q, gamma):

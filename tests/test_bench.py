@@ -134,6 +134,6 @@ def test_search_mix_trains_the_same_wolves_in_both_orders():
     assert rows[0]["env_steps"] == rows[1]["env_steps"] > 0 and rows[0]["failed"] == 0
     for r in rows:
         assert 0 < r["utilisation"] <= 1.0 and r["paper_eta_s"] > 0 and r["wolves"] == 3
-        assert r["env_steps_per_s"] == pytest.approx(r["env_steps"] / r["wall_s"], rel=1e-3)
+        assert r["env_steps_per_s"] == pytest.approx(r["env_steps"] / r["wall_s"], abs=0.06)
     table = format_rows(rows, numpy_peak=100.0)
     assert table.count(f"| {MC} |") == 2 and "costliest first (now)" in table and "100.0 GFLOP/s" in table

@@ -247,7 +247,7 @@ def test_best_toml_trains_to_its_fitness_with_reproduce_train(reference, tmp_pat
 def test_ray_backend_gives_the_same_results(reference, tmp_path):
     ray = pytest.importorskip("ray")
     env_id = "RobotArm-v0"
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         assert search(env_id, tmp_path / "s", "--backend", "ray", "--workers", "2") == 0
     finally:

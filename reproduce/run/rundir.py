@@ -8,13 +8,13 @@ pipeline and the artefacts) holds:
 | episodes.csv | train | one row per training episode (EPISODE_COLUMNS), flushed per episode |
 | config.toml | train | the resolved config, usable with --config |
 | run.json | train | the manifest (reproduce.run.manifest) |
-| actor.weights.h5, critic.weights.h5 | train | the final Keras weights (agents.ddpg.WEIGHT_FILES) |
+| actor.weights.h5, critic.weights.h5 | train | the final Keras weights (agents.WEIGHT_FILES) |
 | eval.csv | evaluate | one row per noiseless evaluation episode |
 """
 
 from __future__ import annotations
 
-from agents.ddpg import WEIGHT_FILES
+from agents import WEIGHT_FILES
 
 EPISODES_CSV = "episodes.csv"
 CONFIG_TOML = "config.toml"

@@ -321,7 +321,7 @@ class RayPool:
                 if address:
                     ray.init(address=address, **kwargs)
                 else:
-                    ray.init(num_cpus=int(workers or os.cpu_count() or 1), **kwargs)
+                    ray.init(address="local", num_cpus=int(workers or os.cpu_count() or 1), **kwargs)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 where = f"the Ray cluster at {address}" if address else "a local Ray"
                 raise ValueError(_one_line(f"cannot start {where}: {exc}")) from None
