@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = [pytest.mark.ray, pytest.mark.xdist_group("ray")]
+pytestmark = pytest.mark.ray
 
 ARGS = ("--env", "MountainCarContinuous-v0", "--wolves", "3", "--iterations", "1",
         "--max-episodes", "2", "--max-time-steps", "30", "--seed", "0", "--quiet")
@@ -39,7 +39,7 @@ def ray_cli(*args, env, timeout=120):
     return subprocess.run([ray, *args], env=env, capture_output=True, text=True, timeout=timeout)
 
 
-def test_search_on_a_started_ray_cluster_matches_the_local_backend(tmp_path):
+def test_search_on_a_started_ray_cluster_matches_the_local_backend(tmp_path, ray_exclusive):
     pytest.importorskip("ray")
     env = dict(os.environ, RAY_AUTH_MODE="token")
     if not (Path.home() / ".ray" / "auth_token").is_file():

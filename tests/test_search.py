@@ -243,8 +243,7 @@ def test_best_toml_trains_to_its_fitness_with_reproduce_train(reference, tmp_pat
 
 
 @pytest.mark.ray
-@pytest.mark.xdist_group("ray")
-def test_ray_backend_gives_the_same_results(reference, tmp_path):
+def test_ray_backend_gives_the_same_results(reference, tmp_path, ray_exclusive):
     ray = pytest.importorskip("ray")
     env_id = "RobotArm-v0"
     ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
