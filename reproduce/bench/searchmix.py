@@ -55,7 +55,7 @@ def search_mix(env_id: str, wolves: int = SEARCH_MIX_WOLVES, workers: int = SEAR
         finally:
             backend.close()
             shutil.rmtree(cold, ignore_errors=True)
-        seconds, busy = paper_eta(eta, settings, workers)
+        seconds, busy = paper_eta(eta, settings)
         train_s = max(done["train_s"], 1e-9)
         rows.append({
             "env_id": env_id, "order": order, "label": ORDERS[order], "wolves": done["wolves"],

@@ -191,6 +191,12 @@ def stratified_unit(n: int, dims: int, seed: int) -> np.ndarray:
     return (strata + rng.random((n, dims))) / n
 
 
+def sample_space(space, n: int, seed: int) -> list[dict]:
+    """n decoded wolves of `space` at the points of :func:`stratified_unit` (n, seed)."""
+    lo, hi = np.asarray(space.lower), np.asarray(space.upper)
+    return space.decode_population(lo + stratified_unit(n, space.dims, seed) * (hi - lo))
+
+
 def parse_value(text: str):
     """A hyperparameter as wolves.csv writes it ("64,128", "224", "0.001") back to a value."""
     if "," in text:
@@ -214,9 +220,7 @@ class SearchEta:
         self.workers, self.wolves, self.max_tasks = max(1, workers), wolves, max_tasks
         self.samples: list[Sample] = []
         self._model: CostModel | None = None
-        unit = stratified_unit(wolves * FUTURE_PACKS, space.dims, FUTURE_SEED)
-        lo, hi = np.asarray(space.lower), np.asarray(space.upper)
-        self.future = [self.work(hp) for hp in space.decode_population(lo + unit * (hi - lo))]
+        self.future = [self.work(hp) for hp in sample_space(space, wolves * FUTURE_PACKS, FUTURE_SEED)]
 
     def work(self, hparams: Mapping) -> tuple[int, float]:
         """(planned env steps, FLOPs per step) of a wolf; (0, 0) for an invalid config."""
@@ -250,11 +254,15 @@ class SearchEta:
     def cost(self, work: tuple[int, float]) -> float:
         return self.model.predict(*work) if work[0] else 0.0
 
+    def future_schedule(self) -> Schedule:
+        """The FUTURE_PACKS packs drawn from the space, scheduled one iteration after another."""
+        costs = [self.cost(w) for w in self.future]
+        return schedule([costs[i:i + self.wolves] for i in range(0, len(costs), self.wolves)],
+                        self.workers)
+
     def iteration_s(self) -> float:
         """Mean wall time of one iteration of packs drawn from the space."""
-        costs = [self.cost(w) for w in self.future]
-        packs = [costs[i:i + self.wolves] for i in range(0, len(costs), self.wolves)]
-        return float(np.mean([makespan(p, self.workers) for p in packs]))
+        return self.future_schedule().wall_s / FUTURE_PACKS
 
     def remaining(self, pending: Sequence[tuple[int, float]], iterations_left: int,
                   fresh: bool = False) -> float:

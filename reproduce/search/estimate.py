@@ -15,10 +15,8 @@ import math
 import sys
 import time
 
-import numpy as np
-
 from reproduce.config import ConfigError
-from reproduce.search.cost import FUTURE_PACKS, SearchEta, lpt_order, makespan, stratified_unit
+from reproduce.search.cost import FUTURE_PACKS, SearchEta, lpt_order, sample_space
 from reproduce.search.wolf import evaluate_wolf, wolf_config, wolf_seed
 
 ESTIMATE_SEED = 0x65737469    # the sample's Latin hypercube
@@ -27,9 +25,7 @@ ESTIMATE_ITERATION = 1_000_000  # sample wolf k trains with wolf_seed(search see
 
 def sample_wolves(space, k: int) -> list[dict]:
     """The K decoded sample wolves of the estimate (always the same for the same K)."""
-    unit = stratified_unit(k, space.dims, ESTIMATE_SEED)
-    lo, hi = np.asarray(space.lower), np.asarray(space.upper)
-    return space.decode_population(lo + unit * (hi - lo))
+    return sample_space(space, k, ESTIMATE_SEED)
 
 
 def _fmt(seconds: float) -> str:
@@ -87,13 +83,10 @@ def train_sample(eta, tasks, works, backend, order: str = "lpt", log=None) -> di
     return done
 
 
-def paper_eta(eta, settings: dict, workers: int) -> tuple[float, float]:
+def paper_eta(eta, settings: dict) -> tuple[float, float]:
     """(wall seconds, worker utilisation) of the whole search `settings` describes, from
     the fitted model and packs drawn from the space."""
-    seconds = eta.remaining([], settings["iterations"], fresh=True)
-    costs = [eta.cost(w) for w in eta.future]
-    packs = [costs[i:i + settings["wolves"]] for i in range(0, len(costs), settings["wolves"])]
-    return seconds, sum(costs) / (workers * sum(makespan(p, workers) for p in packs))
+    return eta.remaining([], settings["iterations"], fresh=True), eta.future_schedule().utilisation
 
 
 def run_estimate(k: int, settings: dict, space, base: dict, backend, dims: tuple[int, int],
@@ -115,7 +108,7 @@ def run_estimate(k: int, settings: dict, space, base: dict, backend, dims: tuple
         return 1
     model = eta.model
     n = settings["wolves"] * settings["iterations"]
-    seconds, busy = paper_eta(eta, settings, workers)
+    seconds, busy = paper_eta(eta, settings)
     caps_s = ", ".join(f"--{key.replace('_', '-')} {settings[key]}"
                        for key in ("max_episodes", "max_time_steps") if settings[key] is not None)
     print(f"measured: {len(eta.samples)} sample wolves ({done['failed']} failed) trained "
