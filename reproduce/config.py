@@ -14,6 +14,13 @@ RESULTS_DIR = Path(__file__).resolve().parent.parent / "results"
 # docs/REPRODUCTION.md section 5: `ddpg-gwo` is the best wolf of the project's own stored GWO search,
 # written by `reproduce rerun` beside that search (one file per env, a flat config).
 SEARCHED_PRESET = "ddpg-gwo"
+# The stored searches of an env, results/search/<env>/<name>: the paper-scale search (20 x 100,
+# uncapped, seed 0; SPEC section 7: ddpg-gwo is its best wolf) and the small-budget
+# GWO-against-random comparison (20 x 10, each wolf capped at 5 episodes of <= 200 steps),
+# which lived under gwo/ and random/ until 2026-12-14 (their manifests record those paths).
+PAPER_SEARCH = "gwo-paper"
+SMALL_SEARCHES = {"gwo": "gwo-small", "random": "random-small"}  # method -> folder
+SEARCH_LABELS = {PAPER_SEARCH: "paper-scale search", SMALL_SEARCHES["gwo"]: "small-budget search"}
 
 
 class ConfigError(ValueError):
@@ -137,8 +144,13 @@ def preset_names() -> list[str]:
     return sorted([p.stem for p in PRESET_DIR.glob("*.toml")] + [SEARCHED_PRESET])
 
 
-def searched_preset_path(env_id: str) -> Path:
-    return RESULTS_DIR / "search" / env_id / "gwo" / "ddpg-gwo.toml"
+def searched_preset_path(env_id: str, root: Path | None = None) -> Path:
+    """ddpg-gwo's config for `env_id`: beside the paper-scale search once `reproduce rerun` has
+    written it there (the search finished), else beside the small-budget GWO search, whose
+    best wolf it is until then (the runs' labels say which search they came from)."""
+    base = Path(root if root is not None else RESULTS_DIR) / "search" / env_id
+    paper = base / PAPER_SEARCH / "ddpg-gwo.toml"
+    return paper if paper.is_file() else base / SMALL_SEARCHES["gwo"] / "ddpg-gwo.toml"
 
 
 def _read_toml(path: Path) -> dict:

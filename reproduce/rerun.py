@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from reproduce.artefacts.results import ENVS
-from reproduce.config import ConfigError, to_toml, validate
+from reproduce.config import PAPER_SEARCH, SMALL_SEARCHES, ConfigError, to_toml, validate
 from reproduce.run.rundir import RUN_JSON
 
 PAPER_PRESETS = ("ddpg", "ddpg-gwo-paper")
@@ -106,7 +106,7 @@ def search_jobs(root: Path, plan: Plan, workers: int) -> list[tuple[list[str], s
     jobs = []
     for env_id in ENVS:
         for method in ("gwo", "random"):
-            out = root / "search" / env_id / method
+            out = root / "search" / env_id / SMALL_SEARCHES[method]
             # gym: below ~2,000 env steps per wolf the graph engine's ~4 s compile costs more
             # than it saves (docs/SEARCH.md)
             cmd = [*_python(), "search", "--env", env_id, "--method", method, "--engine", "gym",
@@ -121,10 +121,23 @@ def search_jobs(root: Path, plan: Plan, workers: int) -> list[tuple[list[str], s
     return jobs
 
 
+def ddpg_gwo_search(root: Path, env_id: str) -> Path:
+    """The search ddpg-gwo comes from: the paper-scale search once it has completed (SPEC
+    section 7), until then the small-budget GWO search."""
+    paper = root / "search" / env_id / PAPER_SEARCH
+    try:
+        if json.loads((paper / "search.json").read_text()).get("status") == "completed":
+            return paper
+    except (OSError, json.JSONDecodeError):
+        pass
+    return root / "search" / env_id / SMALL_SEARCHES["gwo"]
+
+
 def ddpg_gwo_config(root: Path, env_id: str, plan: Plan) -> Path:
-    """The `ddpg-gwo` config of an env: the GWO search's best wolf at its own (decoded,
-    uncapped) episode count and episode length; written beside the search."""
-    search = root / "search" / env_id / "gwo"
+    """The `ddpg-gwo` config of an env, written beside its search (ddpg_gwo_search): the
+    best wolf at its own decoded episode count and episode length, which for the uncapped
+    paper-scale search is exactly what it trained with (the small search capped them)."""
+    search = ddpg_gwo_search(root, env_id)
     best_path = search / "best.toml"
     try:
         with open(best_path, "rb") as fh:
@@ -148,6 +161,19 @@ def ddpg_gwo_config(root: Path, env_id: str, plan: Plan) -> Path:
         f"wolf {row['wolf']}, fitness {row['fitness']})\nat its own decoded episode count and "
         "length; written by `python -m reproduce rerun`")))
     return out
+
+
+def check_ddpg_gwo_runs(root: Path, env_id: str, search: str) -> None:
+    """Stored ddpg-gwo runs of another search than `search` (the small-budget one, once the
+    paper-scale search has completed) are neither kept as if current nor overwritten."""
+    from reproduce.artefacts.results import source_search
+
+    for run_dir in sorted((root / "runs" / env_id / "ddpg-gwo").glob("seed*")):
+        source = source_search(run_dir)
+        if source is not None and source != search:
+            raise ConfigError(f"{run_dir} holds a run of the {source} search's best wolf, but "
+                              f"ddpg-gwo now comes from {search}; move the runs in "
+                              f"{run_dir.parent} elsewhere first (nothing was overwritten)")
 
 
 def _evaluated(run_dir: Path) -> bool:
@@ -197,6 +223,8 @@ def rerun(root, quick: bool = False, workers: int | None = None, stages=("runs",
             _run(cmd, label, log)
     if "ddpg-gwo" in stages:
         configs = {env_id: ddpg_gwo_config(root, env_id, plan) for env_id in ENVS}
+        for env_id, path in configs.items():
+            check_ddpg_gwo_runs(root, env_id, path.parent.name)
         run_parallel(train_jobs(root, plan, ("ddpg-gwo",), config_for=configs.__getitem__),
                      workers, log)
     if "evaluate" in stages:  # the protocol's eval.csv of every run, behind the verdicts

@@ -56,7 +56,8 @@ def write_search(d: Path, fitness_by_iteration):
                 w.writerow([it, k, f, "ok"])
     (d / "search.json").write_text(json.dumps({"budget": {"wolves": 3, "iterations": 2,
                                                                "text": "3 wolves x 2 iterations"},
-                                               "settings": {"seed": 0}}))
+                                               "status": "completed",
+                                               "settings": {"seed": 0, "wolves": 3, "iterations": 2}}))
     (d / "best.toml").write_text("episodes = 7\ngamma = 0.95\ncritic_layers = [32, 64]\n")
 
 
@@ -74,8 +75,8 @@ def tree(tmp_path_factory):
             if env_id == "MountainCarContinuous-v0":  # evaluated; the RobotArm runs are not
                 write_eval(root / "runs" / env_id / preset / f"seed{seed}", gen(rng, 30),
                            success=[preset != "ddpg"] * 30)
-    write_search(root / "search" / "RobotArm-v0" / "gwo", [[1, 5, 2], [3, 9, 4]])
-    write_search(root / "search" / "RobotArm-v0" / "random", [[1, 5, 2], [6, 0, 1]])
+    write_search(root / "search" / "RobotArm-v0" / "gwo-small", [[1, 5, 2], [3, 9, 4]])
+    write_search(root / "search" / "RobotArm-v0" / "random-small", [[1, 5, 2], [6, 0, 1]])
     return root, data
 
 
@@ -113,10 +114,10 @@ def test_table4_has_paper_and_search_columns(tree, tmp_path):
     rows = {r["hyperparameter"]: r for r in read_rows(csv_path)}
     assert rows["episodes"]["RobotArm-v0 DDPG"] == "1000"
     assert rows["episodes"]["RobotArm-v0 DDPG-GWO (paper)"] == "892"
-    assert rows["episodes"]["RobotArm-v0 DDPG-GWO (our search)"] == "7"
+    assert rows["episodes"]["RobotArm-v0 DDPG-GWO (our small-budget search)"] == "7"
     assert rows["critic_layers"]["MountainCarContinuous-v0 DDPG-GWO (paper)"] == "(63, 128)"
-    assert rows["episodes"]["MountainCarContinuous-v0 DDPG-GWO (our search)"] == "n/a"
-    assert "- RobotArm-v0: 3 wolves x 2 iterations" in md.read_text()
+    assert rows["episodes"]["MountainCarContinuous-v0 DDPG-GWO (our small-budget search)"] == "n/a"
+    assert "- RobotArm-v0 `gwo-small` (completed): 3 wolves x 2 iterations" in md.read_text()
     assert "- MountainCarContinuous-v0: no stored search" in md.read_text()
 
 
@@ -125,7 +126,7 @@ def test_figures_are_written(tree, tmp_path):
     paths = figures(root, tmp_path)
     names = sorted(p.name for p in paths)
     assert names == ["eval_profiles.png", "fig4.png", "fig5.png", "fig6.png", "fig7.png", "fig8.png",
-                     "gwo_convergence.png"]
+                     "search_small_gwo_vs_random.png"]  # no paper-scale search in this tree
     from PIL import Image
 
     for p in paths:
@@ -151,7 +152,8 @@ def test_compare_reports_shares_and_verdicts(tree, tmp_path):
     assert ("2DRobot: one search seed (seed 0): GWO found the better wolf (best fitness GWO 9.000 "
             "vs random 6.000; 6 vs 6 evaluations, env steps not recorded); with one search seed "
             "this is not a general answer") in text
-    assert "MountainCarContinuous: no stored GWO and random search pair" in text
+    assert "MountainCarContinuous: no stored small-budget GWO and random search pair" in text
+    assert "- 2DRobot: not stored yet" in text  # no paper-scale search in this tree
 
 
 def test_verdict_rules():
@@ -269,17 +271,19 @@ def test_table4_shows_the_reported_runs_config_and_marks_unsearched_values(tree,
     root, _ = tree
     own = tmp_path / "results"
     shutil.copytree(root, own)
-    search = own / "search" / "RobotArm-v0" / "gwo"
+    search = own / "search" / "RobotArm-v0" / "gwo-small"
     (search / "wolves.csv").write_text(
         "iteration,wolf,episodes,time_steps,episodes_used,time_steps_used,env_steps,fitness\n"
         "0,0,1000,122,5,122,610,-5\n0,1,300,400,5,200,1000,-9\n")
     run = own / "runs" / "RobotArm-v0" / "ddpg-gwo" / "seed0"
     write_run(run, np.zeros(10))
     (run / "config.toml").write_text("episodes = 1000\ntime_steps = 122\ngamma = 0.9\n")
+    # trained before the small search moved from gwo/ to gwo-small/: its former path
     (run / "run.json").write_text(json.dumps({"config_file": "results/search/RobotArm-v0/gwo/ddpg-gwo.toml"}))
     md, csv_path = table4(own, tmp_path / "t")
     rows = {r["hyperparameter"]: r for r in read_rows(csv_path)}
-    assert rows["episodes"]["RobotArm-v0 DDPG-GWO (our search)"] == "1000 (searched at <= 5)"
-    assert rows["time_steps"]["RobotArm-v0 DDPG-GWO (our search)"] == "122"  # evaluated as is
-    assert rows["gamma"]["RobotArm-v0 DDPG-GWO (our search)"] == "0.9"
+    column = "RobotArm-v0 DDPG-GWO (our small-budget search)"
+    assert rows["episodes"][column] == "1000 (searched at <= 5)"
+    assert rows["time_steps"][column] == "122"  # evaluated as is
+    assert rows["gamma"][column] == "0.9"
     assert "2 evaluations, 1,610 env steps used, one search seed (seed 0)" in md.read_text()

@@ -45,7 +45,7 @@ def test_finished_runs_are_kept(tmp_path):
 
 
 def test_ddpg_gwo_config_uses_the_best_wolfs_own_length(tmp_path):
-    search = tmp_path / "search" / "RobotArm-v0" / "gwo"
+    search = tmp_path / "search" / "RobotArm-v0" / "gwo-small"
     search.mkdir(parents=True)
     best = resolve("RobotArm-v0", preset="ddpg", sets=["episodes=10", "time_steps=50"])
     (search / "best.toml").write_text(to_toml(best))

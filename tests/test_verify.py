@@ -56,7 +56,7 @@ def test_verify_passes_on_stored_runs(run, capsys):
 
 
 # ------------------------------------------------------------------ a stored search's wolf
-STORED_SEARCH = Path(__file__).resolve().parent.parent / "results" / "search" / "RobotArm-v0" / "gwo"
+STORED_SEARCH = Path(__file__).resolve().parent.parent / "results" / "search" / "RobotArm-v0" / "gwo-small"
 
 
 def test_verify_retrains_a_stored_search_wolf(capsys):

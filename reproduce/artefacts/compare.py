@@ -19,6 +19,7 @@ from reproduce.artefacts.evals import EVAL_COMMAND, load_evals, per_seed_text, p
 from reproduce.artefacts.results import ALGORITHMS, ENVS, load_all_runs, load_search, published
 from reproduce.artefacts.stats import probability_of_improvement, stratified_bootstrap_ci
 from reproduce.artefacts.tables import _md_table, fmt, iqm
+from reproduce.config import PAPER_SEARCH, SMALL_SEARCHES
 
 # (challenger, baseline) pairs of presets that the verdict section compares, where stored
 VERDICT_PAIRS = (("ddpg-gwo-paper", "ddpg"), ("ddpg-gwo", "ddpg"),
@@ -67,12 +68,34 @@ def _search_env_steps(path: Path) -> int | None:
         return None
 
 
+def paper_search_lines(results, pub) -> list[str]:
+    """Progress and best wolf so far of each env's paper-scale search, from its files."""
+    lines = []
+    for env_id in ENVS:
+        log = load_search(results, env_id, PAPER_SEARCH)
+        if log is None:
+            lines.append(f"- {pub[env_id]['name']}: not stored yet")
+            continue
+        steps = _search_env_steps(log.path)
+        ok = np.flatnonzero(np.isfinite(log.fitness))
+        if ok.size:
+            k = ok[np.argmax(log.fitness[ok])]  # the first of equal bests, as the driver keeps
+            row = log.rows[k]
+            best_text = (f"best fitness{'' if log.completed else ' so far'} {log.fitness[k]:.3f} "
+                         f"(iteration {row['iteration']}, wolf {row['wolf']})")
+        else:
+            best_text = "no finished wolf yet"
+        step_text = f", {steps:,} env steps" if steps is not None else ""
+        lines.append(f"- {pub[env_id]['name']}: {log.progress()}{step_text}; {best_text}")
+    return lines
+
+
 def search_lines(results, pub) -> list[str]:
     lines = []
     for env_id in ENVS:
-        gwo, rnd = load_search(results, env_id, "gwo"), load_search(results, env_id, "random")
-        if gwo is None or rnd is None:
-            lines.append(f"- {pub[env_id]['name']}: no stored GWO and random search pair")
+        gwo, rnd = (load_search(results, env_id, SMALL_SEARCHES[m]) for m in ("gwo", "random"))
+        if gwo is None or rnd is None or not (len(gwo.fitness) and len(rnd.fitness)):
+            lines.append(f"- {pub[env_id]['name']}: no stored small-budget GWO and random search pair")
             continue
         g, r = gwo.best_per_iteration()[-1], rnd.best_per_iteration()[-1]
         seeds = sorted({(s.manifest.get("settings") or {}).get("seed", "?") for s in (gwo, rnd)},
@@ -157,8 +180,12 @@ def compare(results, out_path=None) -> str:
                          f"[{poi[1]:.2f}, {poi[2]:.2f}]; evaluation return IQM {_ci_text(a.scores())} vs "
                          f"{_ci_text(b.scores())}")
     md += "\n".join(lines or ["- not enough stored runs to compare"]) + "\n"
-    md += "\n## Did GWO beat random search at equal budget?\n\n"
-    md += ("Equal budget means the same number of evaluations (wolves x iterations); the env "
+    md += f"\n## The paper-scale GWO search (`{PAPER_SEARCH}`)\n\n"
+    md += "\n".join(paper_search_lines(results, pub)) + "\n"
+    md += "\n## Did GWO beat random search at equal budget? (the small-budget searches)\n\n"
+    md += ("These are the 20 x 10 searches with every wolf capped at 5 episodes of at most 200 "
+           f"steps (`{SMALL_SEARCHES['gwo']}`, `{SMALL_SEARCHES['random']}`). Equal budget "
+           "means the same number of evaluations (wolves x iterations); the env "
            "steps they used are given beside them, because each wolf's episode count and "
            "length are searched values.\n\n")
     md += "\n".join(search_lines(results, pub)) + "\n"

@@ -1,4 +1,5 @@
-"""Figures 4-8 of the paper, and the GWO-against-random convergence plot, from a results tree."""
+"""Figures 4-8 of the paper, the evaluation profiles and the scale_obs figure from a results
+tree, and the search figures of reproduce/artefacts/search_figures.py."""
 
 from __future__ import annotations
 
@@ -6,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from reproduce.artefacts.results import ENVS, ResultsError, load_all_runs, load_search, published
+from reproduce.artefacts.results import ENVS, ResultsError, load_all_runs, published
+from reproduce.artefacts.search_figures import convergence_figure, hyperparameter_figure, small_search_figure
 
 # figure number -> (env, preset) as in the paper: DDPG and DDPG-GWO on each env
 PAPER_FIGURES = {
@@ -88,7 +90,8 @@ def draw_profiles(ax, env_id: str, runs: dict) -> int:
 
 
 def figures(results, out_dir) -> list[Path]:
-    """Write fig4.png .. fig8.png (and gwo_convergence.png when searches are stored)."""
+    """Write fig4.png .. fig8.png, eval_profiles.png, fig_scaled.png (with scaled runs) and
+    the search figures of the stored searches (search_figures.py)."""
     plt = _pyplot()
     runs = load_all_runs(results)
     pub = published()
@@ -147,27 +150,11 @@ def figures(results, out_dir) -> list[Path]:
     fig.savefig(written[-1], dpi=110)
     plt.close(fig)
 
-    searches = {(e, m): load_search(results, e, m) for e in ENVS for m in ("gwo", "random")}
-    if any(searches.values()):
-        fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
-        for ax, env_id in zip(axes, ENVS):
-            for method, colour in (("gwo", "tab:red"), ("random", "tab:gray")):
-                log = searches[(env_id, method)]
-                if log is not None:
-                    best = log.best_per_iteration()
-                    ax.plot(np.arange(1, len(best) + 1), best, marker="o", color=colour,
-                            label=f"{'GWO' if method == 'gwo' else 'random search'}")
-            ax.set(title=pub[env_id]["name"], xlabel="iteration", ylabel="best fitness so far")
-            ax.grid(alpha=0.3)
-            if ax.lines:
-                ax.legend(fontsize=8)
-            else:
-                ax.text(0.5, 0.5, "no stored search", ha="center", transform=ax.transAxes)
-        fig.suptitle("Search convergence: GWO against random search at equal budget")
-        fig.tight_layout()
-        written.append(out_dir / "gwo_convergence.png")
-        fig.savefig(written[-1], dpi=110)
-        plt.close(fig)
+    names = {e: pub[e]["name"] for e in ENVS}
+    for make in (small_search_figure, convergence_figure, hyperparameter_figure):
+        path = make(results, out_dir, plt, names)
+        if path is not None:
+            written.append(path)
     scaled = scaled_figure(runs, out_dir, plt)
     if scaled is not None:
         written.append(scaled)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from envs.make import PAPER_ENVS
+from reproduce.config import SEARCH_LABELS, SEARCHED_PRESET, SMALL_SEARCHES
 
 ENVS = PAPER_ENVS  # the paper's envs, defined once in envs/make.py
 # preset -> (label, key of the published numbers it is compared with)
@@ -63,6 +64,21 @@ def read_episodes(path) -> dict[str, np.ndarray]:
     return cols
 
 
+def source_search(run_dir) -> str | None:
+    """The stored search a run's config came from, by the name of the folder that held it
+    (run.json's config_file, results/search/<env>/<name>/ddpg-gwo.toml); the small-budget
+    search's former folder name `gwo` reads as gwo-small. None for any other config."""
+    try:
+        source = json.loads((Path(run_dir) / "run.json").read_text()).get("config_file") or ""
+    except (OSError, ValueError):
+        return None
+    parts = Path(source).parts
+    if "search" not in parts[:-2]:
+        return None
+    name = parts[parts.index("search") + 2]
+    return SMALL_SEARCHES.get(name, name)
+
+
 @dataclass
 class RunSet:
     """The stored runs of one env and preset: one array per seed."""
@@ -77,7 +93,18 @@ class RunSet:
 
     @property
     def label(self) -> str:
-        return ALGORITHMS.get(self.preset, (self.preset, None))[0]
+        label = ALGORITHMS.get(self.preset, (self.preset, None))[0]
+        source = self.source_search
+        if source in SEARCH_LABELS:  # which of our searches a ddpg-gwo run's wolf came from
+            label = label.replace("our search", f"our {SEARCH_LABELS[source]}")
+        return label
+
+    @property
+    def source_search(self) -> str | None:
+        """The stored search whose best wolf these runs trained (ddpg-gwo runs only)."""
+        if self.preset != SEARCHED_PRESET or not self.dirs:
+            return None
+        return source_search(self.dirs[0])
 
     def final_means(self, last: int = 100) -> np.ndarray:
         """Per seed, the mean return of its last `last` episodes."""
@@ -125,11 +152,27 @@ class SearchLog:
     """One stored search: its manifest and the fitness of every evaluation."""
 
     env_id: str
-    method: str
+    name: str  # its folder: config.PAPER_SEARCH or a value of config.SMALL_SEARCHES
     path: Path
     manifest: dict
     iterations: np.ndarray
     fitness: np.ndarray
+    rows: list[dict] = field(default_factory=list)  # wolves.csv as read (strings)
+
+    @property
+    def settings(self) -> dict:
+        return self.manifest.get("settings") or {}
+
+    @property
+    def completed(self) -> bool:
+        return self.manifest.get("status") == "completed"
+
+    def progress(self) -> str:
+        """"completed", or "in progress: k of n evaluations", from the files."""
+        if self.completed:
+            return "completed"
+        total = self.settings.get("wolves", 0) * self.settings.get("iterations", 0)
+        return f"in progress: {len(self.fitness)} of {total or '?'} evaluations"
 
     def best_per_iteration(self) -> np.ndarray:
         """Best fitness found so far after each iteration."""
@@ -149,9 +192,9 @@ class SearchLog:
             raise ResultsError(f"malformed {path}: {exc}") from None
 
 
-def load_search(root, env_id: str, method: str) -> SearchLog | None:
-    """The search under root/search/<env>/<method>/; None if it does not exist."""
-    path = Path(root) / "search" / env_id / method
+def load_search(root, env_id: str, name: str) -> SearchLog | None:
+    """The search under root/search/<env>/<name>/; None if it does not exist."""
+    path = Path(root) / "search" / env_id / name
     if not path.is_dir():
         return None
     wolves = path / "wolves.csv"
@@ -164,11 +207,11 @@ def load_search(root, env_id: str, method: str) -> SearchLog | None:
         fitness = np.array([float(r["fitness"]) for r in rows])
     except (ValueError, KeyError, TypeError, csv.Error) as exc:
         raise ResultsError(f"malformed {wolves}: {exc}") from None
-    if not rows:
-        raise ResultsError(f"malformed {wolves}: no evaluations")
     manifest_path = path / "search.json"
     try:
         manifest = json.loads(manifest_path.read_text()) if manifest_path.is_file() else {}
     except json.JSONDecodeError as exc:
         raise ResultsError(f"malformed {manifest_path}: {exc}") from None
-    return SearchLog(env_id, method, path, manifest, iterations, fitness)
+    if not rows and manifest.get("status") in (None, "completed"):  # a running one may have none yet
+        raise ResultsError(f"malformed {wolves}: no evaluations")
+    return SearchLog(env_id, name, path, manifest, iterations, fitness, rows)

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from reproduce.artefacts.evals import load_evals, per_seed_text, per_step_final_means
-from reproduce.artefacts.results import ALGORITHMS, ENVS, RunSet, load_all_runs, load_search, published
+from reproduce.artefacts.results import ALGORITHMS, ENVS, RunSet, load_all_runs, load_runs, load_search, published
+from reproduce.config import PAPER_SEARCH, SEARCH_LABELS, SEARCHED_PRESET, SMALL_SEARCHES
 
 TABLE4_ROWS = ("episodes", "time_steps", "exploration", "critic_lr", "actor_lr", "gamma",
                "memory_size", "tau", "critic_layers", "actor_layers", "batch_size",
@@ -151,23 +152,14 @@ CAPPED_KEYS = {"episodes": "episodes_used", "time_steps": "time_steps_used"}
 
 def _reported_config(results, env_id: str) -> tuple[dict | None, str | None]:
     """The config the stored ddpg-gwo runs of `env_id` used (their config.toml) and the name
-    of the search it came from (run.json's config_file), or (None, None) without runs."""
-    import json
+    of the search whose best wolf it is (RunSet.source_search), or (None, None) without runs."""
     import tomllib
 
-    base = Path(results) / "runs" / env_id / "ddpg-gwo"
-    configs = sorted(base.glob("seed*/config.toml")) if base.is_dir() else []
-    if not configs:
+    runs = load_runs(results, env_id, SEARCHED_PRESET)
+    if runs is None or not (runs.dirs[0] / "config.toml").is_file():
         return None, None
-    with open(configs[0], "rb") as fh:
-        cfg = tomllib.load(fh)
-    try:
-        source = json.loads((configs[0].parent / "run.json").read_text()).get("config_file") or ""
-    except (OSError, ValueError):
-        source = ""
-    parts = Path(source).parts
-    name = parts[parts.index("search") + 2] if "search" in parts[:-2] else "gwo"
-    return cfg, name
+    with open(runs.dirs[0] / "config.toml", "rb") as fh:
+        return tomllib.load(fh), runs.source_search
 
 
 def _evaluated(search) -> dict[str, set]:
@@ -200,29 +192,41 @@ def _search_facts(search) -> str:
             f"(seed {seed})")
 
 
+def _search_cells(ours: dict | None, search) -> dict[str, str]:
+    """Table 4 cells of a config from one of our searches, a capped value marked."""
+    cells = {key: _value((ours or {}).get(key)) for key in TABLE4_ROWS}
+    for key, values in _evaluated(search).items():
+        v = (ours or {}).get(key)
+        if isinstance(v, int) and v not in values:
+            cells[key] = f"{v} (searched at <= {max(values)})"
+    return cells
+
+
 def table4(results, out_dir) -> tuple[Path, Path]:
     """Table 4: hyperparameters of DDPG (Table 1), DDPG-GWO as published, and the config the
-    reported ddpg-gwo runs used (our search's best wolf), with unsearched values marked."""
+    reported ddpg-gwo runs used (our search's best wolf), with unsearched values marked; while
+    the paper-scale search runs, also its best wolf so far, marked as in progress."""
     from reproduce.config import load_preset
 
     columns = []
     budgets = []
     for env_id in ENVS:
         ours, name = _reported_config(results, env_id)
-        search = load_search(results, env_id, name or "gwo")
+        name = name or SMALL_SEARCHES["gwo"]
+        search = load_search(results, env_id, name)
         if ours is None and search is not None:
             ours = search.best_config()  # no ddpg-gwo runs stored: the best wolf as found
-        evaluated = _evaluated(search)
-        cells = {key: _value((ours or {}).get(key)) for key in TABLE4_ROWS}
-        for key, values in evaluated.items():
-            v = (ours or {}).get(key)
-            if isinstance(v, int) and v not in values:
-                cells[key] = f"{v} (searched at <= {max(values)})"
         columns += [(env_id, "DDPG", {k: _value(v) for k, v in load_preset("ddpg", env_id).items()}),
                     (env_id, "DDPG-GWO (paper)",
                      {k: _value(v) for k, v in load_preset("ddpg-gwo-paper", env_id).items()}),
-                    (env_id, "DDPG-GWO (our search)", cells)]
+                    (env_id, f"DDPG-GWO (our {SEARCH_LABELS.get(name, name)})",
+                     _search_cells(ours, search))]
         budgets.append((env_id, search))
+        paper = load_search(results, env_id, PAPER_SEARCH) if name != PAPER_SEARCH else None
+        if paper is not None:
+            columns.append((env_id, f"{PAPER_SEARCH} best so far ({paper.progress()})",
+                            _search_cells(paper.best_config(), paper)))
+            budgets.append((env_id, paper))
     rows = [{"hyperparameter": key, **{f"{e} {name}": c.get(key, "n/a") for e, name, c in columns}}
             for key in TABLE4_ROWS]
     header = ["hyperparameter"] + [f"{e} {name}" for e, name, _ in columns]
@@ -232,9 +236,11 @@ def table4(results, out_dir) -> tuple[Path, Path]:
           "DDPG-GWO (paper) is Table 4 as published; DDPG-GWO (our search) is the config that "
           "the reported `ddpg-gwo` runs used (their config.toml): the best wolf of this "
           "project's stored GWO search at its own decoded episode count and length (the "
-          "search's best.toml where no ddpg-gwo run is stored; n/a where no search is). A "
-          "value the search never trained a wolf with, because of its caps, is marked "
-          "`(searched at <= cap)`.\n\n")
+          "search's best.toml where no ddpg-gwo run is stored; n/a where no search is); its "
+          "header names the search. A value the search never trained a wolf with, because of "
+          "its caps, is marked `(searched at <= cap)`. While the paper-scale search "
+          f"(`{PAPER_SEARCH}`, 20 x 100, uncapped) is unfinished, its best wolf so far gets a "
+          "column of its own, marked as in progress; no run of it is reported.\n\n")
     md += _md_table(header, body)
     md += "\nSearch budgets:\n\n"
     for env_id, search in budgets:
@@ -247,5 +253,6 @@ def table4(results, out_dir) -> tuple[Path, Path]:
             text = ", ".join(f"{k} = {v}" for k, v in budget.items())
         if search is not None:
             text += f"; {_search_facts(search)}"
-        md += f"- {env_id}: {text}\n"
+        where = f" `{search.name}` ({search.progress()})" if search is not None else ""
+        md += f"- {env_id}{where}: {text}\n"
     return _write(rows, Path(out_dir), "table4", md)

@@ -1,0 +1,190 @@
+"""Artefacts of the stored searches: the paper-scale search's convergence and per-hyperparameter
+figures, its in-progress column in Table 4 and its lines in compare.md, and the names of the
+searches (gwo-paper, gwo-small, random-small) that ddpg-gwo and the pipeline read."""
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+
+from reproduce.artefacts.compare import compare
+from reproduce.artefacts.figures import _pyplot
+from reproduce.artefacts.results import load_runs, load_search, source_search
+from reproduce.artefacts.search_figures import (
+    convergence_figure,
+    dimension_values,
+    final_leaders,
+    hyperparameter_figure,
+    per_iteration,
+)
+from reproduce.artefacts.tables import table4
+from reproduce.config import ConfigError, resolve, searched_preset_path, to_toml
+from reproduce.rerun import FULL, check_ddpg_gwo_runs, ddpg_gwo_config, ddpg_gwo_search
+
+SPACE = {"episodes": {"kind": "int", "low": 100, "high": 1000},
+         "critic_lr": {"kind": "log", "low": 1e-4, "high": 1e-2},
+         "critic_layers": {"kind": "int-pair", "low": 8, "high": 128}}
+# iteration -> wolves' (episodes, critic_lr, critic_layers, fitness); -inf: a failed wolf
+WOLVES = [
+    [(100, 1e-3, "8,16", -3.0), (200, 2e-3, "16,32", -1.0), (300, 3e-3, "32,64", -2.0)],
+    [(400, 1e-4, "64,8", -math.inf), (500, 1e-2, "128,128", -0.5), (600, 5e-3, "8,8", -4.0)],
+    [(700, 1e-3, "20,30", -6.0), (800, 1e-3, "40,50", -5.0)],  # unfinished iteration
+]
+NAMES = {"RobotArm-v0": "2DRobot", "MountainCarContinuous-v0": "MountainCarContinuous"}
+
+
+def write_paper_search(d, status="running", leaders=True):
+    d.mkdir(parents=True)
+    with open(d / "wolves.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["iteration", "wolf", "episodes", "critic_lr", "critic_layers", "episodes_used",
+                    "time_steps_used", "env_steps", "fitness", "status"])
+        for it, pack in enumerate(WOLVES):
+            for k, (ep, lr, layers, fit) in enumerate(pack):
+                w.writerow([it, k, ep, lr, layers, ep, 100, ep * 100, fit,
+                            "ok" if math.isfinite(fit) else "failed: TrainingDiverged"])
+    (d / "search.json").write_text(json.dumps({
+        "status": status, "settings": {"seed": 0, "wolves": 3, "iterations": 4, "space": SPACE},
+        "budget": {"text": "3 wolves x 4 iterations (uncapped)"}}))
+    if leaders:  # scores minimised internally: fitness -0.5 is score 0.5
+        (d / "state.json").write_text(json.dumps({
+            "maximize": True, "leader_scores": [0.5, 1.0, None],
+            "leader_positions": [[0.0, 0.5, 1.0, 0.0], [1.0, 1.0, 0.0, 1.0], [0.5, 0.5, 0.5, 0.5]]}))
+    (d / "best.toml").write_text("episodes = 500\ncritic_lr = 0.01\ncritic_layers = [128, 128]\n")
+
+
+@pytest.fixture
+def paper_tree(tmp_path):
+    from tests.test_artefacts import SPEC, write_run
+
+    root = tmp_path / "results"
+    rng = np.random.default_rng(1)
+    for env_id, preset in SPEC:
+        for seed in range(2):
+            write_run(root / "runs" / env_id / preset / f"seed{seed}", SPEC[(env_id, preset)](rng, 120))
+    write_paper_search(root / "search" / "MountainCarContinuous-v0" / "gwo-paper")
+    return root
+
+
+def test_per_iteration_best_so_far_and_median_skip_failed_wolves(paper_tree):
+    log = load_search(paper_tree, "MountainCarContinuous-v0", "gwo-paper")
+    its, best, median = per_iteration(log)
+    np.testing.assert_array_equal(its, [0, 1, 2])
+    np.testing.assert_allclose(best, [-1.0, -0.5, -0.5])
+    np.testing.assert_allclose(median, [-2.0, -2.25, -5.5])  # iteration 1: median of -0.5, -4
+    assert log.progress() == "in progress: 8 of 12 evaluations"
+
+
+def test_dimension_values_and_final_leaders_decode_the_stored_search(paper_tree):
+    from optimizer.space import SearchSpace
+
+    log = load_search(paper_tree, "MountainCarContinuous-v0", "gwo-paper")
+    space = SearchSpace.from_dict(SPACE)
+    values = dimension_values(log, space)
+    assert values.shape == (8, 4)
+    np.testing.assert_allclose(values[4], [500, 1e-2, 128, 128])  # wolf (1, 1), the best
+    leaders = final_leaders(log, space)
+    assert sorted(leaders) == ["alpha", "beta"]  # delta's score is unset
+    where, fitness = leaders["alpha"]
+    # u = (0, 0.5, 1, 0): low episodes, the log-midpoint of [1e-4, 1e-2], layers (128, 8)
+    np.testing.assert_allclose(where, [100, 1e-3, 128, 8])
+    assert fitness == -0.5 and leaders["beta"][1] == -1.0
+    np.testing.assert_allclose(leaders["beta"][0], [1000, 1e-2, 8, 128])
+
+
+def test_search_figures_draw_every_finished_wolf(paper_tree, tmp_path, monkeypatch):
+    plt = _pyplot()
+    path = convergence_figure(paper_tree, tmp_path, plt, NAMES)
+    assert path.name == "gwo_convergence.png" and path.is_file()
+    assert hyperparameter_figure(paper_tree, tmp_path, plt, NAMES).is_file()
+    empty = tmp_path / "none"
+    assert convergence_figure(empty, tmp_path, plt, NAMES) is None
+    assert hyperparameter_figure(empty, tmp_path, plt, NAMES) is None
+    # the points are the finite fitness values: draw it again and read the scatter back
+    seen = {}
+    real_savefig = plt.Figure.savefig
+
+    def capture(fig, *a, **k):
+        for ax in fig.axes:
+            for coll in ax.collections:
+                if coll.get_gid() == "wolves":
+                    seen[ax.get_title()] = coll.get_offsets()
+        return real_savefig(fig, *a, **k)
+
+    monkeypatch.setattr(plt.Figure, "savefig", capture)
+    convergence_figure(paper_tree, tmp_path, plt, NAMES)
+    (title, offsets), = seen.items()
+    assert "in progress: 8 of 12 evaluations, 1 failed (not drawn)" in title
+    assert sorted(offsets[:, 1]) == [-6.0, -5.0, -4.0, -3.0, -2.0, -1.0, -0.5]
+
+
+def test_table4_and_compare_show_the_unfinished_paper_search_as_such(paper_tree, tmp_path):
+    md, csv_path = table4(paper_tree, tmp_path)
+    with open(csv_path, newline="") as fh:
+        rows = {r["hyperparameter"]: r for r in csv.DictReader(fh)}
+    column = "MountainCarContinuous-v0 gwo-paper best so far (in progress: 8 of 12 evaluations)"
+    assert rows["critic_layers"][column] == "(128, 128)" and rows["episodes"][column] == "500"
+    assert "RobotArm-v0 gwo-paper best so far" not in " ".join(rows["episodes"])
+    text = compare(paper_tree)
+    assert ("- MountainCarContinuous: in progress: 8 of 12 evaluations, 360,000 env steps; best "
+            "fitness so far -0.500 (iteration 1, wolf 1)") in text
+    assert "- 2DRobot: not stored yet" in text
+
+
+def test_ddpg_gwo_runs_name_their_search_and_a_former_folder_reads_as_gwo_small(tmp_path):
+    from tests.test_artefacts import write_run
+
+    run = tmp_path / "runs" / "RobotArm-v0" / "ddpg-gwo" / "seed0"
+    write_run(run, np.zeros(5))
+    (run / "run.json").write_text(json.dumps({"config_file": "results/search/RobotArm-v0/gwo/ddpg-gwo.toml"}))
+    assert source_search(run) == "gwo-small"
+    assert load_runs(tmp_path, "RobotArm-v0", "ddpg-gwo").label == "DDPG-GWO (our small-budget search)"
+    (run / "run.json").write_text(json.dumps({"config_file": "/x/results/search/RobotArm-v0/gwo-paper/ddpg-gwo.toml"}))
+    assert load_runs(tmp_path, "RobotArm-v0", "ddpg-gwo").label == "DDPG-GWO (our paper-scale search)"
+    (run / "run.json").write_text(json.dumps({"config_file": "my.toml"}))
+    assert source_search(run) is None
+
+
+def _small_search(root, env_id="RobotArm-v0"):
+    search = root / "search" / env_id / "gwo-small"
+    search.mkdir(parents=True)
+    best = resolve(env_id, preset="ddpg", sets=["episodes=10", "time_steps=50"])
+    (search / "best.toml").write_text(to_toml(best))
+    (search / "search.json").write_text(json.dumps({"status": "completed", "best": {"iteration": 0, "wolf": 0}}))
+    (search / "wolves.csv").write_text("iteration,wolf,episodes,time_steps,fitness\n0,0,300,200,-5\n")
+    return search
+
+
+def test_ddpg_gwo_comes_from_the_paper_search_once_it_has_completed(tmp_path):
+    small = _small_search(tmp_path)
+    assert ddpg_gwo_search(tmp_path, "RobotArm-v0") == small
+    paper = _small_search(tmp_path / "p").rename(tmp_path / "search" / "RobotArm-v0" / "gwo-paper")
+    (paper / "search.json").write_text(json.dumps({"status": "interrupted", "best": {"iteration": 0, "wolf": 0}}))
+    assert ddpg_gwo_search(tmp_path, "RobotArm-v0") == small  # unfinished: not yet
+    (paper / "search.json").write_text(json.dumps({"status": "completed", "best": {"iteration": 0, "wolf": 0}}))
+    (paper / "wolves.csv").write_text("iteration,wolf,episodes,time_steps,fitness\n0,0,437,123,-1\n")
+    path = ddpg_gwo_config(tmp_path, "RobotArm-v0", FULL)
+    assert path == paper / "ddpg-gwo.toml"
+    assert "episodes = 437\ntime_steps = 123" in path.read_text()
+    # the preset now reads it from beside the paper search
+    assert searched_preset_path("RobotArm-v0", tmp_path) == path
+    # runs of the small search's wolf are neither kept as current nor overwritten
+    run = tmp_path / "runs" / "RobotArm-v0" / "ddpg-gwo" / "seed0"
+    run.mkdir(parents=True)
+    (run / "run.json").write_text(json.dumps({"config_file": str(small / "ddpg-gwo.toml")}))
+    with pytest.raises(ConfigError, match="gwo-small search's best wolf, but ddpg-gwo now comes from gwo-paper"):
+        check_ddpg_gwo_runs(tmp_path, "RobotArm-v0", "gwo-paper")
+    check_ddpg_gwo_runs(tmp_path, "RobotArm-v0", "gwo-small")  # the same search: fine
+
+
+def test_the_stored_small_searches_keep_their_labelled_folders():
+    from reproduce.config import RESULTS_DIR
+
+    for env_id in ("RobotArm-v0", "MountainCarContinuous-v0"):
+        for name in ("gwo-small", "random-small"):
+            log = load_search(RESULTS_DIR, env_id, name)
+            assert log.completed and log.settings["max_episodes"] == 5
+            assert len(log.fitness) == 200
+        assert not (RESULTS_DIR / "search" / env_id / "gwo").exists()
