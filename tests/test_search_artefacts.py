@@ -188,3 +188,20 @@ def test_the_stored_small_searches_keep_their_labelled_folders():
             assert log.completed and log.settings["max_episodes"] == 5
             assert len(log.fitness) == 200
         assert not (RESULTS_DIR / "search" / env_id / "gwo").exists()
+
+
+def test_the_stored_paper_search_is_the_papers_budget():
+    """Whatever its progress, the stored gwo-paper search is 20 x 100, uncapped, seed 0, GWO,
+    on the graph engine, and every row is a finished or failed evaluation of it."""
+    from reproduce.config import RESULTS_DIR
+
+    for env_id in ("MountainCarContinuous-v0", "RobotArm-v0"):
+        log = load_search(RESULTS_DIR, env_id, "gwo-paper")
+        if log is None:
+            continue
+        s = log.settings
+        assert (s["wolves"], s["iterations"], s["seed"], s["method"], s["engine"]) == (20, 100, 0, "gwo", "graph")
+        assert s["max_episodes"] is None and s["max_time_steps"] is None
+        assert len(log.fitness) <= 2000 and all(r["status"] == "ok" or r["status"].startswith("failed")
+                                                for r in log.rows)
+        assert all(0 <= int(r["wolf"]) < 20 for r in log.rows)

@@ -9,7 +9,7 @@ paper-scale GWO search's convergence and fitness against each searched hyperpara
 * ``gwo_hyperparameters.png``: the same search's fitness against each searched coordinate
   (one small panel per dimension of the space, log axes for log kinds), each wolf a point
   coloured by its iteration, the final leaders (GWO's alpha, beta and delta in state.json,
-  decoded) marked.
+  decoded; "leaders so far" while it runs) marked.
 
 An unfinished search is drawn as far as it has gone, and every title says so.
 """
@@ -194,7 +194,8 @@ def hyperparameter_figure(results, out_dir: Path, plt, names: dict) -> Path | No
             if d % cols == 0:
                 ax.set_ylabel(f"{names[env_id]}\nfitness", fontsize=7)
         if leaders:
-            block[0].legend(fontsize=6, loc="lower left", title="final leaders", title_fontsize=6)
+            block[0].legend(fontsize=6, loc="lower left", title_fontsize=6,
+                            title="final leaders" if log.completed else "leaders so far")
         fig.colorbar(points, ax=list(block), shrink=0.9, pad=0.01).set_label("iteration", fontsize=7)
     status = "; ".join(f"{names[e]}: {_status(log)}" for e, log in logs)
     fig.suptitle(f"Paper-scale GWO search ({PAPER_SEARCH}): fitness against each searched "
