@@ -106,6 +106,12 @@ def build_parser() -> Parser:
     ver.add_argument("--wolf", metavar="ITERATION:WOLF",
                      help="for a search directory: the wolf to re-train, or `random` (the default)")
 
+    st = sub.add_parser("status", help="progress, best wolf and ETA of a stored search, read "
+                                       "from its files (it may be running)")
+    st.add_argument("search_dir", metavar="SEARCH_DIR")
+    st.add_argument("--workers", type=int, metavar="N",
+                    help="workers for the ETA (default: those of its last session)")
+
     from reproduce.search.driver import add_arguments as add_search_arguments
 
     add_search_arguments(sub.add_parser(
@@ -221,10 +227,19 @@ def cmd_verify(args, argv) -> int:
     return 0 if ok else 1
 
 
+def cmd_status(args, argv) -> int:
+    from reproduce.search.status import search_status
+
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    print("\n".join(search_status(args.search_dir, args.workers)))
+    return 0
+
+
 COMMANDS = {"train": cmd_train, "evaluate": cmd_evaluate, "search": cmd_search,
             "table3": cmd_artefact, "table4": cmd_artefact, "figures": cmd_artefact,
             "compare": cmd_artefact, "verify": cmd_verify, "bench": cmd_bench,
-            "rerun": cmd_rerun}
+            "rerun": cmd_rerun, "status": cmd_status}
 
 
 def main(argv=None) -> int:

@@ -205,3 +205,51 @@ def test_the_stored_paper_search_is_the_papers_budget():
         assert len(log.fitness) <= 2000 and all(r["status"] == "ok" or r["status"].startswith("failed")
                                                 for r in log.rows)
         assert all(0 <= int(r["wolf"]) < 20 for r in log.rows)
+
+
+def test_status_reads_a_stored_search_from_its_files(capsys):
+    from reproduce.cli import main
+    from reproduce.config import RESULTS_DIR
+
+    search = RESULTS_DIR / "search" / "RobotArm-v0" / "gwo-small"
+    with open(search / "wolves.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    best = max(rows, key=lambda r: (float(r["fitness"]), -int(r["iteration"]), -int(r["wolf"])))
+    assert main(["status", str(search)]) == 0
+    out = capsys.readouterr().out
+    assert f"{search}: completed" in out
+    assert "RobotArm-v0, gwo, 20 wolves x 10 iterations, max episodes 5, max time steps 200, seed 0, gym engine" in out
+    assert "evaluations: 200 of 200 (100.0%), 0 failed; iterations done: 10 of 10" in out
+    assert f"env steps: {sum(int(r['env_steps']) for r in rows):,}" in out
+    assert (f"best: fitness {float(best['fitness']):.3f} (iteration {best['iteration']}, "
+            f"wolf {best['wolf']}, seed {best['seed']})") in out
+    assert "ETA" not in out  # nothing left
+
+
+def test_status_of_the_unfinished_paper_search_gives_an_eta(capsys):
+    from reproduce.cli import main
+    from reproduce.config import RESULTS_DIR
+
+    search = RESULTS_DIR / "search" / "MountainCarContinuous-v0" / "gwo-paper"
+    log = load_search(RESULTS_DIR, "MountainCarContinuous-v0", "gwo-paper")
+    if log is None or log.completed:
+        pytest.skip("no unfinished paper-scale search stored")
+    assert main(["status", str(search), "--workers", "2"]) == 0
+    out = capsys.readouterr().out
+    assert f"evaluations: {len(log.rows)} of 2000" in out
+    assert "ETA: about " in out and f"for the {2000 - len(log.rows)} evaluations left with 2 worker(s)" in out
+
+
+@pytest.mark.parametrize("setup, message", [
+    (lambda d: None, "not a search directory: .* has no search.json"),
+    (lambda d: (d / "search.json").write_text("{"), "malformed .*search.json"),
+])
+def test_status_bad_input_is_one_line(tmp_path, capsys, setup, message):
+    import re
+
+    from reproduce.cli import main
+
+    setup(tmp_path)
+    assert main(["status", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and re.match("error: " + message, err[0])

@@ -79,7 +79,8 @@ def paper_search_lines(results, pub) -> list[str]:
         steps = _search_env_steps(log.path)
         ok = np.flatnonzero(np.isfinite(log.fitness))
         if ok.size:
-            k = ok[np.argmax(log.fitness[ok])]  # the first of equal bests, as the driver keeps
+            # the first of equal bests in (iteration, wolf) order, as the driver keeps
+            k = min(ok, key=lambda i: (-log.fitness[i], log.iterations[i], int(log.rows[i]["wolf"])))
             row = log.rows[k]
             best_text = (f"best fitness{'' if log.completed else ' so far'} {log.fitness[k]:.3f} "
                          f"(iteration {row['iteration']}, wolf {row['wolf']})")

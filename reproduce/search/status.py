@@ -1,0 +1,100 @@
+"""`reproduce status SEARCH_DIR`: what a stored search has done and what it has left, read
+from its files alone, while it runs or after it stopped. It trains and writes nothing.
+
+It prints the search's settings, evaluations done (and failed) out of the total, iterations
+done, env steps, the best wolf so far (the driver's rule: highest finite fitness, the first
+in (iteration, wolf) order), its sessions and their wall time, and the ETA of the rest: the
+cost model of reproduce/search/cost.py fitted to the finished wolves, the current
+iteration's unfinished wolves (from state.json) scheduled costliest first, then the
+iterations not yet asked, as the running search computes it.
+"""
+
+from __future__ import annotations
+
+import json
+from datetime import datetime
+from pathlib import Path
+
+from reproduce.config import ConfigError
+
+
+def _session_seconds(session: dict) -> float:
+    try:
+        start = datetime.fromisoformat(session["start_time"])
+        end = datetime.fromisoformat(session["end_time"])
+    except (KeyError, TypeError, ValueError):
+        return 0.0
+    return max((end - start).total_seconds(), 0.0)
+
+
+def search_status(search_dir, workers: int | None = None) -> list[str]:
+    """The status lines of the search in `search_dir`; ConfigError if it is not one."""
+    from envs.make import make_env
+    from optimizer.space import SearchSpace
+    from reproduce.search.cost import SearchEta
+    from reproduce.search.driver import (
+        SEARCH_JSON,
+        WOLVES_CSV,
+        WORKER_MAX_TASKS,
+        _best,
+        _columns,
+        _fmt_eta,
+        _load_optimizer,
+        _read_rows,
+    )
+    from reproduce.search.wolf import wolf_config
+
+    out = Path(search_dir)
+    try:
+        manifest = json.loads((out / SEARCH_JSON).read_text())
+        settings = dict(manifest["settings"])
+        settings.setdefault("engine", "gym")  # searches from before --engine trained with gym
+        space = SearchSpace.from_dict(settings["space"], str(out / SEARCH_JSON))
+        base = manifest["base_config"]["values"]
+    except FileNotFoundError:
+        raise ConfigError(f"not a search directory: {out} has no {SEARCH_JSON}") from None
+    except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"malformed {out / SEARCH_JSON}: {exc}") from None
+    try:
+        rows, _ = _read_rows(out / WOLVES_CSV, _columns(space))
+        opt = _load_optimizer(out, settings, space)
+    except OSError as exc:
+        raise ConfigError(f"incomplete search directory {out}: {exc.strerror}: {exc.filename}") from None
+    caps = (settings["max_episodes"], settings["max_time_steps"])
+    total = settings["wolves"] * settings["iterations"]
+    failed = sum(1 for r in rows.values() if r["status"] != "ok")
+    steps = sum(r["env_steps"] for r in rows.values())
+    sessions = manifest.get("sessions", [])
+    if workers is None:
+        workers = int(sessions[-1].get("workers", 1)) if sessions else 1
+    cap_text = ", ".join(f"{k} {v}" for k, v in zip(("max episodes", "max time steps"), caps)
+                         if v is not None) or "uncapped"
+    lines = [f"{out}: {manifest.get('status', '?')} (status in {SEARCH_JSON})",
+             f"  {settings['env_id']}, {settings['method']}, {settings['wolves']} wolves x "
+             f"{settings['iterations']} iterations, {cap_text}, seed {settings['seed']}, "
+             f"{settings['engine']} engine",
+             f"  evaluations: {len(rows)} of {total} ({100 * len(rows) / total:.1f}%), {failed} "
+             f"failed; iterations done: {opt.iteration} of {settings['iterations']}",
+             f"  env steps: {steps:,}"]
+    best = _best(rows)
+    lines.append(f"  best{'' if opt.done else ' so far'}: " + (
+        f"fitness {best['fitness']:.3f} (iteration {best['iteration']}, wolf {best['wolf']}, "
+        f"seed {best['seed']})" if best else "no finished wolf yet"))
+    lines.append(f"  sessions: {len(sessions)}, {_fmt_eta(sum(map(_session_seconds, sessions)))} "
+                 "of wall time in all")
+    if opt.done:
+        return lines
+    probe = wolf_config(space.decode([0.5] * space.dims), base, *caps)
+    env = make_env(settings["env_id"], 1, env_options=probe["env_options"])
+    dims = (env.observation_space.shape[0], env.action_space.shape[0])
+    env.close()
+    eta = SearchEta(space, base, caps, *dims, settings["engine"], workers, settings["wolves"],
+                    WORKER_MAX_TASKS)
+    for row in rows.values():
+        eta.add_row(row)
+    pending = [eta.work(hp) for w, hp in enumerate(space.decode_population(opt.ask()))
+               if (opt.iteration, w) not in rows]
+    seconds = eta.remaining(pending, settings["iterations"] - opt.iteration - 1, fresh=True)
+    lines.append(f"  ETA: about {_fmt_eta(seconds)} for the {total - len(rows)} evaluations left "
+                 f"with {workers} worker(s), from {eta.model.describe()}")
+    return lines
