@@ -11,16 +11,17 @@ from pathlib import Path
 
 PRESET_DIR = Path(__file__).with_name("presets")
 RESULTS_DIR = Path(__file__).resolve().parent.parent / "results"
-# docs/REPRODUCTION.md section 5: `ddpg-gwo` is the best wolf of the project's own stored GWO search,
-# written by `reproduce rerun` beside that search (one file per env, a flat config).
-SEARCHED_PRESET = "ddpg-gwo"
 # The stored searches of an env, results/search/<env>/<name>: the paper-scale search (20 x 100,
-# uncapped, seed 0; SPEC section 7: ddpg-gwo is its best wolf) and the small-budget
-# GWO-against-random comparison (20 x 10, each wolf capped at 5 episodes of <= 200 steps),
-# which lived under gwo/ and random/ until 2026-12-14 (their manifests record those paths).
+# uncapped, seed 0) and the small-budget GWO-against-random comparison (20 x 10, each wolf
+# capped at 5 episodes of <= 200 steps), which lived under gwo/ and random/ until 2026-12-14
+# (their manifests record those paths).
 PAPER_SEARCH = "gwo-paper"
 SMALL_SEARCHES = {"gwo": "gwo-small", "random": "random-small"}  # method -> folder
-SEARCH_LABELS = {PAPER_SEARCH: "paper-scale search", SMALL_SEARCHES["gwo"]: "small-budget search"}
+# Presets that are the best wolf of a stored search (docs/REPRODUCTION.md section 5), written
+# by `reproduce rerun` beside that search as ddpg-gwo.toml (a flat config): SPEC section 7
+# makes `ddpg-gwo` the paper-scale search's; `ddpg-gwo-small` is the small-budget search's.
+SEARCHED_PRESETS = {"ddpg-gwo": PAPER_SEARCH, "ddpg-gwo-small": SMALL_SEARCHES["gwo"]}
+SEARCHED_CONFIG = "ddpg-gwo.toml"
 
 
 class ConfigError(ValueError):
@@ -141,16 +142,13 @@ def validate(raw: dict, source: str = "") -> dict:
 
 
 def preset_names() -> list[str]:
-    return sorted([p.stem for p in PRESET_DIR.glob("*.toml")] + [SEARCHED_PRESET])
+    return sorted([p.stem for p in PRESET_DIR.glob("*.toml")] + list(SEARCHED_PRESETS))
 
 
-def searched_preset_path(env_id: str, root: Path | None = None) -> Path:
-    """ddpg-gwo's config for `env_id`: beside the paper-scale search once `reproduce rerun` has
-    written it there (the search finished), else beside the small-budget GWO search, whose
-    best wolf it is until then (the runs' labels say which search they came from)."""
-    base = Path(root if root is not None else RESULTS_DIR) / "search" / env_id
-    paper = base / PAPER_SEARCH / "ddpg-gwo.toml"
-    return paper if paper.is_file() else base / SMALL_SEARCHES["gwo"] / "ddpg-gwo.toml"
+def searched_preset_path(env_id: str, preset: str = "ddpg-gwo", root: Path | None = None) -> Path:
+    """Where the searched preset `preset` (SEARCHED_PRESETS) of `env_id` is read from."""
+    base = Path(root if root is not None else RESULTS_DIR)
+    return base / "search" / env_id / SEARCHED_PRESETS[preset] / SEARCHED_CONFIG
 
 
 def _read_toml(path: Path) -> dict:
@@ -170,11 +168,12 @@ def load_preset(name: str, env_id: str, _chain: tuple = ()) -> dict:
     names = preset_names()
     if name not in names:
         raise ConfigError(f"unknown preset {name!r}; valid presets: {', '.join(names)}")
-    if name == SEARCHED_PRESET:
-        path = searched_preset_path(env_id)
+    if name in SEARCHED_PRESETS:
+        path = searched_preset_path(env_id, name)
         if not path.is_file():
-            raise ConfigError(f"preset {name!r} for {env_id} comes from the stored GWO search, "
-                              f"and {path} does not exist (`make rerun` writes it)")
+            raise ConfigError(f"preset {name!r} for {env_id} is the best wolf of the stored search "
+                              f"{path.parent}, and {path} does not exist (`make rerun` writes it "
+                              "once that search has completed)")
         return dict(_read_toml(path))
     data = _read_toml(PRESET_DIR / f"{name}.toml")
     if env_id not in data:
@@ -187,9 +186,9 @@ def load_preset(name: str, env_id: str, _chain: tuple = ()) -> dict:
     # `extends = "ddpg"`: that preset's values for this env, then this section's on top
     # (env_options merged key by key), so each table's numbers have one home.
     chain = (*_chain, name)
-    if not isinstance(base, str) or base in chain or base == SEARCHED_PRESET:
+    if not isinstance(base, str) or base in chain or base in SEARCHED_PRESETS:
         raise ConfigError(f"preset {name!r}: extends = {base!r} must name another preset file "
-                          f"(not one of {', '.join(chain)}, nor {SEARCHED_PRESET})")
+                          f"(not one of {', '.join(chain)}, nor {', '.join(SEARCHED_PRESETS)})")
     merged = load_preset(base, env_id, chain)
     options = {**merged.get(ENV_OPTIONS, {}), **raw.pop(ENV_OPTIONS, {})}
     merged.update(raw)

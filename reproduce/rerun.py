@@ -1,7 +1,13 @@
 """The stored-results pipeline: every training run and search behind a results tree, run
 as `python -m reproduce ...` commands (so each manifest records its own command), then
 the tables, figures and comparison. Finished runs are kept, so a stopped pipeline
-resumes; `--quick` is the same pipeline on a tiny budget, for a scratch directory."""
+resumes; `--quick` is the same pipeline on a tiny budget, for a scratch directory.
+
+The paper-scale search (results/search/<env>/gwo-paper, 20 x 100 uncapped, 17-18 hours per
+env on the 2-core machine) is not one of its stages: it runs with its own command
+(docs/REPRODUCTION.md, "The paper-scale search"). Once it has completed in the tree, the
+ddpg-gwo stage trains its best wolf (`ddpg-gwo`), as it trains the small-budget search's
+(`ddpg-gwo-small`)."""
 
 from __future__ import annotations
 
@@ -18,7 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from reproduce.artefacts.results import ENVS
-from reproduce.config import PAPER_SEARCH, SMALL_SEARCHES, ConfigError, to_toml, validate
+from reproduce.config import SEARCHED_CONFIG, SEARCHED_PRESETS, SMALL_SEARCHES, ConfigError, to_toml, validate
 from reproduce.run.rundir import RUN_JSON
 
 PAPER_PRESETS = ("ddpg", "ddpg-gwo-paper")
@@ -121,23 +127,20 @@ def search_jobs(root: Path, plan: Plan, workers: int) -> list[tuple[list[str], s
     return jobs
 
 
-def ddpg_gwo_search(root: Path, env_id: str) -> Path:
-    """The search ddpg-gwo comes from: the paper-scale search once it has completed (SPEC
-    section 7), until then the small-budget GWO search."""
-    paper = root / "search" / env_id / PAPER_SEARCH
+def completed_search(root: Path, env_id: str, name: str) -> bool:
     try:
-        if json.loads((paper / "search.json").read_text()).get("status") == "completed":
-            return paper
+        manifest = json.loads((root / "search" / env_id / name / "search.json").read_text())
     except (OSError, json.JSONDecodeError):
-        pass
-    return root / "search" / env_id / SMALL_SEARCHES["gwo"]
+        return False
+    return manifest.get("status") == "completed"
 
 
-def ddpg_gwo_config(root: Path, env_id: str, plan: Plan) -> Path:
-    """The `ddpg-gwo` config of an env, written beside its search (ddpg_gwo_search): the
-    best wolf at its own decoded episode count and episode length, which for the uncapped
-    paper-scale search is exactly what it trained with (the small search capped them)."""
-    search = ddpg_gwo_search(root, env_id)
+def ddpg_gwo_config(root: Path, env_id: str, plan: Plan, preset: str = "ddpg-gwo") -> Path:
+    """The config of a searched preset (config.SEARCHED_PRESETS) of an env, written beside
+    its search: the best wolf at its own decoded episode count and episode length, which for
+    the uncapped paper-scale search is exactly what it trained with (the small search capped
+    them)."""
+    search = root / "search" / env_id / SEARCHED_PRESETS[preset]
     best_path = search / "best.toml"
     try:
         with open(best_path, "rb") as fh:
@@ -155,25 +158,12 @@ def ddpg_gwo_config(root: Path, env_id: str, plan: Plan) -> Path:
     best["episodes"] = int(row["episodes"]) if plan.episodes is None else plan.episodes
     best["time_steps"] = int(row["time_steps"]) if plan.time_steps is None else plan.time_steps
     cfg = validate(best, str(best_path))
-    out = search / "ddpg-gwo.toml"
+    out = search / SEARCHED_CONFIG
     out.write_text(to_toml(cfg, header=(
-        f"ddpg-gwo for {env_id}: the best wolf of {search} (iteration {row['iteration']}, "
+        f"{preset} for {env_id}: the best wolf of {search} (iteration {row['iteration']}, "
         f"wolf {row['wolf']}, fitness {row['fitness']})\nat its own decoded episode count and "
         "length; written by `python -m reproduce rerun`")))
     return out
-
-
-def check_ddpg_gwo_runs(root: Path, env_id: str, search: str) -> None:
-    """Stored ddpg-gwo runs of another search than `search` (the small-budget one, once the
-    paper-scale search has completed) are neither kept as if current nor overwritten."""
-    from reproduce.artefacts.results import source_search
-
-    for run_dir in sorted((root / "runs" / env_id / "ddpg-gwo").glob("seed*")):
-        source = source_search(run_dir)
-        if source is not None and source != search:
-            raise ConfigError(f"{run_dir} holds a run of the {source} search's best wolf, but "
-                              f"ddpg-gwo now comes from {search}; move the runs in "
-                              f"{run_dir.parent} elsewhere first (nothing was overwritten)")
 
 
 def _evaluated(run_dir: Path) -> bool:
@@ -221,12 +211,16 @@ def rerun(root, quick: bool = False, workers: int | None = None, stages=("runs",
     if "search" in stages:
         for cmd, label in search_jobs(root, plan, workers):
             _run(cmd, label, log)
-    if "ddpg-gwo" in stages:
-        configs = {env_id: ddpg_gwo_config(root, env_id, plan) for env_id in ENVS}
-        for env_id, path in configs.items():
-            check_ddpg_gwo_runs(root, env_id, path.parent.name)
-        run_parallel(train_jobs(root, plan, ("ddpg-gwo",), config_for=configs.__getitem__),
-                     workers, log)
+    if "ddpg-gwo" in stages:  # each searched preset's runs, once its search has completed
+        jobs = []
+        for preset, search in SEARCHED_PRESETS.items():
+            envs = [e for e in ENVS if completed_search(root, e, search)]
+            for env_id in sorted(set(ENVS) - set(envs)):
+                print(f"skip   {preset} on {env_id}: no completed {search} search in {root}",
+                      file=log, flush=True)
+            configs = {env_id: ddpg_gwo_config(root, env_id, plan, preset) for env_id in envs}
+            jobs += train_jobs(root, plan, (preset,), config_for=configs.__getitem__, envs=envs)
+        run_parallel(jobs, workers, log)
     if "evaluate" in stages:  # the protocol's eval.csv of every run, behind the verdicts
         run_evaluations(eval_jobs(root), workers, log)
     if "artefacts" in stages:

@@ -117,8 +117,10 @@ def test_table4_has_paper_and_search_columns(tree, tmp_path):
     assert rows["episodes"]["RobotArm-v0 DDPG-GWO (our small-budget search)"] == "7"
     assert rows["critic_layers"]["MountainCarContinuous-v0 DDPG-GWO (paper)"] == "(63, 128)"
     assert rows["episodes"]["MountainCarContinuous-v0 DDPG-GWO (our small-budget search)"] == "n/a"
+    assert rows["episodes"]["RobotArm-v0 DDPG-GWO (our paper-scale search)"] == "n/a"  # none stored
     assert "- RobotArm-v0 `gwo-small` (completed): 3 wolves x 2 iterations" in md.read_text()
-    assert "- MountainCarContinuous-v0: no stored search" in md.read_text()
+    assert "- RobotArm-v0 `gwo-paper`: no stored search" in md.read_text()
+    assert "- MountainCarContinuous-v0 `gwo-small`: no stored search" in md.read_text()
 
 
 def test_figures_are_written(tree, tmp_path):
@@ -275,10 +277,9 @@ def test_table4_shows_the_reported_runs_config_and_marks_unsearched_values(tree,
     (search / "wolves.csv").write_text(
         "iteration,wolf,episodes,time_steps,episodes_used,time_steps_used,env_steps,fitness\n"
         "0,0,1000,122,5,122,610,-5\n0,1,300,400,5,200,1000,-9\n")
-    run = own / "runs" / "RobotArm-v0" / "ddpg-gwo" / "seed0"
+    run = own / "runs" / "RobotArm-v0" / "ddpg-gwo-small" / "seed0"
     write_run(run, np.zeros(10))
     (run / "config.toml").write_text("episodes = 1000\ntime_steps = 122\ngamma = 0.9\n")
-    # trained before the small search moved from gwo/ to gwo-small/: its former path
     (run / "run.json").write_text(json.dumps({"config_file": "results/search/RobotArm-v0/gwo/ddpg-gwo.toml"}))
     md, csv_path = table4(own, tmp_path / "t")
     rows = {r["hyperparameter"]: r for r in read_rows(csv_path)}

@@ -159,7 +159,7 @@ def test_bad_input_in_a_real_process_has_no_traceback():
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [
         "error: unknown preset 'nope'; valid presets: ddpg, ddpg-gwo, ddpg-gwo-paper, "
-        "ddpg-gwo-paper-scaled, ddpg-scaled"]
+        "ddpg-gwo-paper-scaled, ddpg-gwo-small, ddpg-scaled"]
     assert "Traceback" not in done.stderr
 
 

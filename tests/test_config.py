@@ -120,16 +120,18 @@ def test_malformed_and_missing_config_files(tmp_path):
         resolve("RobotArm-v0", config_path=tmp_path / "missing.toml")
 
 
-def test_searched_preset_reads_the_stored_search(tmp_path, monkeypatch):
+def test_searched_presets_read_their_stored_search(tmp_path, monkeypatch):
     import reproduce.config as config
 
     monkeypatch.setattr(config, "RESULTS_DIR", tmp_path)
-    with pytest.raises(ConfigError, match="comes from the stored GWO search.*make rerun"):
+    with pytest.raises(ConfigError, match=r"best wolf of the stored search .*gwo-paper.*once that search"):
         resolve("RobotArm-v0", preset="ddpg-gwo")
-    path = config.searched_preset_path("RobotArm-v0")
-    path.parent.mkdir(parents=True)
-    path.write_text(to_toml(resolve("RobotArm-v0", preset="ddpg", sets=["episodes=321"])))
-    assert resolve("RobotArm-v0", preset="ddpg-gwo")["episodes"] == 321
+    for preset, search, episodes in (("ddpg-gwo", "gwo-paper", 321), ("ddpg-gwo-small", "gwo-small", 123)):
+        path = config.searched_preset_path("RobotArm-v0", preset)
+        assert path == tmp_path / "search" / "RobotArm-v0" / search / "ddpg-gwo.toml"
+        path.parent.mkdir(parents=True)
+        path.write_text(to_toml(resolve("RobotArm-v0", preset="ddpg", sets=[f"episodes={episodes}"])))
+        assert resolve("RobotArm-v0", preset=preset)["episodes"] == episodes
 
 
 def test_scaled_presets_are_the_paper_presets_with_scale_obs_on_robot_arm_only():

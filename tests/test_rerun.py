@@ -52,12 +52,12 @@ def test_ddpg_gwo_config_uses_the_best_wolfs_own_length(tmp_path):
     (search / "search.json").write_text(json.dumps({"best": {"iteration": 1, "wolf": 2}}))
     (search / "wolves.csv").write_text(
         "iteration,wolf,episodes,time_steps,fitness\n0,0,300,200,-5\n1,2,437,123,-1\n")
-    path = ddpg_gwo_config(tmp_path, "RobotArm-v0", FULL)
+    path = ddpg_gwo_config(tmp_path, "RobotArm-v0", FULL, "ddpg-gwo-small")
     cfg = tomllib.loads(path.read_text())
     assert (cfg["episodes"], cfg["time_steps"]) == (437, 123)
     assert cfg["batch_size"] == best["batch_size"] and cfg["env_options"] == {"score_limit": "none"}
-    quick = tomllib.loads(ddpg_gwo_config(tmp_path, "RobotArm-v0", QUICK).read_text())
+    quick = tomllib.loads(ddpg_gwo_config(tmp_path, "RobotArm-v0", QUICK, "ddpg-gwo-small").read_text())
     assert (quick["episodes"], quick["time_steps"]) == (QUICK.episodes, QUICK.time_steps)
     (search / "search.json").write_text(json.dumps({"best": {"iteration": 5, "wolf": 0}}))
     with pytest.raises(ConfigError, match="names no best wolf"):
-        ddpg_gwo_config(tmp_path, "RobotArm-v0", FULL)
+        ddpg_gwo_config(tmp_path, "RobotArm-v0", FULL, "ddpg-gwo-small")

@@ -11,7 +11,7 @@ import pytest
 
 from reproduce.artefacts.compare import compare
 from reproduce.artefacts.figures import _pyplot
-from reproduce.artefacts.results import load_runs, load_search, source_search
+from reproduce.artefacts.results import load_search
 from reproduce.artefacts.search_figures import (
     convergence_figure,
     dimension_values,
@@ -20,8 +20,7 @@ from reproduce.artefacts.search_figures import (
     per_iteration,
 )
 from reproduce.artefacts.tables import table4
-from reproduce.config import ConfigError, resolve, searched_preset_path, to_toml
-from reproduce.rerun import FULL, check_ddpg_gwo_runs, ddpg_gwo_config, ddpg_gwo_search
+from reproduce.config import resolve, searched_preset_path, to_toml
 
 SPACE = {"episodes": {"kind": "int", "low": 100, "high": 1000},
          "critic_lr": {"kind": "log", "low": 1e-4, "high": 1e-2},
@@ -124,59 +123,52 @@ def test_table4_and_compare_show_the_unfinished_paper_search_as_such(paper_tree,
     md, csv_path = table4(paper_tree, tmp_path)
     with open(csv_path, newline="") as fh:
         rows = {r["hyperparameter"]: r for r in csv.DictReader(fh)}
-    column = "MountainCarContinuous-v0 gwo-paper best so far (in progress: 8 of 12 evaluations)"
+    column = ("MountainCarContinuous-v0 DDPG-GWO (our paper-scale search), best wolf so far "
+              "(in progress: 8 of 12 evaluations)")
     assert rows["critic_layers"][column] == "(128, 128)" and rows["episodes"][column] == "500"
-    assert "RobotArm-v0 gwo-paper best so far" not in " ".join(rows["episodes"])
+    assert rows["episodes"]["RobotArm-v0 DDPG-GWO (our paper-scale search)"] == "n/a"
+    assert "- MountainCarContinuous-v0 `gwo-paper` (in progress: 8 of 12 evaluations): 3 wolves" in md.read_text()
     text = compare(paper_tree)
     assert ("- MountainCarContinuous: in progress: 8 of 12 evaluations, 360,000 env steps; best "
             "fitness so far -0.500 (iteration 1, wolf 1)") in text
     assert "- 2DRobot: not stored yet" in text
 
 
-def test_ddpg_gwo_runs_name_their_search_and_a_former_folder_reads_as_gwo_small(tmp_path):
-    from tests.test_artefacts import write_run
-
-    run = tmp_path / "runs" / "RobotArm-v0" / "ddpg-gwo" / "seed0"
-    write_run(run, np.zeros(5))
-    (run / "run.json").write_text(json.dumps({"config_file": "results/search/RobotArm-v0/gwo/ddpg-gwo.toml"}))
-    assert source_search(run) == "gwo-small"
-    assert load_runs(tmp_path, "RobotArm-v0", "ddpg-gwo").label == "DDPG-GWO (our small-budget search)"
-    (run / "run.json").write_text(json.dumps({"config_file": "/x/results/search/RobotArm-v0/gwo-paper/ddpg-gwo.toml"}))
-    assert load_runs(tmp_path, "RobotArm-v0", "ddpg-gwo").label == "DDPG-GWO (our paper-scale search)"
-    (run / "run.json").write_text(json.dumps({"config_file": "my.toml"}))
-    assert source_search(run) is None
-
-
-def _small_search(root, env_id="RobotArm-v0"):
-    search = root / "search" / env_id / "gwo-small"
+def _search(root, name, status, episodes=437, env_id="RobotArm-v0"):
+    search = root / "search" / env_id / name
     search.mkdir(parents=True)
     best = resolve(env_id, preset="ddpg", sets=["episodes=10", "time_steps=50"])
     (search / "best.toml").write_text(to_toml(best))
-    (search / "search.json").write_text(json.dumps({"status": "completed", "best": {"iteration": 0, "wolf": 0}}))
-    (search / "wolves.csv").write_text("iteration,wolf,episodes,time_steps,fitness\n0,0,300,200,-5\n")
+    (search / "search.json").write_text(json.dumps({"status": status, "best": {"iteration": 0, "wolf": 0}}))
+    (search / "wolves.csv").write_text(f"iteration,wolf,episodes,time_steps,fitness\n0,0,{episodes},123,-1\n")
     return search
 
 
-def test_ddpg_gwo_comes_from_the_paper_search_once_it_has_completed(tmp_path):
-    small = _small_search(tmp_path)
-    assert ddpg_gwo_search(tmp_path, "RobotArm-v0") == small
-    paper = _small_search(tmp_path / "p").rename(tmp_path / "search" / "RobotArm-v0" / "gwo-paper")
-    (paper / "search.json").write_text(json.dumps({"status": "interrupted", "best": {"iteration": 0, "wolf": 0}}))
-    assert ddpg_gwo_search(tmp_path, "RobotArm-v0") == small  # unfinished: not yet
+def test_rerun_trains_each_searched_preset_once_its_search_has_completed(tmp_path, monkeypatch):
+    import io
+
+    import reproduce.rerun as rerun_module
+
+    _search(tmp_path, "gwo-small", "completed", episodes=300)
+    paper = _search(tmp_path, "gwo-paper", "interrupted")
+    planned = []
+    monkeypatch.setattr(rerun_module, "run_parallel", lambda jobs, workers, log: planned.extend(jobs))
+    log = io.StringIO()
+    rerun_module.rerun(tmp_path, stages=("ddpg-gwo",), log=log)
+    labels = [label for _, label, _ in planned]
+    assert labels == [f"train RobotArm-v0 ddpg-gwo-small seed {k}" for k in range(5)]
+    assert f"skip   ddpg-gwo on RobotArm-v0: no completed gwo-paper search in {tmp_path}" in log.getvalue()
+    assert not (paper / "ddpg-gwo.toml").exists()
     (paper / "search.json").write_text(json.dumps({"status": "completed", "best": {"iteration": 0, "wolf": 0}}))
-    (paper / "wolves.csv").write_text("iteration,wolf,episodes,time_steps,fitness\n0,0,437,123,-1\n")
-    path = ddpg_gwo_config(tmp_path, "RobotArm-v0", FULL)
-    assert path == paper / "ddpg-gwo.toml"
-    assert "episodes = 437\ntime_steps = 123" in path.read_text()
-    # the preset now reads it from beside the paper search
-    assert searched_preset_path("RobotArm-v0", tmp_path) == path
-    # runs of the small search's wolf are neither kept as current nor overwritten
-    run = tmp_path / "runs" / "RobotArm-v0" / "ddpg-gwo" / "seed0"
-    run.mkdir(parents=True)
-    (run / "run.json").write_text(json.dumps({"config_file": str(small / "ddpg-gwo.toml")}))
-    with pytest.raises(ConfigError, match="gwo-small search's best wolf, but ddpg-gwo now comes from gwo-paper"):
-        check_ddpg_gwo_runs(tmp_path, "RobotArm-v0", "gwo-paper")
-    check_ddpg_gwo_runs(tmp_path, "RobotArm-v0", "gwo-small")  # the same search: fine
+    planned.clear()
+    rerun_module.rerun(tmp_path, stages=("ddpg-gwo",), log=io.StringIO())
+    assert sum(label.startswith("train RobotArm-v0 ddpg-gwo seed") for _, label, _ in planned) == 5
+    cmd, _, out = planned[0]
+    assert out == tmp_path / "runs" / "RobotArm-v0" / "ddpg-gwo" / "seed0"
+    assert cmd[cmd.index("--config") + 1] == str(paper / "ddpg-gwo.toml")
+    written = (paper / "ddpg-gwo.toml").read_text()
+    assert written.startswith("# ddpg-gwo for RobotArm-v0: the best wolf of") and "episodes = 437\n" in written
+    assert searched_preset_path("RobotArm-v0", "ddpg-gwo", tmp_path) == paper / "ddpg-gwo.toml"
 
 
 def test_the_stored_small_searches_keep_their_labelled_folders():

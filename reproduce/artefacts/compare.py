@@ -22,7 +22,7 @@ from reproduce.artefacts.tables import _md_table, fmt, iqm
 from reproduce.config import PAPER_SEARCH, SMALL_SEARCHES
 
 # (challenger, baseline) pairs of presets that the verdict section compares, where stored
-VERDICT_PAIRS = (("ddpg-gwo-paper", "ddpg"), ("ddpg-gwo", "ddpg"),
+VERDICT_PAIRS = (("ddpg-gwo-paper", "ddpg"), ("ddpg-gwo", "ddpg"), ("ddpg-gwo-small", "ddpg"),
                  ("ddpg-gwo-paper-scaled", "ddpg-scaled"))
 PROTOCOL_TEXT = ("evaluation return under the protocol (30 noiseless episodes of 500 steps "
                  "per seed, from start states fixed per env)")

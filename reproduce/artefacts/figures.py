@@ -18,6 +18,7 @@ PAPER_FIGURES = {
     7: ("MountainCarContinuous-v0", "ddpg-gwo-paper"),
 }
 COLOURS = {"ddpg": "tab:blue", "ddpg-gwo-paper": "tab:orange", "ddpg-gwo": "tab:green",
+           "ddpg-gwo-small": "tab:olive",
            "ddpg-scaled": "tab:purple", "ddpg-gwo-paper-scaled": "tab:brown"}
 
 
@@ -115,7 +116,7 @@ def figures(results, out_dir) -> list[Path]:
 
     fig, axes = plt.subplots(1, 2, figsize=(13, 5.8))
     for ax, env_id in zip(axes, ENVS):
-        for preset in ("ddpg", "ddpg-gwo-paper", "ddpg-gwo"):
+        for preset in ("ddpg", "ddpg-gwo-paper", "ddpg-gwo", "ddpg-gwo-small"):
             if (env_id, preset) in runs:
                 draw_runs(ax, runs[(env_id, preset)], COLOURS[preset], raw=False,
                           seed_labels=False)

@@ -13,14 +13,15 @@ from pathlib import Path
 import numpy as np
 
 from envs.make import PAPER_ENVS
-from reproduce.config import SEARCH_LABELS, SEARCHED_PRESET, SMALL_SEARCHES
 
 ENVS = PAPER_ENVS  # the paper's envs, defined once in envs/make.py
 # preset -> (label, key of the published numbers it is compared with)
 ALGORITHMS = {
     "ddpg": ("DDPG", "ddpg"),
     "ddpg-gwo-paper": ("DDPG-GWO (paper's values)", "ddpg-gwo"),
-    "ddpg-gwo": ("DDPG-GWO (our search)", "ddpg-gwo"),
+    # the best wolf of our paper-scale search (SPEC section 7), and of the small-budget one
+    "ddpg-gwo": ("DDPG-GWO (our paper-scale search)", "ddpg-gwo"),
+    "ddpg-gwo-small": ("DDPG-GWO (our small-budget search)", "ddpg-gwo"),
     # a documented deviation (RobotArm-v0's scale_obs), never the paper's result
     "ddpg-scaled": ("DDPG, scaled obs (deviation)", "ddpg"),
     "ddpg-gwo-paper-scaled": ("DDPG-GWO (paper's values), scaled obs (deviation)", "ddpg-gwo"),
@@ -64,21 +65,6 @@ def read_episodes(path) -> dict[str, np.ndarray]:
     return cols
 
 
-def source_search(run_dir) -> str | None:
-    """The stored search a run's config came from, by the name of the folder that held it
-    (run.json's config_file, results/search/<env>/<name>/ddpg-gwo.toml); the small-budget
-    search's former folder name `gwo` reads as gwo-small. None for any other config."""
-    try:
-        source = json.loads((Path(run_dir) / "run.json").read_text()).get("config_file") or ""
-    except (OSError, ValueError):
-        return None
-    parts = Path(source).parts
-    if "search" not in parts[:-2]:
-        return None
-    name = parts[parts.index("search") + 2]
-    return SMALL_SEARCHES.get(name, name)
-
-
 @dataclass
 class RunSet:
     """The stored runs of one env and preset: one array per seed."""
@@ -93,18 +79,7 @@ class RunSet:
 
     @property
     def label(self) -> str:
-        label = ALGORITHMS.get(self.preset, (self.preset, None))[0]
-        source = self.source_search
-        if source in SEARCH_LABELS:  # which of our searches a ddpg-gwo run's wolf came from
-            label = label.replace("our search", f"our {SEARCH_LABELS[source]}")
-        return label
-
-    @property
-    def source_search(self) -> str | None:
-        """The stored search whose best wolf these runs trained (ddpg-gwo runs only)."""
-        if self.preset != SEARCHED_PRESET or not self.dirs:
-            return None
-        return source_search(self.dirs[0])
+        return ALGORITHMS.get(self.preset, (self.preset, None))[0]
 
     def final_means(self, last: int = 100) -> np.ndarray:
         """Per seed, the mean return of its last `last` episodes."""
@@ -152,7 +127,7 @@ class SearchLog:
     """One stored search: its manifest and the fitness of every evaluation."""
 
     env_id: str
-    name: str  # its folder: config.PAPER_SEARCH or a value of config.SMALL_SEARCHES
+    name: str  # its folder, e.g. config.PAPER_SEARCH or a value of config.SMALL_SEARCHES
     path: Path
     manifest: dict
     iterations: np.ndarray

@@ -10,7 +10,7 @@ import numpy as np
 
 from reproduce.artefacts.evals import load_evals, per_seed_text, per_step_final_means
 from reproduce.artefacts.results import ALGORITHMS, ENVS, RunSet, load_all_runs, load_runs, load_search, published
-from reproduce.config import PAPER_SEARCH, SEARCH_LABELS, SEARCHED_PRESET, SMALL_SEARCHES
+from reproduce.config import PAPER_SEARCH, SEARCHED_PRESETS, SMALL_SEARCHES
 
 TABLE4_ROWS = ("episodes", "time_steps", "exploration", "critic_lr", "actor_lr", "gamma",
                "memory_size", "tau", "critic_layers", "actor_layers", "batch_size",
@@ -150,16 +150,15 @@ def _value(v) -> str:
 CAPPED_KEYS = {"episodes": "episodes_used", "time_steps": "time_steps_used"}
 
 
-def _reported_config(results, env_id: str) -> tuple[dict | None, str | None]:
-    """The config the stored ddpg-gwo runs of `env_id` used (their config.toml) and the name
-    of the search whose best wolf it is (RunSet.source_search), or (None, None) without runs."""
+def _reported_config(results, env_id: str, preset: str) -> dict | None:
+    """The config the stored runs of a searched preset used (their config.toml), or None."""
     import tomllib
 
-    runs = load_runs(results, env_id, SEARCHED_PRESET)
+    runs = load_runs(results, env_id, preset)
     if runs is None or not (runs.dirs[0] / "config.toml").is_file():
-        return None, None
+        return None
     with open(runs.dirs[0] / "config.toml", "rb") as fh:
-        return tomllib.load(fh), runs.source_search
+        return tomllib.load(fh)
 
 
 def _evaluated(search) -> dict[str, set]:
@@ -202,48 +201,52 @@ def _search_cells(ours: dict | None, search) -> dict[str, str]:
     return cells
 
 
+def _search_column(results, env_id: str, preset: str) -> tuple[str, dict, object]:
+    """(header, cells, search) of one of our searches' best wolf: the config its stored runs
+    used, else the search's best.toml, marked in the header while the search is unfinished."""
+    search = load_search(results, env_id, SEARCHED_PRESETS[preset])
+    ours = _reported_config(results, env_id, preset)
+    header = ALGORITHMS[preset][0]
+    if ours is None and search is not None:
+        ours = search.best_config()  # no runs of it stored: the best wolf as found
+        if not search.completed:
+            header += f", best wolf so far ({search.progress()})"
+    return header, _search_cells(ours, search), search
+
+
 def table4(results, out_dir) -> tuple[Path, Path]:
-    """Table 4: hyperparameters of DDPG (Table 1), DDPG-GWO as published, and the config the
-    reported ddpg-gwo runs used (our search's best wolf), with unsearched values marked; while
-    the paper-scale search runs, also its best wolf so far, marked as in progress."""
+    """Table 4: hyperparameters of DDPG (Table 1), DDPG-GWO as published, and the best wolf
+    of each of our searches (the config its reported runs used), unsearched values marked."""
     from reproduce.config import load_preset
 
     columns = []
     budgets = []
     for env_id in ENVS:
-        ours, name = _reported_config(results, env_id)
-        name = name or SMALL_SEARCHES["gwo"]
-        search = load_search(results, env_id, name)
-        if ours is None and search is not None:
-            ours = search.best_config()  # no ddpg-gwo runs stored: the best wolf as found
         columns += [(env_id, "DDPG", {k: _value(v) for k, v in load_preset("ddpg", env_id).items()}),
                     (env_id, "DDPG-GWO (paper)",
-                     {k: _value(v) for k, v in load_preset("ddpg-gwo-paper", env_id).items()}),
-                    (env_id, f"DDPG-GWO (our {SEARCH_LABELS.get(name, name)})",
-                     _search_cells(ours, search))]
-        budgets.append((env_id, search))
-        paper = load_search(results, env_id, PAPER_SEARCH) if name != PAPER_SEARCH else None
-        if paper is not None:
-            columns.append((env_id, f"{PAPER_SEARCH} best so far ({paper.progress()})",
-                            _search_cells(paper.best_config(), paper)))
-            budgets.append((env_id, paper))
+                     {k: _value(v) for k, v in load_preset("ddpg-gwo-paper", env_id).items()})]
+        for preset in ("ddpg-gwo", "ddpg-gwo-small"):
+            header, cells, search = _search_column(results, env_id, preset)
+            columns.append((env_id, header, cells))
+            budgets.append((env_id, search, SEARCHED_PRESETS[preset]))
     rows = [{"hyperparameter": key, **{f"{e} {name}": c.get(key, "n/a") for e, name, c in columns}}
             for key in TABLE4_ROWS]
     header = ["hyperparameter"] + [f"{e} {name}" for e, name, _ in columns]
     body = [[r["hyperparameter"]] + [r[h] for h in header[1:]] for r in rows]
     md = ("# Table 4: hyperparameters of DDPG and DDPG-GWO\n\n"
           f"Regenerated from `{results}` by `make table4`. DDPG is the paper's Table 1; "
-          "DDPG-GWO (paper) is Table 4 as published; DDPG-GWO (our search) is the config that "
-          "the reported `ddpg-gwo` runs used (their config.toml): the best wolf of this "
-          "project's stored GWO search at its own decoded episode count and length (the "
-          "search's best.toml where no ddpg-gwo run is stored; n/a where no search is); its "
-          "header names the search. A value the search never trained a wolf with, because of "
-          "its caps, is marked `(searched at <= cap)`. While the paper-scale search "
-          f"(`{PAPER_SEARCH}`, 20 x 100, uncapped) is unfinished, its best wolf so far gets a "
-          "column of its own, marked as in progress; no run of it is reported.\n\n")
+          "DDPG-GWO (paper) is Table 4 as published. The two DDPG-GWO (our ...) columns are the "
+          "best wolf of this project's stored GWO searches, as the reported runs of its preset "
+          f"used it (their config.toml): `ddpg-gwo` from the paper-scale search (`{PAPER_SEARCH}`: "
+          "20 x 100, uncapped), `ddpg-gwo-small` from the small-budget search "
+          f"(`{SMALL_SEARCHES['gwo']}`), each at its own decoded episode count and length. "
+          "Where no run is stored, the column is the search's best.toml, and its header says "
+          "when the search is unfinished (best wolf so far); n/a where no search is. A value "
+          "the search never trained a wolf with, because of its caps, is marked "
+          "`(searched at <= cap)`.\n\n")
     md += _md_table(header, body)
     md += "\nSearch budgets:\n\n"
-    for env_id, search in budgets:
+    for env_id, search, name in budgets:
         budget = search.manifest.get("budget") if search is not None else None
         if not isinstance(budget, dict):
             text = "no stored search"
@@ -253,6 +256,6 @@ def table4(results, out_dir) -> tuple[Path, Path]:
             text = ", ".join(f"{k} = {v}" for k, v in budget.items())
         if search is not None:
             text += f"; {_search_facts(search)}"
-        where = f" `{search.name}` ({search.progress()})" if search is not None else ""
-        md += f"- {env_id}{where}: {text}\n"
+        where = f" ({search.progress()})" if search is not None else ""
+        md += f"- {env_id} `{name}`{where}: {text}\n"
     return _write(rows, Path(out_dir), "table4", md)
