@@ -8,7 +8,6 @@ from pathlib import Path
 import numpy as np
 
 from reproduce.artefacts.results import ENVS, ResultsError, load_all_runs, published
-from reproduce.artefacts.search_figures import convergence_figure, hyperparameter_figure, small_search_figure
 
 # figure number -> (env, preset) as in the paper: DDPG and DDPG-GWO on each env
 PAPER_FIGURES = {
@@ -29,6 +28,15 @@ def _pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save_figure(fig, plt, path: Path, title: str, dpi: int = 110) -> Path:
+    """Give `fig` its title and a tight layout, write it to `path` and close it."""
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return path
 
 
 def _stack(arrays) -> np.ndarray:
@@ -151,6 +159,13 @@ def figures(results, out_dir) -> list[Path]:
     fig.savefig(written[-1], dpi=110)
     plt.close(fig)
 
+
+    from reproduce.artefacts.search_figures import (  # it uses save_figure from here
+        convergence_figure,
+        hyperparameter_figure,
+        small_search_figure,
+    )
+
     names = {e: pub[e]["name"] for e in ENVS}
     for make in (small_search_figure, convergence_figure, hyperparameter_figure):
         path = make(results, out_dir, plt, names)
@@ -194,10 +209,6 @@ def scaled_figure(runs: dict, out_dir: Path, plt) -> Path | None:
                xlabel="episode", ylabel="running average reward (100)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=1)
-    fig.suptitle("Scaled observations (scale_obs, a DEVIATION from the paper) against the "
-                 "paper's observation, RobotArm-v0")
-    fig.tight_layout()
-    path = out_dir / "fig_scaled.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, plt, out_dir / "fig_scaled.png",
+                       "Scaled observations (scale_obs, a DEVIATION from the paper) against the "
+                       "paper's observation, RobotArm-v0")

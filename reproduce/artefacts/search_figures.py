@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from reproduce.artefacts.figures import save_figure
 from reproduce.artefacts.results import ENVS, ResultsError, SearchLog, load_search
 from reproduce.config import PAPER_SEARCH, SMALL_SEARCHES
 
@@ -55,13 +56,9 @@ def small_search_figure(results, out_dir: Path, plt, names: dict) -> Path | None
             ax.legend(fontsize=8)
         else:
             ax.text(0.5, 0.5, "no stored search", ha="center", transform=ax.transAxes)
-    fig.suptitle("Small-budget searches (20 x 10, each wolf capped at 5 episodes of <= 200 "
-                 "steps): GWO against random search at equal budget, one search seed")
-    fig.tight_layout()
-    path = out_dir / "search_small_gwo_vs_random.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, plt, out_dir / "search_small_gwo_vs_random.png",
+                       "Small-budget searches (20 x 10, each wolf capped at 5 episodes of <= 200 "
+                       "steps): GWO against random search at equal budget, one search seed")
 
 
 def per_iteration(log: SearchLog) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -106,13 +103,9 @@ def convergence_figure(results, out_dir: Path, plt, names: dict) -> Path | None:
             ax.set_xlim(-0.5, planned - 0.5)
         ax.set_title(f"{names[env_id]} ({_status(log)})", fontsize=10)
         ax.legend(fontsize=8, loc="lower right")
-    fig.suptitle(f"Paper-scale GWO search ({PAPER_SEARCH}: 20 wolves x 100 iterations, "
-                 "uncapped, one search seed)")
-    fig.tight_layout()
-    path = out_dir / "gwo_convergence.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, plt, out_dir / "gwo_convergence.png",
+                       f"Paper-scale GWO search ({PAPER_SEARCH}: 20 wolves x 100 iterations, "
+                       "uncapped, one search seed)")
 
 
 def _space(log: SearchLog):
