@@ -184,8 +184,8 @@ def compare(results, out_path=None) -> str:
     md += f"\n## The paper-scale GWO search (`{PAPER_SEARCH}`)\n\n"
     md += "\n".join(paper_search_lines(results, pub)) + "\n"
     md += "\n## Did GWO beat random search at equal budget? (the small-budget searches)\n\n"
-    md += ("These are the 20 x 10 searches with every wolf capped at 5 episodes of at most 200 "
-           f"steps (`{SMALL_SEARCHES['gwo']}`, `{SMALL_SEARCHES['random']}`). Equal budget "
+    md += (f"These are the small-budget searches (`{SMALL_SEARCHES['gwo']}`, "
+           f"`{SMALL_SEARCHES['random']}`; their budgets are listed under Table 4). Equal budget "
            "means the same number of evaluations (wolves x iterations); the env "
            "steps they used are given beside them, because each wolf's episode count and "
            "length are searched values.\n\n")

@@ -29,6 +29,15 @@ LEADERS = ("alpha", "beta", "delta")
 LEADER_STYLE = {"alpha": ("*", 220), "beta": ("D", 70), "delta": ("s", 60)}
 
 
+def _shape(settings: dict) -> str:
+    """"20 wolves x 100 iterations, uncapped" (or with its caps), from a search's settings."""
+    caps = [f"{name} <= {settings[key]}" for key, name in (("max_episodes", "episodes"),
+                                                          ("max_time_steps", "steps per episode"))
+            if settings.get(key) is not None]
+    return (f"{settings.get('wolves', '?')} wolves x {settings.get('iterations', '?')} iterations, "
+            + (f"each wolf capped at {', '.join(caps)}" if caps else "uncapped"))
+
+
 def _status(log: SearchLog) -> str:
     failed = int(np.sum(~np.isfinite(log.fitness)))
     text = log.progress()
@@ -56,9 +65,10 @@ def small_search_figure(results, out_dir: Path, plt, names: dict) -> Path | None
             ax.legend(fontsize=8)
         else:
             ax.text(0.5, 0.5, "no stored search", ha="center", transform=ax.transAxes)
+    budget = next((log.settings for log in searches.values() if log is not None), {})
     return save_figure(fig, plt, out_dir / "search_small_gwo_vs_random.png",
-                       "Small-budget searches (20 x 10, each wolf capped at 5 episodes of <= 200 "
-                       "steps): GWO against random search at equal budget, one search seed")
+                       f"Small-budget searches ({_shape(budget)}): GWO against random search at "
+                       "equal budget, one search seed")
 
 
 def per_iteration(log: SearchLog) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -103,9 +113,9 @@ def convergence_figure(results, out_dir: Path, plt, names: dict) -> Path | None:
             ax.set_xlim(-0.5, planned - 0.5)
         ax.set_title(f"{names[env_id]} ({_status(log)})", fontsize=10)
         ax.legend(fontsize=8, loc="lower right")
+    settings = next(log.settings for log in logs.values() if log is not None)
     return save_figure(fig, plt, out_dir / "gwo_convergence.png",
-                       f"Paper-scale GWO search ({PAPER_SEARCH}: 20 wolves x 100 iterations, "
-                       "uncapped, one search seed)")
+                       f"Paper-scale GWO search ({PAPER_SEARCH}: {_shape(settings)}, one search seed)")
 
 
 def _space(log: SearchLog):
