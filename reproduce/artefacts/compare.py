@@ -9,7 +9,6 @@ for that reason alone."""
 
 from __future__ import annotations
 
-import csv
 import math
 from pathlib import Path
 
@@ -56,18 +55,6 @@ def _ci_text(values, digits: int = 2) -> str:
     return f"{fmt(iqm(values), digits)} [{fmt(low, digits)}, {fmt(high, digits)}]"
 
 
-def _search_env_steps(path: Path) -> int | None:
-    """Total env steps of a search's evaluations (wolves.csv's env_steps), if recorded."""
-    try:
-        with open(path / "wolves.csv", newline="") as fh:
-            reader = csv.DictReader(fh)
-            if "env_steps" not in (reader.fieldnames or []):
-                return None
-            return int(sum(float(r["env_steps"] or 0) for r in reader))
-    except (OSError, KeyError, ValueError):
-        return None
-
-
 def paper_search_lines(results, pub) -> list[str]:
     """Progress and best wolf so far of each env's paper-scale search, from its files."""
     lines = []
@@ -76,11 +63,9 @@ def paper_search_lines(results, pub) -> list[str]:
         if log is None:
             lines.append(f"- {pub[env_id]['name']}: not stored yet")
             continue
-        steps = _search_env_steps(log.path)
-        ok = np.flatnonzero(np.isfinite(log.fitness))
-        if ok.size:
-            # the first of equal bests in (iteration, wolf) order, as the driver keeps
-            k = min(ok, key=lambda i: (-log.fitness[i], log.iterations[i], int(log.rows[i]["wolf"])))
+        steps = log.env_steps
+        k = log.best_index()
+        if k is not None:
             row = log.rows[k]
             best_text = (f"best fitness{'' if log.completed else ' so far'} {log.fitness[k]:.3f} "
                          f"(iteration {row['iteration']}, wolf {row['wolf']})")
@@ -101,7 +86,7 @@ def search_lines(results, pub) -> list[str]:
         g, r = gwo.best_per_iteration()[-1], rnd.best_per_iteration()[-1]
         seeds = sorted({(s.manifest.get("settings") or {}).get("seed", "?") for s in (gwo, rnd)},
                        key=str)
-        steps = [_search_env_steps(s.path) for s in (gwo, rnd)]
+        steps = [s.env_steps for s in (gwo, rnd)]
         step_text = (f", {steps[0]:,} vs {steps[1]:,} env steps" if None not in steps
                      else ", env steps not recorded")
         which = "GWO" if g > r else ("random search" if r > g else "neither")

@@ -133,6 +133,7 @@ class SearchLog:
     iterations: np.ndarray
     fitness: np.ndarray
     rows: list[dict] = field(default_factory=list)  # wolves.csv as read (strings)
+    columns: tuple[str, ...] = ()                    # wolves.csv's header
 
     @property
     def settings(self) -> dict:
@@ -148,6 +149,24 @@ class SearchLog:
             return "completed"
         total = self.settings.get("wolves", 0) * self.settings.get("iterations", 0)
         return f"in progress: {len(self.fitness)} of {total or '?'} evaluations"
+
+    @property
+    def env_steps(self) -> int | None:
+        """Total env steps of the evaluations (wolves.csv's env_steps), None if not recorded."""
+        if "env_steps" not in self.columns:
+            return None
+        try:
+            return int(sum(float(r["env_steps"] or 0) for r in self.rows))
+        except ValueError:
+            return None
+
+    def best_index(self) -> int | None:
+        """The row of the best finished wolf, as the search driver picks it: the highest
+        finite fitness, the first in (iteration, wolf) order; None before any finished."""
+        ok = np.flatnonzero(np.isfinite(self.fitness))
+        if not ok.size:
+            return None
+        return int(min(ok, key=lambda i: (-self.fitness[i], self.iterations[i], int(self.rows[i]["wolf"]))))
 
     def best_per_iteration(self) -> np.ndarray:
         """Best fitness found so far after each iteration."""
@@ -177,7 +196,9 @@ def load_search(root, env_id: str, name: str) -> SearchLog | None:
         raise ResultsError(f"missing results file: {wolves}")
     try:
         with open(wolves, newline="") as fh:
-            rows = list(csv.DictReader(fh))
+            reader = csv.DictReader(fh)
+            rows = list(reader)
+            columns = tuple(reader.fieldnames or ())
         iterations = np.array([int(r["iteration"]) for r in rows])
         fitness = np.array([float(r["fitness"]) for r in rows])
     except (ValueError, KeyError, TypeError, csv.Error) as exc:
@@ -189,4 +210,4 @@ def load_search(root, env_id: str, name: str) -> SearchLog | None:
         raise ResultsError(f"malformed {manifest_path}: {exc}") from None
     if not rows and manifest.get("status") in (None, "completed"):  # a running one may have none yet
         raise ResultsError(f"malformed {wolves}: no evaluations")
-    return SearchLog(env_id, name, path, manifest, iterations, fitness, rows)
+    return SearchLog(env_id, name, path, manifest, iterations, fitness, rows, columns)

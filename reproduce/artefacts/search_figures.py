@@ -75,16 +75,14 @@ def per_iteration(log: SearchLog) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(iterations, best fitness so far, median fitness of the iteration's evaluated wolves);
     failed wolves (-inf) count for neither. An iteration without a finite value gets nan."""
     its = np.unique(log.iterations)
-    best, median = [], []
-    running = -np.inf
+    best = log.best_per_iteration()
+    best[~np.isfinite(best)] = np.nan  # -inf until a wolf has finished
+    median = []
     for i in its:
         f = log.fitness[log.iterations == i]
         f = f[np.isfinite(f)]
-        if f.size:
-            running = max(running, float(f.max()))
-        best.append(running if np.isfinite(running) else np.nan)
         median.append(float(np.median(f)) if f.size else np.nan)
-    return its, np.array(best), np.array(median)
+    return its, best, np.array(median)
 
 
 def convergence_figure(results, out_dir: Path, plt, names: dict) -> Path | None:
@@ -132,14 +130,17 @@ def dimension_values(log: SearchLog, space) -> np.ndarray:
     int-pair gives its two ints), read from wolves.csv."""
     from reproduce.search.cost import parse_value
 
-    table = []
-    for row in log.rows:
-        values = []
-        for name in space.names:
-            v = parse_value(row[name])
-            values += list(v) if isinstance(v, list) else [v]
-        table.append(values)
+    table = [_per_dimension(space, {n: parse_value(row[n]) for n in space.names}) for row in log.rows]
     return np.array(table, float).reshape(len(log.rows), space.dims)
+
+
+def _per_dimension(space, values: dict) -> list:
+    """Decoded hyperparameters as one value per dimension (an int-pair gives two)."""
+    flat = []
+    for name in space.names:
+        v = values[name]
+        flat += list(v) if isinstance(v, list) else [v]
+    return flat
 
 
 def final_leaders(log: SearchLog, space) -> dict[str, tuple[np.ndarray, float]]:
@@ -154,11 +155,8 @@ def final_leaders(log: SearchLog, space) -> dict[str, tuple[np.ndarray, float]]:
                                      state.get("leader_positions", [])):
         if score is None or not np.isfinite(float(score)):
             continue
-        decoded = space.decode(np.asarray(position, float))
-        values = []
-        for p in space.names:
-            values += list(decoded[p]) if isinstance(decoded[p], list) else [decoded[p]]
-        leaders[name] = (np.array(values, float), sign * float(score))
+        decoded = _per_dimension(space, space.decode(np.asarray(position, float)))
+        leaders[name] = (np.array(decoded, float), sign * float(score))
     return leaders
 
 

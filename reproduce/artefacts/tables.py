@@ -165,14 +165,9 @@ def _evaluated(search) -> dict[str, set]:
     """For each capped key, the values the search's wolves were actually trained with."""
     if search is None:
         return {}
-    try:
-        with open(search.path / "wolves.csv", newline="") as fh:
-            rows = list(csv.DictReader(fh))
-    except OSError:
-        return {}
     found = {}
     for key, column in CAPPED_KEYS.items():
-        values = {int(float(r[column])) for r in rows if r.get(column) not in (None, "")}
+        values = {int(float(r[column])) for r in search.rows if r.get(column) not in (None, "")}
         if values:
             found[key] = values
     return found
@@ -180,12 +175,7 @@ def _evaluated(search) -> dict[str, set]:
 
 def _search_facts(search) -> str:
     """Evaluations, env steps and search seed of a stored search, from its files."""
-    steps = 0
-    try:
-        with open(search.path / "wolves.csv", newline="") as fh:
-            steps = int(sum(float(r.get("env_steps") or 0) for r in csv.DictReader(fh)))
-    except (OSError, ValueError):
-        pass
+    steps = search.env_steps or 0
     seed = (search.manifest.get("settings") or {}).get("seed", "?")
     return (f"{len(search.fitness)} evaluations, {steps:,} env steps used, one search seed "
             f"(seed {seed})")

@@ -26,20 +26,14 @@ def search_mix(env_id: str, wolves: int = SEARCH_MIX_WOLVES, workers: int = SEAR
                orders=tuple(ORDERS), log=None, caps: tuple = (None, None)) -> list[dict]:
     """One row per hand-out order for `wolves` sample wolves (uncapped unless `caps`, the
     search's (max_episodes, max_time_steps), say otherwise: for tests) on `workers` workers."""
-    import numpy as np
-
-    import envs
     from optimizer.space import SearchSpace
     from reproduce.search.driver import DEFAULTS, WORKER_MAX_TASKS, search_backend
     from reproduce.search.estimate import paper_eta, prepare, train_sample
-    from reproduce.search.wolf import base_config, wolf_config
+    from reproduce.search.wolf import base_config, env_dims
 
     space = SearchSpace.load()
     base = base_config(env_id)[0]
-    probe = wolf_config(space.decode(np.full(space.dims, 0.5)), base)  # validated env options
-    env = envs.make_env(env_id, 1, env_options=probe["env_options"])
-    dims = (env.observation_space.shape[0], env.action_space.shape[0])
-    env.close()
+    dims = env_dims(env_id, space, base, caps)
     settings = {**DEFAULTS, "env_id": env_id, "engine": "graph", "max_episodes": caps[0],
                 "max_time_steps": caps[1]}
     rows = []

@@ -51,7 +51,16 @@ from reproduce.config import SCHEMA, ConfigError, to_toml
 from reproduce.run.manifest import REPO_ROOT, base_manifest, command_line, now, write_json_atomic, write_text_atomic
 from reproduce.search.backends import make_backend, ray_working_dir_excludes
 from reproduce.search.cost import SearchEta, lpt_order
-from reproduce.search.wolf import FAULTS, THREAD_ENV, WORST_FITNESS, base_config, evaluate_wolf, wolf_config, wolf_seed
+from reproduce.search.wolf import (
+    FAULTS,
+    THREAD_ENV,
+    WORST_FITNESS,
+    base_config,
+    env_dims,
+    evaluate_wolf,
+    wolf_config,
+    wolf_seed,
+)
 
 WOLVES_CSV, STATE_JSON, BEST_TOML, SEARCH_JSON = ("wolves.csv", "state.json", "best.toml",
                                                   "search.json")
@@ -409,7 +418,7 @@ def search_backend(name: str, workers: int | None, address: str | None = None, e
 
 def run_search(args, argv) -> int:
     """Run or resume the search described by the parsed arguments; return the exit status."""
-    from envs.make import check_env_id, make_env
+    from envs.make import check_env_id
 
     check_env_id(args.env)
     out = Path(args.out)
@@ -424,13 +433,10 @@ def run_search(args, argv) -> int:
         base, base_source = stored["base_config"]["values"], stored["base_config"]["source"]
     caps = (settings["max_episodes"], settings["max_time_steps"])
     try:  # the space and base config must make valid configs (e.g. no missing keys)
-        probe = wolf_config(space.decode(np.full(space.dims, 0.5)), base, *caps)
+        dims = env_dims(env_id, space, base, caps)  # EnvError -> exit 2
     except ConfigError as exc:
         raise ConfigError(f"the search space and the base config ({base_source or 'none'}) do "
                           f"not make a valid config: {exc}") from None
-    env = make_env(env_id, 1, env_options=probe["env_options"])  # EnvError -> exit 2
-    dims = (env.observation_space.shape[0], env.action_space.shape[0])
-    env.close()
     faults = parse_faults(os.environ.get(FAULTS_VAR), out)
     plan = budget(settings, space, base)
 

@@ -29,7 +29,6 @@ def _session_seconds(session: dict) -> float:
 
 def search_status(search_dir, workers: int | None = None) -> list[str]:
     """The status lines of the search in `search_dir`; ConfigError if it is not one."""
-    from envs.make import make_env
     from optimizer.space import SearchSpace
     from reproduce.search.cost import SearchEta
     from reproduce.search.driver import (
@@ -42,7 +41,7 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
         _load_optimizer,
         _read_rows,
     )
-    from reproduce.search.wolf import wolf_config
+    from reproduce.search.wolf import env_dims
 
     out = Path(search_dir)
     try:
@@ -84,10 +83,7 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
                  "of wall time in all")
     if opt.done:
         return lines
-    probe = wolf_config(space.decode([0.5] * space.dims), base, *caps)
-    env = make_env(settings["env_id"], 1, env_options=probe["env_options"])
-    dims = (env.observation_space.shape[0], env.action_space.shape[0])
-    env.close()
+    dims = env_dims(settings["env_id"], space, base, caps)
     eta = SearchEta(space, base, caps, *dims, settings["engine"], workers, settings["wolves"],
                     WORKER_MAX_TASKS)
     for row in rows.values():

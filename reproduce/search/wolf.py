@@ -109,6 +109,20 @@ def wolf_config(hparams: Mapping[str, Any], base: Mapping[str, Any],
     return validate(raw, source)
 
 
+def env_dims(env_id: str, space, base: Mapping[str, Any], caps: tuple = (None, None)) -> tuple[int, int]:
+    """(observation size, action size) of `env_id` with the env options the search's wolves
+    train with (its space's centre wolf on `base`, under `caps`). ConfigError if that
+    config is unusable, envs.make.EnvError if the env is."""
+    from envs.make import make_env
+
+    probe = wolf_config(space.decode(np.full(space.dims, 0.5)), base, *caps)
+    env = make_env(env_id, 1, env_options=probe["env_options"])
+    try:
+        return env.observation_space.shape[0], env.action_space.shape[0]
+    finally:
+        env.close()
+
+
 def _apply_fault(fault: str | None) -> None:
     if not fault:
         return
