@@ -51,8 +51,9 @@ table4: venv
 	$(VENV)/bin/reproduce table4 --results $(RESULTS)
 figures: venv
 	$(VENV)/bin/reproduce figures --results $(RESULTS)
+# For the stored tree it also refreshes README's quoted parts of compare.md (reproduce/artefacts/readme.py).
 compare: venv
-	$(VENV)/bin/reproduce compare --results $(RESULTS)
+	$(VENV)/bin/reproduce compare --results $(RESULTS) $(if $(filter results,$(RESULTS)),--readme README.md)
 
 # 2DRobot: what blocks learning -- joint limits, tanh saturation and success of the stored
 # RobotArm-v0 actors under the evaluation protocol (a few minutes: it runs the actors).

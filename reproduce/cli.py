@@ -79,6 +79,10 @@ def build_parser() -> Parser:
                          help="results tree to read (default: results)")
         art.add_argument("--out", metavar="PATH",
                          help="where to write (default: DIR/tables, figures/ for figures)")
+        if name == "compare":
+            art.add_argument("--readme", metavar="FILE",
+                             help="also refresh FILE's '<!-- compare.md: ... -->' excerpts "
+                                  "from the comparison (make compare passes README.md)")
 
     bench = sub.add_parser("bench", help="steps/s of the keras.io-style loop, gym and graph engines")
     bench.add_argument("--repeats", type=int, default=3, metavar="N", help="repetitions (default 3)")
@@ -179,8 +183,14 @@ def cmd_artefact(args, argv) -> int:
         from reproduce.artefacts.compare import compare
 
         out = Path(args.out) if args.out else results / "tables" / "compare.md"
-        print(compare(results, out), end="")
+        md = compare(results, out)
+        print(md, end="")
         print(f"\nwrote {out}")
+        if args.readme:
+            from reproduce.artefacts.readme import refresh
+
+            changed = refresh(args.readme, md)
+            print(f"{'refreshed' if changed else 'unchanged'}: {args.readme}'s excerpts of {out}")
     else:
         from reproduce.artefacts import tables
 

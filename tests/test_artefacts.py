@@ -288,3 +288,75 @@ def test_table4_shows_the_reported_runs_config_and_marks_unsearched_values(tree,
     assert rows["time_steps"][column] == "122"  # evaluated as is
     assert rows["gamma"][column] == "0.9"
     assert "2 evaluations, 1,610 env steps used, one search seed (seed 0)" in md.read_text()
+
+
+COMPARE_MD = """# Rerun against the published results
+
+Intro.
+
+| env | value |
+|---|---|
+| A | 1.5 |
+
+## First verdicts
+
+Metric text.
+
+- A over B: yes
+- C over D: no
+
+## Second
+
+- only line
+"""
+
+
+def test_readme_excerpts_are_rewritten_from_compare_md_and_prose_is_kept():
+    from reproduce.artefacts.readme import excerpts, refreshed
+
+    readme = ("# Title\n\nOwn prose.\n\n<!-- compare.md: table -->\n| env | value |\n| B | 9 |\n"
+              "<!-- /compare.md -->\n\n### Verdicts, in README's words\n\n"
+              "<!-- compare.md: ## First verdicts -->\n- stale line\n<!-- /compare.md -->\nEnd.\n")
+    new = refreshed(readme, COMPARE_MD)
+    assert excerpts(new) == [("table", "| env | value |\n|---|---|\n| A | 1.5 |"),
+                             ("## First verdicts", "- A over B: yes\n- C over D: no")]
+    assert "stale line" not in new and "| B | 9 |" not in new
+    assert new.startswith("# Title\n\nOwn prose.\n\n") and new.endswith("\nEnd.\n")
+    assert "### Verdicts, in README's words" in new and "Metric text." not in new
+    assert refreshed(new, COMPARE_MD) == new  # a second refresh changes nothing
+
+
+@pytest.mark.parametrize("readme, message", [
+    ("<!-- compare.md: ## Third -->\n- x\n<!-- /compare.md -->\n",
+     "README quotes compare.md part\\(s\\) that compare.md does not have: ## Third"),
+    ("text\n<!-- compare.md: table -->\n| a |\n", "README excerpt 'table' \\(line 2\\) has no closing"),
+])
+def test_readme_excerpt_errors_name_the_problem(readme, message):
+    from reproduce.artefacts.readme import refreshed
+    from reproduce.config import ConfigError
+
+    with pytest.raises(ConfigError, match=message):
+        refreshed(readme, COMPARE_MD)
+
+
+def test_compare_with_readme_refuses_a_readme_without_markers(tree, tmp_path, capsys):
+    from reproduce.cli import main
+
+    root, _ = tree
+    (tmp_path / "README.md").write_text("# no markers\n")
+    assert main(["compare", "--results", str(root), "--out", str(tmp_path / "c.md"),
+                 "--readme", str(tmp_path / "README.md")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"error: {tmp_path / 'README.md'} has no '<!-- compare.md: ... -->' excerpt markers"]
+    assert (tmp_path / "README.md").read_text() == "# no markers\n"
+
+
+def test_stored_readme_quotes_the_stored_compare_md_exactly():
+    from reproduce.artefacts.readme import excerpts, sections
+
+    repo = Path(__file__).resolve().parents[1]
+    quoted = excerpts((repo / "README.md").read_text())
+    parts = sections((repo / "results" / "tables" / "compare.md").read_text())
+    assert [name for name, _ in quoted][:2] == ["table", "## Does DDPG-GWO beat DDPG in this rerun?"]
+    for name, content in quoted:
+        assert content == parts[name], f"README's excerpt '{name}' is stale: run make compare"

@@ -1,0 +1,93 @@
+"""Keep README's excerpt of compare.md equal to compare.md.
+
+README quotes parts of `results/tables/compare.md`: its results table and the bullet lists
+of its sections. Each quoted part sits between two markers that name its source,
+
+    <!-- compare.md: table -->              (the table under the title)
+    <!-- compare.md: ## SECTION HEADING --> (the "- " lines of that section)
+    <!-- /compare.md -->
+
+(with a blank line inside each marker, so that Markdown ends a table before the closing
+one), and `refresh` rewrites what lies between them from a compare.md text, leaving the rest of
+README (its own prose around the excerpt) as it is. `reproduce compare --readme README.md`
+calls it after writing compare.md, so the numbers in README are never typed by hand."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from reproduce.config import ConfigError
+
+_OPEN = re.compile(r"^<!-- compare\.md: (.+?) -->$")
+_CLOSE = "<!-- /compare.md -->"
+TABLE = "table"
+
+
+def sections(compare_md: str) -> dict[str, str]:
+    """What each marker name stands for in a compare.md text: `table` is the first table's
+    lines, `## HEADING` the bullet lines of that section."""
+    found, current, table = {}, None, []
+    for line in compare_md.splitlines():
+        if line.startswith("## "):
+            current = line
+            found[current] = []
+        elif current is None and line.startswith("|"):
+            table.append(line)
+        elif current is not None and line.startswith("- "):
+            found[current].append(line)
+    out = {name: "\n".join(lines) for name, lines in found.items()}
+    out[TABLE] = "\n".join(table)
+    return out
+
+
+def excerpts(readme: str) -> list[tuple[str, str]]:
+    """The (marker name, current content) of each excerpt block of a README text."""
+    blocks, lines = [], readme.splitlines()
+    i = 0
+    while i < len(lines):
+        m = _OPEN.match(lines[i])
+        if m:
+            try:
+                end = lines.index(_CLOSE, i + 1)
+            except ValueError:
+                raise ConfigError(f"README excerpt '{m.group(1)}' (line {i + 1}) has no "
+                                  f"closing {_CLOSE}") from None
+            blocks.append((m.group(1), "\n".join(lines[i + 1:end]).strip("\n")))
+            i = end
+        i += 1
+    return blocks
+
+
+def refreshed(readme: str, compare_md: str) -> str:
+    """README text with every excerpt block replaced by the compare.md part it names."""
+    parts = sections(compare_md)
+    names = [name for name, _ in excerpts(readme)]
+    missing = [name for name in names if not parts.get(name)]
+    if missing:
+        raise ConfigError(f"README quotes compare.md part(s) that compare.md does not have: "
+                          f"{', '.join(missing)}")
+    out, lines, i = [], readme.splitlines(), 0
+    while i < len(lines):
+        out.append(lines[i])
+        m = _OPEN.match(lines[i])
+        if m:
+            end = lines.index(_CLOSE, i + 1)
+            out += ["", parts[m.group(1)], "", _CLOSE]  # blank lines: Markdown ends the table
+            i = end
+        i += 1
+    return "\n".join(out) + ("\n" if readme.endswith("\n") else "")
+
+
+def refresh(readme_path, compare_md: str) -> bool:
+    """Rewrite README's excerpt blocks from `compare_md`; True if the file changed."""
+    path = Path(readme_path)
+    if not path.is_file():
+        raise ConfigError(f"README not found: {path}")
+    text = path.read_text()
+    if not excerpts(text):
+        raise ConfigError(f"{path} has no '<!-- compare.md: ... -->' excerpt markers")
+    new = refreshed(text, compare_md)
+    if new != text:
+        path.write_text(new)
+    return new != text
