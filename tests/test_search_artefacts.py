@@ -46,7 +46,11 @@ def write_paper_search(d, status="running", leaders=True):
                             "ok" if math.isfinite(fit) else "failed: TrainingDiverged"])
     (d / "search.json").write_text(json.dumps({
         "status": status, "settings": {"seed": 0, "wolves": 3, "iterations": 4, "space": SPACE},
-        "budget": {"text": "3 wolves x 4 iterations (uncapped)"}}))
+        "budget": {"text": "3 wolves x 4 iterations (uncapped)"},
+        # 1.5 h, then a resume of 0.5 h, then one killed before it recorded its end (0 h)
+        "sessions": [{"start_time": "2026-12-14T04:00:00+00:00", "end_time": "2026-12-14T05:30:00+00:00"},
+                     {"start_time": "2026-12-15T06:00:00+00:00", "end_time": "2026-12-15T06:30:00+00:00"},
+                     {"start_time": "2026-12-16T06:00:00+00:00"}]}))
     if leaders:  # scores minimised internally: fitness -0.5 is score 0.5
         (d / "state.json").write_text(json.dumps({
             "maximize": True, "leader_scores": [0.5, 1.0, None],
@@ -129,7 +133,8 @@ def test_table4_and_compare_show_the_unfinished_paper_search_as_such(paper_tree,
     assert rows["episodes"]["RobotArm-v0 DDPG-GWO (our paper-scale search)"] == "n/a"
     assert "- MountainCarContinuous-v0 `gwo-paper` (in progress: 8 of 12 evaluations): 3 wolves" in md.read_text()
     text = compare(paper_tree)
-    assert ("- MountainCarContinuous: in progress: 8 of 12 evaluations, 360,000 env steps; best "
+    assert ("- MountainCarContinuous: in progress: 8 of 12 evaluations, 360,000 env steps, 2.0 h "
+            "of wall time in 3 sessions (2 resumes); best "
             "fitness so far -0.500 (iteration 1, wolf 1)") in text
     assert "- 2DRobot: not stored yet" in text
 

@@ -72,7 +72,10 @@ def paper_search_lines(results, pub) -> list[str]:
         else:
             best_text = "no finished wolf yet"
         step_text = f", {steps:,} env steps" if steps is not None else ""
-        lines.append(f"- {pub[env_id]['name']}: {log.progress()}{step_text}; {best_text}")
+        n = len(log.sessions)
+        time_text = (f", {log.wall_seconds / 3600:.1f} h of wall time in {n} session"
+                     f"{'s' if n != 1 else ''} ({n - 1} resume{'s' if n != 2 else ''})" if n else "")
+        lines.append(f"- {pub[env_id]['name']}: {log.progress()}{step_text}{time_text}; {best_text}")
     return lines
 
 

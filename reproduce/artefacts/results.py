@@ -122,6 +122,19 @@ def load_all_runs(root) -> dict[tuple[str, str], RunSet]:
     return found
 
 
+def session_seconds(session: dict) -> float:
+    """One search session's wall time from its start_time and end_time; 0 if either is
+    missing or malformed (a session killed before it recorded an end)."""
+    from datetime import datetime
+
+    try:
+        start = datetime.fromisoformat(session["start_time"])
+        end = datetime.fromisoformat(session["end_time"])
+    except (KeyError, TypeError, ValueError):
+        return 0.0
+    return max((end - start).total_seconds(), 0.0)
+
+
 @dataclass
 class SearchLog:
     """One stored search: its manifest and the fitness of every evaluation."""
@@ -149,6 +162,16 @@ class SearchLog:
             return "completed"
         total = self.settings.get("wolves", 0) * self.settings.get("iterations", 0)
         return f"in progress: {len(self.fitness)} of {total or '?'} evaluations"
+
+    @property
+    def sessions(self) -> list[dict]:
+        """search.json's session records: the first start and every resume."""
+        return list(self.manifest.get("sessions") or [])
+
+    @property
+    def wall_seconds(self) -> float:
+        """Wall time of all sessions together (each from its start to its last recorded end)."""
+        return sum(map(session_seconds, self.sessions))
 
     @property
     def env_steps(self) -> int | None:

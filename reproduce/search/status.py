@@ -12,19 +12,10 @@ iterations not yet asked, as the running search computes it.
 from __future__ import annotations
 
 import json
-from datetime import datetime
 from pathlib import Path
 
+from reproduce.artefacts.results import session_seconds
 from reproduce.config import ConfigError
-
-
-def _session_seconds(session: dict) -> float:
-    try:
-        start = datetime.fromisoformat(session["start_time"])
-        end = datetime.fromisoformat(session["end_time"])
-    except (KeyError, TypeError, ValueError):
-        return 0.0
-    return max((end - start).total_seconds(), 0.0)
 
 
 def search_status(search_dir, workers: int | None = None) -> list[str]:
@@ -79,7 +70,7 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
     lines.append(f"  best{'' if opt.done else ' so far'}: " + (
         f"fitness {best['fitness']:.3f} (iteration {best['iteration']}, wolf {best['wolf']}, "
         f"seed {best['seed']})" if best else "no finished wolf yet"))
-    lines.append(f"  sessions: {len(sessions)}, {_fmt_eta(sum(map(_session_seconds, sessions)))} "
+    lines.append(f"  sessions: {len(sessions)}, {_fmt_eta(sum(map(session_seconds, sessions)))} "
                  "of wall time in all")
     if opt.done:
         return lines
