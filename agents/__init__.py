@@ -32,6 +32,13 @@ for _key, _value in TF_ENV_DEFAULTS.items():
 #: set-up (docs/SEARCH.md). The programs and their results are the same either way.
 #: REPRODUCE_XLA_CACHE names another directory, or "off" turns it off.
 XLA_CACHE_VAR = "REPRODUCE_XLA_CACHE"
+#: The cache's size limit in MB (default XLA_CACHE_MB). A program is about 0.6 MB and a
+#: search's wolves are all distinct programs, so a paper-scale search would leave about
+#: 1.3 GB per env that no later process loads; each process that turns the cache on first
+#: deletes the oldest programs (by file time) until the rest fit. "0" keeps nothing old,
+#: "inf" everything.
+XLA_CACHE_MB_VAR = "REPRODUCE_XLA_CACHE_MB"
+XLA_CACHE_MB = 512
 
 
 def xla_cache_dir() -> str | None:
@@ -58,6 +65,47 @@ def xla_cache_dir() -> str | None:
     return os.path.join(home, "ddpg-gwo-reproduction", f"xla-tf{version}-{socket.gethostname()}")
 
 
+#: The names TensorFlow gives its cache files; nothing else in the directory is touched.
+XLA_CACHE_PREFIX = "xla_compile_cache"
+
+
+def prune_xla_cache(directory: str, max_bytes: int) -> list[str]:
+    """Delete the oldest of TensorFlow's cache files in `directory` (by modification time,
+    then name) until the rest total at most `max_bytes`; return the names deleted. Other
+    files are neither counted nor deleted, and files that another process deletes
+    meanwhile are skipped: pruning never fails a run."""
+    try:
+        with os.scandir(directory) as it:
+            files = [(e.stat().st_mtime, e.name, e.stat().st_size) for e in it
+                     if e.name.startswith(XLA_CACHE_PREFIX) and e.is_file()]
+    except OSError:
+        return []
+    total, deleted = sum(size for _, _, size in files), []
+    for _, name, size in sorted(files):
+        if total <= max_bytes:
+            break
+        try:
+            os.remove(os.path.join(directory, name))
+            deleted.append(name)
+        except OSError:
+            pass
+        total -= size
+    return deleted
+
+
+def xla_cache_limit_bytes() -> int | None:
+    """REPRODUCE_XLA_CACHE_MB in bytes (XLA_CACHE_MB unless set), None for "inf" (no
+    limit); ValueError naming the variable if it is not a number of MB >= 0."""
+    setting = os.environ.get(XLA_CACHE_MB_VAR, "").strip() or str(XLA_CACHE_MB)
+    try:
+        mb = float(setting)
+    except ValueError:
+        mb = float("nan")
+    if not mb >= 0:
+        raise ValueError(f"{XLA_CACHE_MB_VAR}={setting!r} is not a number of MB >= 0")
+    return None if mb == float("inf") else int(mb * 2**20)
+
+
 def _use_xla_cache() -> None:
     flags = os.environ.get("TF_XLA_FLAGS", "")
     directory = xla_cache_dir()
@@ -67,6 +115,15 @@ def _use_xla_cache() -> None:
         os.makedirs(directory, exist_ok=True)
     except OSError:  # an unwritable home: compile every time, as without the cache
         return
+    try:
+        limit = xla_cache_limit_bytes()
+    except ValueError as exc:  # said once per process; the cache works, unpruned
+        import sys
+
+        sys.stderr.write(f"warning: {exc}; the XLA cache is not pruned\n")
+        limit = None
+    if limit is not None:
+        prune_xla_cache(directory, limit)
     os.environ["TF_XLA_FLAGS"] = f"{flags} --tf_xla_persistent_cache_directory={directory}".strip()
 
 

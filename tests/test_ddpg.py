@@ -1,6 +1,7 @@
 """DDPG pieces against hand-computed values, and learning on a small task."""
 
 import math
+import os
 
 import gymnasium as gym
 import keras
@@ -175,3 +176,49 @@ def test_diverging_losses_raise():
         agent.remember([0.0], [0.0], 3e38, [0.0], False)
     with pytest.raises(TrainingDiverged, match="non-finite losses"):
         list(train(env, agent, 3, seed=0))
+
+
+def test_xla_cache_pruning_deletes_the_oldest_programs_and_nothing_else(tmp_path):
+    from agents import prune_xla_cache
+
+    # four 100-byte programs, written at t = 1..4 s, and a file that is not TF's
+    for t in (3, 1, 4, 2):
+        p = tmp_path / f"xla_compile_cache__{t}__XLA_CPU_JIT.pb"
+        p.write_bytes(b"x" * 100)
+        os.utime(p, (t, t))
+    (tmp_path / "notes.txt").write_bytes(b"y" * 1000)
+    os.utime(tmp_path / "notes.txt", (0, 0))
+    assert prune_xla_cache(str(tmp_path), 400) == []  # 400 bytes fit a 400-byte limit
+    assert prune_xla_cache(str(tmp_path), 250) == ["xla_compile_cache__1__XLA_CPU_JIT.pb",
+                                                   "xla_compile_cache__2__XLA_CPU_JIT.pb"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "notes.txt", "xla_compile_cache__3__XLA_CPU_JIT.pb", "xla_compile_cache__4__XLA_CPU_JIT.pb"]
+    assert prune_xla_cache(str(tmp_path / "missing"), 0) == []
+
+
+@pytest.mark.parametrize("setting, expected", [("", 512 * 2**20), ("1.5", 3 * 2**19), ("0", 0),
+                                               ("inf", None), ("-1", ValueError), ("lots", ValueError)])
+def test_xla_cache_limit_reads_its_variable(setting, expected, monkeypatch):
+    from agents import XLA_CACHE_MB_VAR, xla_cache_limit_bytes
+
+    monkeypatch.setenv(XLA_CACHE_MB_VAR, setting)
+    if expected is ValueError:
+        with pytest.raises(ValueError, match=f"{XLA_CACHE_MB_VAR}='{setting}' is not a number of MB >= 0"):
+            xla_cache_limit_bytes()
+    else:
+        assert xla_cache_limit_bytes() == expected
+
+
+def test_a_malformed_cache_limit_is_one_warning_line_at_import(tmp_path):
+    import subprocess
+    import sys
+
+    from agents import XLA_CACHE_MB_VAR, XLA_CACHE_VAR
+
+    env = {**os.environ, XLA_CACHE_VAR: str(tmp_path), XLA_CACHE_MB_VAR: "lots"}
+    env.pop("TF_XLA_FLAGS", None)
+    done = subprocess.run([sys.executable, "-c", "import agents"], env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 0
+    assert done.stderr.splitlines() == [
+        f"warning: {XLA_CACHE_MB_VAR}='lots' is not a number of MB >= 0; the XLA cache is not pruned"]
