@@ -66,7 +66,7 @@ def search_mix(env_id: str, wolves: int = SEARCH_MIX_WOLVES, workers: int = SEAR
 
 def format_rows(rows: list[dict], numpy_peak: float | None = None) -> str:
     """The search-mix table (Markdown)."""
-    from reproduce.search.driver import _fmt_eta
+    from reproduce.search.cost import fmt_duration
 
     head = ("| env | hand-out | wolves | workers | env steps | wall | env steps/s (all workers) | "
             "workers busy | set-up per wolf | GFLOP/s per worker | ETA, 20 x 100 uncapped |")
@@ -75,7 +75,7 @@ def format_rows(rows: list[dict], numpy_peak: float | None = None) -> str:
         lines.append(f"| {r['env_id']} | {r['label']} | {r['wolves']} | {r['workers']} | "
                      f"{r['env_steps']:,} | {r['wall_s']:.0f} s | {r['env_steps_per_s']:,.0f} | "
                      f"{r['utilisation']:.0%} | {r['setup_s_mean']:.1f} s | "
-                     f"{r['gflop_s_per_worker']:.1f} | {_fmt_eta(r['paper_eta_s'])} |")
+                     f"{r['gflop_s_per_worker']:.1f} | {fmt_duration(r['paper_eta_s'])} |")
     if numpy_peak:
         lines.append("")
         lines.append(f"NumPy float32 matmul peak in the same run: {numpy_peak:.1f} GFLOP/s.")

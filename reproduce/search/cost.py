@@ -274,3 +274,14 @@ class SearchEta:
         starts = (self.workers if fresh else 0) + (evals // self.max_tasks if self.max_tasks else 0)
         wall = makespan([self.cost(w) for w in pending], self.workers) if pending else 0.0
         return wall + iterations_left * self.iteration_s() + starts * WORKER_START_S / self.workers
+
+
+def fmt_duration(seconds: float) -> str:
+    """Seconds as "[Dd ]H:MM:SS" (ETAs and wall times); "?" if not finite."""
+    if not math.isfinite(seconds):
+        return "?"
+    seconds = int(round(seconds))
+    days, rest = divmod(seconds, 86400)
+    h, rest = divmod(rest, 3600)
+    m, s = divmod(rest, 60)
+    return (f"{days}d " if days else "") + f"{h}:{m:02d}:{s:02d}"

@@ -4,7 +4,8 @@ This module's one job is driving a search: it checks the arguments, asks the opt
 (``optimizer.gwo``) for a pack of positions, decodes them (``optimizer.space``), has a
 backend (``reproduce.search.backends``) evaluate each wolf with ``reproduce.search.wolf.evaluate_wolf``
 on the search's engine (``--engine graph|gym``, resolved per env as for ``reproduce
-train``) and records everything in SEARCH_DIR:
+train``) and records everything in SEARCH_DIR (its schema and readers:
+``reproduce.search.searchdir``):
 
 * ``wolves.csv``  -- one row per evaluation, appended (and fsynced) as each finishes:
   iteration, wolf, seed, every decoded hyperparameter (layer pairs as "64,128"), the
@@ -31,8 +32,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import csv
-import io
 import json
 import math
 import os
@@ -50,7 +49,21 @@ from reproduce import argtypes
 from reproduce.config import SCHEMA, ConfigError, to_toml
 from reproduce.run.manifest import REPO_ROOT, base_manifest, command_line, now, write_json_atomic, write_text_atomic
 from reproduce.search.backends import make_backend, ray_working_dir_excludes
-from reproduce.search.cost import SearchEta, lpt_order
+from reproduce.search.cost import SearchEta, fmt_duration, lpt_order
+from reproduce.search.searchdir import (
+    BEST_TOML,
+    SEARCH_JSON,
+    STATE_JSON,
+    WOLVES_CSV,
+    best_row,
+    check_rows,
+    drop_unfinished_line,
+    fmt_value,
+    load_optimizer,
+    read_rows,
+    row_line,
+    wolf_columns,
+)
 from reproduce.search.wolf import (
     FAULTS,
     THREAD_ENV,
@@ -62,12 +75,9 @@ from reproduce.search.wolf import (
     wolf_seed,
 )
 
-WOLVES_CSV, STATE_JSON, BEST_TOML, SEARCH_JSON = ("wolves.csv", "state.json", "best.toml",
-                                                  "search.json")
 METHODS = {"gwo": "GWO", "random": "RandomSearch"}
 DEFAULTS = {"wolves": 20, "iterations": 100, "seed": 0, "method": "gwo",
             "max_episodes": None, "max_time_steps": None}
-USED_COLUMNS = ("episodes_used", "time_steps_used", "env_steps", "fitness", "status", "wall_s")
 FAULTS_VAR = "REPRODUCE_SEARCH_FAULTS"
 
 #: Wolves a worker process trains before it is replaced by a fresh one: TensorFlow keeps
@@ -226,16 +236,6 @@ def budget(settings: dict, space, base: dict) -> dict:
             "env_steps_max": n * per_max, "env_steps_expected": n * per_mean, "text": text}
 
 
-def _fmt_eta(seconds: float) -> str:
-    if not math.isfinite(seconds):
-        return "?"
-    seconds = int(round(seconds))
-    days, rest = divmod(seconds, 86400)
-    h, rest = divmod(rest, 3600)
-    m, s = divmod(rest, 60)
-    return (f"{days}d " if days else "") + f"{h}:{m:02d}:{s:02d}"
-
-
 class _Progress:
     """tqdm bar on a terminal, one line per finished evaluation otherwise, or nothing."""
 
@@ -256,90 +256,18 @@ class _Progress:
         if self.bar is not None:
             self.bar.update(1)
             self.bar.set_postfix_str(f"iteration {iteration + 1}/{iterations}, best {best_s}, "
-                                     f"workers busy {util_s}, ETA {_fmt_eta(eta)}")
+                                     f"workers busy {util_s}, ETA {fmt_duration(eta)}")
         elif not self.quiet:
             fit = row["fitness"]
             print(f"search: iteration {iteration + 1}/{iterations}, {done}/{self.total} "
                   f"evaluations, wolf {row['wolf']} fitness {fit:.3f} ({row['status']}, "
                   f"{row['wall_s']:.1f} s), best {best_s}, workers busy {util_s}, "
-                  f"ETA {_fmt_eta(eta)}",
+                  f"ETA {fmt_duration(eta)}",
                   file=sys.stderr, flush=True)
 
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
-
-
-# ------------------------------------------------------------------ the search directory
-
-
-def _columns(space) -> list[str]:
-    return ["iteration", "wolf", "seed", *space.names, *USED_COLUMNS]
-
-
-def _fmt(value) -> str:
-    if isinstance(value, (list, tuple)):
-        return ",".join(str(int(v)) for v in value)
-    if isinstance(value, float):
-        return repr(value)
-    return str(value)
-
-
-def _row_line(columns: list[str], row: dict) -> str:
-    buf = io.StringIO()
-    csv.writer(buf, lineterminator="\n").writerow([_fmt(row[c]) for c in columns])
-    return buf.getvalue()
-
-
-def _read_rows(path: Path, columns: list[str]) -> tuple[dict, int | None]:
-    """({(iteration, wolf): row} of wolves.csv, where to cut an unfinished last line or None).
-
-    A line without its newline was being written when the search was killed; it is not
-    read (the caller drops it with :func:`_drop_unfinished_line` once resuming is safe).
-    """
-    data = path.read_bytes()
-    cut = None
-    if data and not data.endswith(b"\n"):
-        cut = data.rfind(b"\n") + 1
-        data = data[:cut]
-    reader = csv.DictReader(io.StringIO(data.decode("utf-8")))
-    if reader.fieldnames != columns:
-        raise ConfigError(f"{path} does not have this search's columns; cannot resume")
-    rows: dict = {}
-    for n, raw in enumerate(reader, start=2):
-        try:
-            row = dict(raw)
-            row["iteration"], row["wolf"] = int(raw["iteration"]), int(raw["wolf"])
-            row["seed"] = int(raw["seed"])
-            row["fitness"] = float(raw["fitness"])
-            row["wall_s"] = float(raw["wall_s"])
-            for key in ("episodes_used", "time_steps_used", "env_steps"):
-                row[key] = int(raw[key])
-        except (TypeError, ValueError):
-            raise ConfigError(f"{path} line {n} is malformed; cannot resume") from None
-        key = (row["iteration"], row["wolf"])
-        if key in rows:
-            raise ConfigError(f"{path} has two rows for iteration {key[0]}, wolf {key[1]}")
-        rows[key] = row
-    return rows, cut
-
-
-def _drop_unfinished_line(path: Path, cut: int) -> None:
-    with open(path, "r+b") as fh:
-        fh.truncate(cut)
-    print(f"note: dropped the unfinished last line of {path} (written when the search was "
-          "stopped); that evaluation is redone", file=sys.stderr)
-
-
-def _best(rows: dict):
-    """The best finished row: highest finite fitness, the first one in (iteration, wolf) order."""
-    best = None
-    for key in sorted(rows):
-        row = rows[key]
-        if row["status"] == "ok" and math.isfinite(row["fitness"]):
-            if best is None or row["fitness"] > best["fitness"]:
-                best = row
-    return best
 
 
 # ------------------------------------------------------------------ the command
@@ -363,41 +291,6 @@ def _prepare(out: Path, resume: bool) -> dict | None:
     except (json.JSONDecodeError, KeyError, TypeError):
         raise ConfigError(f"{out / SEARCH_JSON} is not a search manifest; cannot resume") from None
     return manifest
-
-
-def _load_optimizer(out: Path, settings: dict, space):
-    cls = GWO if settings["method"] == "gwo" else RandomSearch
-    try:
-        state = json.loads((out / STATE_JSON).read_text())
-        opt = cls.from_state(state)
-    except (json.JSONDecodeError, ValueError) as exc:
-        raise ConfigError(f"{out / STATE_JSON}: cannot restore the optimizer ("
-                          f"{' '.join(str(exc).split())})") from None
-    if (opt.wolves, opt.iterations, opt.seed, opt.dims) != (
-            settings["wolves"], settings["iterations"], settings["seed"], space.dims):
-        raise ConfigError(f"{out / STATE_JSON} does not belong to the search in search.json")
-    return opt
-
-
-def _check_rows(rows: dict, opt, space, path: Path) -> None:
-    """Rows of completed iterations must match the optimizer's history; none may be ahead."""
-    hist = opt.result().history
-    missing = [(it, w) for it in range(opt.iteration) for w in range(opt.wolves)
-               if (it, w) not in rows]
-    if missing:
-        raise ConfigError(f"{path} lacks the row of iteration {missing[0][0]}, wolf "
-                          f"{missing[0][1]}, which {STATE_JSON} counts as done; cannot resume")
-    for (it, w), row in rows.items():
-        if it > opt.iteration or w >= opt.wolves:
-            raise ConfigError(f"{path} has a row for iteration {it}, wolf {w}, beyond the "
-                              f"optimizer state (iteration {opt.iteration}); cannot resume")
-        if it < opt.iteration:
-            same = (row["fitness"] == hist.fitness[it, w]
-                    or (math.isnan(row["fitness"]) and math.isnan(hist.fitness[it, w])))
-            decoded = space.decode(hist.positions[it, w])
-            if not same or any(_fmt(decoded[n]) != row[n] for n in space.names):
-                raise ConfigError(f"{path} and {STATE_JSON} disagree about iteration {it}, wolf "
-                                  f"{w}; cannot resume")
 
 
 def search_backend(name: str, workers: int | None, address: str | None = None, excluded=(),
@@ -460,16 +353,16 @@ def run_search(args, argv) -> int:
 def _open(out, stored, settings, space, base, base_source, plan, argv):
     """(manifest, optimizer, rows, cut) of a new search (its files created) or of the
     stored one being resumed (checked against its optimizer state)."""
-    columns = _columns(space)
+    columns = wolf_columns(space)
     if stored is not None:
         manifest = stored
         manifest["settings"] = settings  # as stored, with the engine of an older search
         for old in manifest.get("sessions", []):
             if old.get("status") in ("starting", "running"):
                 old["status"] = "stopped without a word (killed?)"
-        opt = _load_optimizer(out, settings, space)
-        rows, cut = _read_rows(out / WOLVES_CSV, columns)
-        _check_rows(rows, opt, space, out / WOLVES_CSV)
+        opt = load_optimizer(out, settings, space)
+        rows, cut = read_rows(out / WOLVES_CSV, columns)
+        check_rows(rows, opt, space, out / WOLVES_CSV)
         return manifest, opt, rows, cut
     out.mkdir(parents=True, exist_ok=True)
     cls = GWO if settings["method"] == "gwo" else RandomSearch
@@ -484,7 +377,7 @@ def _open(out, stored, settings, space, base, base_source, plan, argv):
     write_json_atomic(out / SEARCH_JSON, manifest)
     write_json_atomic(out / STATE_JSON, opt.state_dict())
     with open(out / WOLVES_CSV, "w") as fh:
-        fh.write(_row_line(columns, {c: c for c in columns}))
+        fh.write(row_line(columns, {c: c for c in columns}))
         fh.flush()
         os.fsync(fh.fileno())
     return manifest, opt, {}, None
@@ -496,7 +389,7 @@ def _check_unfinished_iteration(out, opt, space, rows) -> None:
         return
     for w, hp in enumerate(space.decode_population(opt.ask())):
         row = rows.get((opt.iteration, w))
-        if row is not None and any(_fmt(hp[n]) != row[n] for n in space.names):
+        if row is not None and any(fmt_value(hp[n]) != row[n] for n in space.names):
             raise ConfigError(f"{out / WOLVES_CSV}: the row of iteration {opt.iteration}, "
                               f"wolf {w} is not this search's wolf; cannot resume")
 
@@ -565,7 +458,7 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
     """The search loop proper, on a checked SEARCH_DIR and a started backend."""
     quiet = args.quiet
     caps = (settings["max_episodes"], settings["max_time_steps"])
-    columns = _columns(space)
+    columns = wolf_columns(space)
     env_id = settings["env_id"]
     manifest, opt, rows, cut = _open(out, stored, settings, space, base, base_source, plan, argv)
     _check_unfinished_iteration(out, opt, space, rows)
@@ -583,7 +476,7 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
         _update_manifest(out, manifest, session, opt, rows, status)
 
     if cut is not None:
-        _drop_unfinished_line(out / WOLVES_CSV, cut)
+        drop_unfinished_line(out / WOLVES_CSV, cut)
     manifest["sessions"].append(session)
     update_manifest("running")
     if not quiet:
@@ -605,7 +498,7 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
                     _append(fh, columns, row, rows, space.names)
                     session["evaluations_run"] += 1
                     eta.add(it.work[i], row["env_steps"], row["wall_s"], res.get("setup_s"))
-                    best = _best(rows)
+                    best = best_row(rows)
                     elapsed = time.perf_counter() - started
                     util = it.busy_s / (concurrency * elapsed) if elapsed > 0 else math.nan
                     left = eta.remaining([it.work[j] for j in sorted(it.pending)],
@@ -640,7 +533,7 @@ def _announce(out, plan, rows, total, eta, opt, space, settings, concurrency, ba
     if rows:
         print(f"resuming: {len(rows)} of {total} evaluations are already in "
               f"{out / WOLVES_CSV}", file=sys.stderr)
-    print(f"ETA: about {_fmt_eta(seconds)} for {left} evaluation(s) with {concurrency} "
+    print(f"ETA: about {fmt_duration(seconds)} for {left} evaluation(s) with {concurrency} "
           f"{backend_name} worker(s) and the {settings['engine']} engine, from "
           f"{eta.model.describe()}", file=sys.stderr, flush=True)
 
@@ -651,7 +544,7 @@ def _finish(status, rows, total, out, env_id, quiet) -> int:
         print(f"interrupted: {len(rows)} of {total} evaluations are in {out / WOLVES_CSV}; "
               f"continue with the same command and --resume", file=sys.stderr)
         return 130
-    best = _best(rows)
+    best = best_row(rows)
     if best is None:
         print(f"error: every evaluation failed; see {out / WOLVES_CSV}", file=sys.stderr)
         return 1
@@ -665,7 +558,7 @@ def _finish(status, rows, total, out, env_id, quiet) -> int:
 
 def _update_manifest(out, manifest, session, opt, rows, status: str) -> None:
     """search.json with the progress so far and the session's status, written atomically."""
-    best = _best(rows)
+    best = best_row(rows)
     manifest.update({
         "status": status, "iterations_done": opt.iteration,
         "evaluations_done": len(rows),
@@ -698,18 +591,18 @@ def _sigterm_interrupts():
 
 def _append(fh, columns, row, rows, names) -> None:
     """Write one finished evaluation to wolves.csv (flushed, fsynced) and remember it."""
-    fh.write(_row_line(columns, row))
+    fh.write(row_line(columns, row))
     fh.flush()
     os.fsync(fh.fileno())
     stored = dict(row)
     for name in names:  # hyperparameters kept as written, like rows read back on resume
-        stored[name] = _fmt(row[name])
+        stored[name] = fmt_value(row[name])
     rows[(row["iteration"], row["wolf"])] = stored
 
 
 def _write_best(out, rows, opt, space, base, caps, env_id, settings) -> None:
     """best.toml: the best finished wolf's config as it trained (atomically replaced)."""
-    best = _best(rows)
+    best = best_row(rows)
     if best is None:
         return
     position = opt.result().history.positions[best["iteration"], best["wolf"]]

@@ -29,9 +29,9 @@ def sample_wolves(space, k: int) -> list[dict]:
 
 
 def _fmt(seconds: float) -> str:
-    from reproduce.search.driver import _fmt_eta
+    from reproduce.search.cost import fmt_duration
 
-    return _fmt_eta(seconds)
+    return fmt_duration(seconds)
 
 
 def prepare(k: int, settings: dict, space, base: dict, dims: tuple[int, int], workers: int,

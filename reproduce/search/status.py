@@ -21,16 +21,15 @@ from reproduce.config import ConfigError
 def search_status(search_dir, workers: int | None = None) -> list[str]:
     """The status lines of the search in `search_dir`; ConfigError if it is not one."""
     from optimizer.space import SearchSpace
-    from reproduce.search.cost import SearchEta
-    from reproduce.search.driver import (
+    from reproduce.search.cost import SearchEta, fmt_duration
+    from reproduce.search.driver import WORKER_MAX_TASKS
+    from reproduce.search.searchdir import (
         SEARCH_JSON,
         WOLVES_CSV,
-        WORKER_MAX_TASKS,
-        _best,
-        _columns,
-        _fmt_eta,
-        _load_optimizer,
-        _read_rows,
+        best_row,
+        load_optimizer,
+        read_rows,
+        wolf_columns,
     )
     from reproduce.search.wolf import env_dims
 
@@ -46,8 +45,8 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
     except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise ConfigError(f"malformed {out / SEARCH_JSON}: {exc}") from None
     try:
-        rows, _ = _read_rows(out / WOLVES_CSV, _columns(space))
-        opt = _load_optimizer(out, settings, space)
+        rows, _ = read_rows(out / WOLVES_CSV, wolf_columns(space))
+        opt = load_optimizer(out, settings, space)
     except OSError as exc:
         raise ConfigError(f"incomplete search directory {out}: {exc.strerror}: {exc.filename}") from None
     caps = (settings["max_episodes"], settings["max_time_steps"])
@@ -66,11 +65,11 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
              f"  evaluations: {len(rows)} of {total} ({100 * len(rows) / total:.1f}%), {failed} "
              f"failed; iterations done: {opt.iteration} of {settings['iterations']}",
              f"  env steps: {steps:,}"]
-    best = _best(rows)
+    best = best_row(rows)
     lines.append(f"  best{'' if opt.done else ' so far'}: " + (
         f"fitness {best['fitness']:.3f} (iteration {best['iteration']}, wolf {best['wolf']}, "
         f"seed {best['seed']})" if best else "no finished wolf yet"))
-    lines.append(f"  sessions: {len(sessions)}, {_fmt_eta(sum(map(session_seconds, sessions)))} "
+    lines.append(f"  sessions: {len(sessions)}, {fmt_duration(sum(map(session_seconds, sessions)))} "
                  "of wall time in all")
     if opt.done:
         return lines
@@ -82,6 +81,6 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
     pending = [eta.work(hp) for w, hp in enumerate(space.decode_population(opt.ask()))
                if (opt.iteration, w) not in rows]
     seconds = eta.remaining(pending, settings["iterations"] - opt.iteration - 1, fresh=True)
-    lines.append(f"  ETA: about {_fmt_eta(seconds)} for the {total - len(rows)} evaluations left "
+    lines.append(f"  ETA: about {fmt_duration(seconds)} for the {total - len(rows)} evaluations left "
                  f"with {workers} worker(s), from {eta.model.describe()}")
     return lines

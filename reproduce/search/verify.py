@@ -32,7 +32,7 @@ def verify_wolf(search_dir, which: str = "random") -> tuple[bool, str]:
     else (False, the difference)."""
     from optimizer.space import SearchSpace
     from reproduce.search.cost import parse_value
-    from reproduce.search.driver import SEARCH_JSON, WOLVES_CSV, _columns, _read_rows
+    from reproduce.search.searchdir import SEARCH_JSON, WOLVES_CSV, read_rows, wolf_columns
     from reproduce.search.wolf import evaluate_wolf, wolf_config, wolf_seed
 
     out = Path(search_dir)
@@ -44,7 +44,7 @@ def verify_wolf(search_dir, which: str = "random") -> tuple[bool, str]:
         space = SearchSpace.from_dict(settings["space"], source=str(out / SEARCH_JSON))
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise ConfigError(f"{out / SEARCH_JSON} is not a search manifest ({exc})") from None
-    rows, _ = _read_rows(out / WOLVES_CSV, _columns(space))
+    rows, _ = read_rows(out / WOLVES_CSV, wolf_columns(space))
     it, w = _pick(rows, which, out / WOLVES_CSV)
     row = rows[(it, w)]
     where = f"iteration {it}, wolf {w} of {out}"

@@ -1,0 +1,138 @@
+"""The search directory's schema, defined once: its file names, wolves.csv's columns, and
+reading what a search has stored (written by reproduce.search.driver, read by it on
+resume and by `reproduce verify` and `reproduce status`).
+
+| file | content |
+|---|---|
+| wolves.csv | one row per evaluation (wolf_columns), appended and fsynced as each finishes |
+| state.json | the optimizer's state (RNG included), after every completed iteration |
+| best.toml | the best wolf so far as a config for `reproduce train --config` |
+| search.json | the manifest: settings, the budget, progress, one entry per session |
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import sys
+from pathlib import Path
+
+from optimizer.gwo import GWO, RandomSearch
+from reproduce.config import ConfigError
+
+WOLVES_CSV, STATE_JSON, BEST_TOML, SEARCH_JSON = ("wolves.csv", "state.json", "best.toml",
+                                                  "search.json")
+#: What an evaluation used and scored, after its hyperparameters, in wolves.csv.
+USED_COLUMNS = ("episodes_used", "time_steps_used", "env_steps", "fitness", "status", "wall_s")
+
+
+def wolf_columns(space) -> list[str]:
+    """wolves.csv's header for a search over `space`."""
+    return ["iteration", "wolf", "seed", *space.names, *USED_COLUMNS]
+
+
+def fmt_value(value) -> str:
+    """A hyperparameter as wolves.csv stores it: layer pairs "64,128", floats by repr."""
+    if isinstance(value, (list, tuple)):
+        return ",".join(str(int(v)) for v in value)
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+def row_line(columns: list[str], row: dict) -> str:
+    """One CSV line of `row` in the order of `columns`."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow([fmt_value(row[c]) for c in columns])
+    return buf.getvalue()
+
+
+def read_rows(path: Path, columns: list[str]) -> tuple[dict, int | None]:
+    """({(iteration, wolf): row} of wolves.csv, where to cut an unfinished last line or None).
+
+    A line without its newline was being written when the search was killed; it is not
+    read (the caller drops it with :func:`drop_unfinished_line` once resuming is safe).
+    """
+    data = path.read_bytes()
+    cut = None
+    if data and not data.endswith(b"\n"):
+        cut = data.rfind(b"\n") + 1
+        data = data[:cut]
+    reader = csv.DictReader(io.StringIO(data.decode("utf-8")))
+    if reader.fieldnames != columns:
+        raise ConfigError(f"{path} does not have this search's columns; cannot resume")
+    rows: dict = {}
+    for n, raw in enumerate(reader, start=2):
+        try:
+            row = dict(raw)
+            row["iteration"], row["wolf"] = int(raw["iteration"]), int(raw["wolf"])
+            row["seed"] = int(raw["seed"])
+            row["fitness"] = float(raw["fitness"])
+            row["wall_s"] = float(raw["wall_s"])
+            for key in ("episodes_used", "time_steps_used", "env_steps"):
+                row[key] = int(raw[key])
+        except (TypeError, ValueError):
+            raise ConfigError(f"{path} line {n} is malformed; cannot resume") from None
+        key = (row["iteration"], row["wolf"])
+        if key in rows:
+            raise ConfigError(f"{path} has two rows for iteration {key[0]}, wolf {key[1]}")
+        rows[key] = row
+    return rows, cut
+
+
+def drop_unfinished_line(path: Path, cut: int) -> None:
+    with open(path, "r+b") as fh:
+        fh.truncate(cut)
+    print(f"note: dropped the unfinished last line of {path} (written when the search was "
+          "stopped); that evaluation is redone", file=sys.stderr)
+
+
+def best_row(rows: dict):
+    """The best finished row: highest finite fitness, the first one in (iteration, wolf) order."""
+    best = None
+    for key in sorted(rows):
+        row = rows[key]
+        if row["status"] == "ok" and math.isfinite(row["fitness"]):
+            if best is None or row["fitness"] > best["fitness"]:
+                best = row
+    return best
+
+
+
+
+def load_optimizer(out: Path, settings: dict, space):
+    """The optimizer restored from state.json, checked against search.json's settings."""
+    cls = GWO if settings["method"] == "gwo" else RandomSearch
+    try:
+        state = json.loads((out / STATE_JSON).read_text())
+        opt = cls.from_state(state)
+    except (json.JSONDecodeError, ValueError) as exc:
+        raise ConfigError(f"{out / STATE_JSON}: cannot restore the optimizer ("
+                          f"{' '.join(str(exc).split())})") from None
+    if (opt.wolves, opt.iterations, opt.seed, opt.dims) != (
+            settings["wolves"], settings["iterations"], settings["seed"], space.dims):
+        raise ConfigError(f"{out / STATE_JSON} does not belong to the search in search.json")
+    return opt
+
+
+def check_rows(rows: dict, opt, space, path: Path) -> None:
+    """Rows of completed iterations must match the optimizer's history; none may be ahead."""
+    hist = opt.result().history
+    missing = [(it, w) for it in range(opt.iteration) for w in range(opt.wolves)
+               if (it, w) not in rows]
+    if missing:
+        raise ConfigError(f"{path} lacks the row of iteration {missing[0][0]}, wolf "
+                          f"{missing[0][1]}, which {STATE_JSON} counts as done; cannot resume")
+    for (it, w), row in rows.items():
+        if it > opt.iteration or w >= opt.wolves:
+            raise ConfigError(f"{path} has a row for iteration {it}, wolf {w}, beyond the "
+                              f"optimizer state (iteration {opt.iteration}); cannot resume")
+        if it < opt.iteration:
+            same = (row["fitness"] == hist.fitness[it, w]
+                    or (math.isnan(row["fitness"]) and math.isnan(hist.fitness[it, w])))
+            decoded = space.decode(hist.positions[it, w])
+            if not same or any(fmt_value(decoded[n]) != row[n] for n in space.names):
+                raise ConfigError(f"{path} and {STATE_JSON} disagree about iteration {it}, wolf "
+                                  f"{w}; cannot resume")
