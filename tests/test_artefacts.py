@@ -360,3 +360,28 @@ def test_stored_readme_quotes_the_stored_compare_md_exactly():
     assert [name for name, _ in quoted][:2] == ["table", "## Does DDPG-GWO beat DDPG in this rerun?"]
     for name, content in quoted:
         assert content == parts[name], f"README's excerpt '{name}' is stale: run make compare"
+
+
+def test_verdicts_give_both_training_budgets_and_our_search_meets_the_papers_values(tmp_path):
+    root = tmp_path / "results"
+    rng = np.random.default_rng(3)
+    car = "MountainCarContinuous-v0"
+    # (preset, steps per episode, evaluation mean); 120 episodes per seed, and DDPG's seed 4
+    # with 60-step episodes (as when MountainCar's goal ends them early)
+    for preset, steps, score in (("ddpg", 100, 0.0), ("ddpg-gwo-paper", 40, 10.0), ("ddpg-gwo", 70, 90.0)):
+        for seed in range(5):
+            d = root / "runs" / car / preset / f"seed{seed}"
+            write_run(d, rng.normal(0, 1, 120), steps=60 if (preset, seed) == ("ddpg", 4) else steps)
+            write_eval(d, score + rng.normal(0, 1, 30), success=[score > 50] * 30)
+    text = compare(root)
+    rows = {line.split(" | ")[1]: line for line in text.splitlines() if line.startswith("| MountainCar")}
+    assert rows["DDPG"].endswith("| 7,200 to 12,000 | 5 |")  # 120 x 60 and 120 x 100
+    assert rows["DDPG-GWO (paper's values)"].endswith("| 4,800 | 5 |")
+    assert rows["DDPG-GWO (our paper-scale search)"].endswith("| 8,400 | 5 |")
+    verdicts = [line for line in text.splitlines() if line.startswith("- MountainCar")]
+    assert verdicts[1].startswith("- MountainCarContinuous, DDPG-GWO (our paper-scale search) over "
+                                  "DDPG, on evaluation return: yes; P(improvement) 1.00 [1.00, 1.00]")
+    assert verdicts[1].endswith("; trained on 8,400 vs 7,200 to 12,000 env steps per seed")
+    assert verdicts[2].startswith("- MountainCarContinuous, DDPG-GWO (our paper-scale search) over "
+                                  "DDPG-GWO (paper's values), on evaluation return: yes")
+    assert verdicts[2].endswith("; trained on 8,400 vs 4,800 env steps per seed")

@@ -21,8 +21,8 @@ from reproduce.artefacts.tables import _md_table, fmt, iqm
 from reproduce.config import PAPER_SEARCH, SMALL_SEARCHES
 
 # (challenger, baseline) pairs of presets that the verdict section compares, where stored
-VERDICT_PAIRS = (("ddpg-gwo-paper", "ddpg"), ("ddpg-gwo", "ddpg"), ("ddpg-gwo-small", "ddpg"),
-                 ("ddpg-gwo-paper-scaled", "ddpg-scaled"))
+VERDICT_PAIRS = (("ddpg-gwo-paper", "ddpg"), ("ddpg-gwo", "ddpg"), ("ddpg-gwo", "ddpg-gwo-paper"),
+                 ("ddpg-gwo-small", "ddpg"), ("ddpg-gwo-paper-scaled", "ddpg-scaled"))
 PROTOCOL_TEXT = ("evaluation return under the protocol (30 noiseless episodes of 500 steps "
                  "per seed, from start states fixed per env)")
 
@@ -130,7 +130,8 @@ def compare(results, out_path=None) -> str:
                      f"{fmt(returns.min())} to {fmt(returns.max())}",
                      f"{100 * inside:.0f}%" + (f" ({inside_text})" if inside_text else ""),
                      _ci_text(rs.final_means()), _ci_text(per_step_final_means(rs), 3),
-                     eval_cell, success_cell, per_seed_text(rs, ev), str(len(rs.seeds))])
+                     eval_cell, success_cell, per_seed_text(rs, ev), rs.env_steps_text(),
+                     str(len(rs.seeds))])
     md = ("# Rerun against the published results\n\n"
           f"Results tree: `{results}`. Published ranges are the paper's Table 3 (for 2DRobot the "
           "abstract's ranges are given in brackets); the training columns are the paper's "
@@ -142,11 +143,16 @@ def compare(results, out_path=None) -> str:
           "within tolerance (10 px) at the last step. IQM is the interquartile mean over seeds, "
           "with a 95% stratified percentile-bootstrap CI (reproduce/artefacts/stats.py: "
           "rliable's definitions in NumPy and SciPy, because rliable 1.2.0 does not import "
-          "with the pinned pandas). Per seed: `s<seed>: final-100 mean / evaluation mean`.\n\n")
+          "with the pinned pandas). Per seed: `s<seed>: final-100 mean / evaluation mean`. "
+          "Training env steps per seed: what each seed's training took. The presets train "
+          "different episode counts and lengths, so their training budgets differ; the "
+          "verdicts below compare the trained policies under the protocol, not equal "
+          "training budgets, and give both budgets.\n\n")
     md += _md_table(["env", "algorithm", "published reward", "rerun reward (min to max)",
                      "episodes inside published range", "final-100 IQM [95% CI]",
                      "final-100 per-step IQM [95% CI]", "evaluation return IQM [95% CI]",
-                     "evaluation success", "per seed: final-100 / evaluation", "seeds"], body)
+                     "evaluation success", "per seed: final-100 / evaluation",
+                     "training env steps per seed", "seeds"], body)
     md += "\n## Does DDPG-GWO beat DDPG in this rerun?\n\n"
     md += (f"Metric: {PROTOCOL_TEXT}. P(improvement) is the probability that a seed of the "
            "first algorithm scores higher than a seed of the second (ties count half), with "
@@ -167,7 +173,8 @@ def compare(results, out_path=None) -> str:
             poi = probability_of_improvement(a.scores(), b.scores())
             lines.append(head + f"{poi_verdict(poi)}; P(improvement) {poi[0]:.2f} "
                          f"[{poi[1]:.2f}, {poi[2]:.2f}]; evaluation return IQM {_ci_text(a.scores())} vs "
-                         f"{_ci_text(b.scores())}")
+                         f"{_ci_text(b.scores())}; trained on {a.runs.env_steps_text()} vs "
+                         f"{b.runs.env_steps_text()} env steps per seed")
     md += "\n".join(lines or ["- not enough stored runs to compare"]) + "\n"
     md += f"\n## The paper-scale GWO search (`{PAPER_SEARCH}`)\n\n"
     md += "\n".join(paper_search_lines(results, pub)) + "\n"

@@ -81,6 +81,17 @@ class RunSet:
     def label(self) -> str:
         return ALGORITHMS.get(self.preset, (self.preset, None))[0]
 
+    def env_steps(self) -> np.ndarray:
+        """Per seed, the env steps its training took (the sum of its episodes' steps)."""
+        return np.array([int(s.sum()) for s in self.steps])
+
+    def env_steps_text(self) -> str:
+        """The training env steps per seed: "500,000", or "460,923 to 500,000" when the
+        seeds differ (an episode that ends early, at MountainCar's goal, is shorter)."""
+        steps = self.env_steps()
+        lo, hi = int(steps.min()), int(steps.max())
+        return f"{lo:,}" if lo == hi else f"{lo:,} to {hi:,}"
+
     def final_means(self, last: int = 100) -> np.ndarray:
         """Per seed, the mean return of its last `last` episodes."""
         return np.array([r[-last:].mean() for r in self.returns])
