@@ -139,6 +139,23 @@ def test_table4_and_compare_show_the_unfinished_paper_search_as_such(paper_tree,
     assert "- 2DRobot: not stored yet" in text
 
 
+def test_compare_sets_the_best_wolfs_fitness_beside_its_retrained_seeds(tmp_path):
+    from tests.test_artefacts import write_run
+
+    root = tmp_path / "results"
+    write_paper_search(root / "search" / "MountainCarContinuous-v0" / "gwo-paper", status="completed")
+    write_run(root / "runs" / "MountainCarContinuous-v0" / "ddpg" / "seed0", np.zeros(3))
+    text = compare(root)
+    assert "best fitness -0.500 (iteration 1, wolf 1)\n" in text  # no runs yet: nothing more
+    # three seeds whose mean training returns are -2, 1 and 4 (IQM of three: the middle one)
+    for seed, returns in enumerate(([-3.0, -1.0], [0.0, 2.0], [3.0, 5.0])):
+        write_run(root / "runs" / "MountainCarContinuous-v0" / "ddpg-gwo" / f"seed{seed}", np.array(returns))
+    text = compare(root)
+    assert ("best fitness -0.500 (iteration 1, wolf 1); trained again as `ddpg-gwo` with 3 other "
+            "seeds, the same fitness (mean return over the whole training) is s0: -2.000, "
+            "s1: 1.000, s2: 4.000 (IQM 1.000 [") in text
+
+
 def _search(root, name, status, episodes=437, env_id="RobotArm-v0"):
     search = root / "search" / env_id / name
     search.mkdir(parents=True)

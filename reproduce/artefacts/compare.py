@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from reproduce.artefacts.evals import EVAL_COMMAND, load_evals, per_seed_text, per_step_final_means
-from reproduce.artefacts.results import ALGORITHMS, ENVS, load_all_runs, load_search, published
+from reproduce.artefacts.results import ALGORITHMS, ENVS, load_all_runs, load_runs, load_search, published
 from reproduce.artefacts.stats import probability_of_improvement, stratified_bootstrap_ci
 from reproduce.artefacts.tables import _md_table, fmt, iqm
 from reproduce.config import PAPER_SEARCH, SMALL_SEARCHES
@@ -75,8 +75,22 @@ def paper_search_lines(results, pub) -> list[str]:
         n = len(log.sessions)
         time_text = (f", {log.wall_seconds / 3600:.1f} h of wall time in {n} session"
                      f"{'s' if n != 1 else ''} ({n - 1} resume{'s' if n != 2 else ''})" if n else "")
-        lines.append(f"- {pub[env_id]['name']}: {log.progress()}{step_text}{time_text}; {best_text}")
+        lines.append(f"- {pub[env_id]['name']}: {log.progress()}{step_text}{time_text}; {best_text}"
+                     f"{_retrained_text(results, env_id) if k is not None else ''}")
     return lines
+
+
+def _retrained_text(results, env_id) -> str:
+    """How the best wolf's fitness holds up when it is trained again with other seeds: the
+    `ddpg-gwo` runs' mean return over their whole training, the search's fitness. The best
+    of 2,000 evaluations is partly the luck of its seed, so this is expected to be lower."""
+    runs = load_runs(results, env_id, "ddpg-gwo")
+    if runs is None:
+        return ""
+    fitness = np.array([r.mean() for r in runs.returns])
+    seeds = ", ".join(f"s{s}: {f:.3f}" for s, f in zip(runs.seeds, fitness))
+    return (f"; trained again as `ddpg-gwo` with {len(runs.seeds)} other seeds, the same fitness "
+            f"(mean return over the whole training) is {seeds} (IQM {_ci_text(fitness, 3)})")
 
 
 def search_lines(results, pub) -> list[str]:
