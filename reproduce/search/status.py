@@ -3,10 +3,11 @@ from its files alone, while it runs or after it stopped. It trains and writes no
 
 It prints the search's settings, evaluations done (and failed) out of the total, iterations
 done, env steps, the best wolf so far (the driver's rule: highest finite fitness, the first
-in (iteration, wolf) order), its sessions and their wall time, and the ETA of the rest: the
-cost model of reproduce/search/cost.py fitted to the finished wolves, the current
-iteration's unfinished wolves (from state.json) scheduled costliest first, then the
-iterations not yet asked, as the running search computes it.
+in (iteration, wolf) order), its sessions (each start and resume, with its wall time and
+evaluations; a running one's are those recorded at its last completed iteration), and the
+ETA of the rest: the cost model of reproduce/search/cost.py fitted to the finished wolves,
+the current iteration's unfinished wolves (from state.json) scheduled costliest first,
+then the iterations not yet asked, as the running search computes it.
 """
 
 from __future__ import annotations
@@ -71,6 +72,12 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
         f"seed {best['seed']})" if best else "no finished wolf yet"))
     lines.append(f"  sessions: {len(sessions)}, {fmt_duration(sum(map(session_seconds, sessions)))} "
                  "of wall time in all")
+    for n, session in enumerate(sessions, start=1):  # the first start, then every resume
+        started = str(session.get("start_time", "?"))[:19].replace("T", " ")
+        lines.append(f"    {n}. {'started' if n == 1 else 'resumed'} {started} UTC, "
+                     f"{fmt_duration(session_seconds(session))}, {session.get('evaluations_run', '?')} "
+                     f"evaluation(s), {session.get('status', '?')}"
+                     + (" (as of its last completed iteration)" if session.get("status") == "running" else ""))
     if opt.done:
         return lines
     dims = env_dims(settings["env_id"], space, base, caps)
