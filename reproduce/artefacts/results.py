@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from envs.make import PAPER_ENVS
+from reproduce.search.searchdir import session_seconds
 
 ENVS = PAPER_ENVS  # the paper's envs, defined once in envs/make.py
 # preset -> (label, key of the published numbers it is compared with)
@@ -131,19 +132,6 @@ def load_all_runs(root) -> dict[tuple[str, str], RunSet]:
         raise ResultsError(f"no stored runs under {Path(root) / 'runs'} "
                            "(expected runs/<env>/<preset>/seed<k>/episodes.csv)")
     return found
-
-
-def session_seconds(session: dict) -> float:
-    """One search session's wall time from its start_time and end_time; 0 if either is
-    missing or malformed (a session killed before it recorded an end)."""
-    from datetime import datetime
-
-    try:
-        start = datetime.fromisoformat(session["start_time"])
-        end = datetime.fromisoformat(session["end_time"])
-    except (KeyError, TypeError, ValueError):
-        return 0.0
-    return max((end - start).total_seconds(), 0.0)
 
 
 @dataclass

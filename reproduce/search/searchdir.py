@@ -17,6 +17,7 @@ import io
 import json
 import math
 import sys
+from datetime import datetime
 from pathlib import Path
 
 from optimizer.gwo import GWO, RandomSearch
@@ -136,3 +137,14 @@ def check_rows(rows: dict, opt, space, path: Path) -> None:
             if not same or any(fmt_value(decoded[n]) != row[n] for n in space.names):
                 raise ConfigError(f"{path} and {STATE_JSON} disagree about iteration {it}, wolf "
                                   f"{w}; cannot resume")
+
+
+def session_seconds(session: dict) -> float:
+    """One search session's wall time from its start_time and end_time; 0 if either is
+    missing or malformed (a session killed before it recorded an end)."""
+    try:
+        start = datetime.fromisoformat(session["start_time"])
+        end = datetime.fromisoformat(session["end_time"])
+    except (KeyError, TypeError, ValueError):
+        return 0.0
+    return max((end - start).total_seconds(), 0.0)

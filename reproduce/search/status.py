@@ -15,8 +15,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from reproduce.artefacts.results import session_seconds
 from reproduce.config import ConfigError
+from reproduce.search.searchdir import session_seconds
 
 
 def search_status(search_dir, workers: int | None = None) -> list[str]:
