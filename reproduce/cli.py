@@ -228,7 +228,7 @@ def cmd_verify(args, argv) -> int:
     if (Path(args.run_dir) / "search.json").is_file():
         from reproduce.search.verify import verify_wolf
 
-        ok, message = verify_wolf(args.run_dir, args.wolf or "random")
+        ok, message = verify_wolf(args.run_dir, args.wolf or "random", log=sys.stderr)
     elif args.wolf is not None:
         raise ConfigError(f"--wolf needs a search directory; {args.run_dir} has no search.json")
     else:

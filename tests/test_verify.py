@@ -1,5 +1,6 @@
 """`reproduce verify` re-executes a run and catches a tampered CSV; artefact commands' errors."""
 
+import csv
 from pathlib import Path
 
 import pytest
@@ -63,12 +64,18 @@ def test_verify_retrains_a_stored_search_wolf(capsys):
     """Wolf 3 of iteration 0 of the stored small-budget GWO search (gym engine, 5 episodes
     of <= 200 steps) re-trains to exactly its recorded fitness."""
     assert main(["verify", str(STORED_SEARCH), "--wolf", "0:3"]) == 0
-    out = capsys.readouterr().out
-    assert out.startswith("verified: iteration 0, wolf 3") and "identical to wolves.csv" in out
+    captured = capsys.readouterr()
+    assert captured.out.startswith("verified: iteration 0, wolf 3") and "identical to wolves.csv" in captured.out
+    with open(STORED_SEARCH / "wolves.csv", newline="") as fh:
+        row = next(r for r in csv.DictReader(fh) if (r["iteration"], r["wolf"]) == ("0", "3"))
+    # before the re-training, one line says which wolf and how big it is
+    assert captured.err.splitlines()[0] == (
+        f"re-training iteration 0, wolf 3 of {STORED_SEARCH}: {row['episodes_used']} episodes, "
+        f"{int(row['env_steps']):,} env steps on the gym engine (it took "
+        f"{float(row['wall_s']):.0f} s in the search) ...")
 
 
 def test_verify_fails_on_a_tampered_search_row(tmp_path, capsys):
-    import csv
     import shutil
 
     copy = tmp_path / "search"
@@ -84,8 +91,9 @@ def test_verify_fails_on_a_tampered_search_row(tmp_path, capsys):
         writer.writeheader()
         writer.writerows(rows)
     assert main(["verify", str(copy), "--wolf", "0:3"]) == 1
-    err = capsys.readouterr().err
-    assert err.startswith("MISMATCH: iteration 0, wolf 3") and "fitness stored" in err
+    err = capsys.readouterr().err.splitlines()
+    assert err[0].startswith("re-training iteration 0, wolf 3")
+    assert err[-1].startswith("MISMATCH: iteration 0, wolf 3") and "fitness stored" in err[-1]
 
 
 @pytest.mark.parametrize("args, message", [

@@ -27,9 +27,10 @@ def _pick(rows: dict, which: str, path: Path) -> tuple[int, int]:
     return it, w
 
 
-def verify_wolf(search_dir, which: str = "random") -> tuple[bool, str]:
+def verify_wolf(search_dir, which: str = "random", log=None) -> tuple[bool, str]:
     """(True, summary) if the re-trained wolf's fitness and env steps equal its stored row,
-    else (False, the difference)."""
+    else (False, the difference). `log` (a file, e.g. sys.stderr) gets one line naming the
+    wolf and its size before the re-training starts: a paper-scale wolf takes minutes."""
     from optimizer.space import SearchSpace
     from reproduce.search.cost import parse_value
     from reproduce.search.searchdir import SEARCH_JSON, WOLVES_CSV, read_rows, wolf_columns
@@ -53,6 +54,10 @@ def verify_wolf(search_dir, which: str = "random") -> tuple[bool, str]:
     cfg = wolf_config({n: parse_value(row[n]) for n in space.names}, base,
                       settings["max_episodes"], settings["max_time_steps"])
     engine = settings.get("engine", "gym")  # searches from before --engine trained with gym
+    if log is not None:
+        print(f"re-training {where}: {row['episodes_used']} episodes, {row['env_steps']:,} env "
+              f"steps on the {engine} engine (it took {row['wall_s']:.0f} s in the search) ...",
+              file=log, flush=True)
     res = evaluate_wolf({"env_id": settings["env_id"], "engine": engine, "config": cfg,
                          "seed": row["seed"]})
     stored, fresh = row["fitness"], float(res["fitness"])
