@@ -30,10 +30,14 @@ def _pyplot():
     return plt
 
 
-def save_figure(fig, plt, path: Path, title: str, dpi: int = 110) -> Path:
-    """Give `fig` its title and a tight layout, write it to `path` and close it."""
-    fig.suptitle(title)
-    fig.tight_layout()
+def save_figure(fig, plt, path: Path, title: str, dpi: int = 110, title_size=None) -> Path:
+    """Give `fig` its title and a tight layout (unless it was made with
+    layout="constrained", which lays itself out), write it to `path` and close it."""
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    fig.suptitle(title, **({} if title_size is None else {"fontsize": title_size}))
+    if not isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine):
+        fig.tight_layout()
     fig.savefig(path, dpi=dpi)
     plt.close(fig)
     return path

@@ -199,9 +199,6 @@ def hyperparameter_figure(results, out_dir: Path, plt, names: dict) -> Path | No
                             title="final leaders" if log.completed else "leaders so far")
         fig.colorbar(points, ax=list(block), shrink=0.9, pad=0.01).set_label("iteration", fontsize=7)
     status = "; ".join(f"{names[e]}: {_status(log)}" for e, log in logs)
-    fig.suptitle(f"Paper-scale GWO search ({PAPER_SEARCH}): fitness against each searched "
-                 f"hyperparameter ({status})", fontsize=10)
-    path = out_dir / "gwo_hyperparameters.png"
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
+    return save_figure(fig, plt, out_dir / "gwo_hyperparameters.png",
+                       f"Paper-scale GWO search ({PAPER_SEARCH}): fitness against each searched "
+                       f"hyperparameter ({status})", dpi=100, title_size=10)
