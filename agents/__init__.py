@@ -76,8 +76,9 @@ def prune_xla_cache(directory: str, max_bytes: int) -> list[str]:
     meanwhile are skipped: pruning never fails a run."""
     try:
         with os.scandir(directory) as it:
-            files = [(e.stat().st_mtime, e.name, e.stat().st_size) for e in it
-                     if e.name.startswith(XLA_CACHE_PREFIX) and e.is_file()]
+            entries = [(e.name, e.stat()) for e in it
+                       if e.name.startswith(XLA_CACHE_PREFIX) and e.is_file()]
+        files = [(st.st_mtime, name, st.st_size) for name, st in entries]
     except OSError:
         return []
     total, deleted = sum(size for _, _, size in files), []

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from reproduce.artefacts.evals import EVAL_COMMAND, load_evals, per_seed_text, per_step_final_means
-from reproduce.artefacts.results import ALGORITHMS, ENVS, load_all_runs, load_runs, load_search, published
+from reproduce.artefacts.results import ALGORITHMS, ENVS, load_all_runs, load_search, published
 from reproduce.artefacts.stats import probability_of_improvement, stratified_bootstrap_ci
 from reproduce.artefacts.tables import _md_table, fmt, iqm
 from reproduce.config import PAPER_SEARCH, SMALL_SEARCHES
@@ -55,8 +55,9 @@ def _ci_text(values, digits: int = 2) -> str:
     return f"{fmt(iqm(values), digits)} [{fmt(low, digits)}, {fmt(high, digits)}]"
 
 
-def paper_search_lines(results, pub) -> list[str]:
-    """Progress and best wolf so far of each env's paper-scale search, from its files."""
+def paper_search_lines(results, pub, runs: dict) -> list[str]:
+    """Progress and best wolf so far of each env's paper-scale search, from its files;
+    `runs` is the tree's load_all_runs, for the best wolf's retrained seeds."""
     lines = []
     for env_id in ENVS:
         log = load_search(results, env_id, PAPER_SEARCH)
@@ -76,15 +77,14 @@ def paper_search_lines(results, pub) -> list[str]:
         time_text = (f", {log.wall_seconds / 3600:.1f} h of wall time in {n} session"
                      f"{'s' if n != 1 else ''} ({n - 1} resume{'s' if n != 2 else ''})" if n else "")
         lines.append(f"- {pub[env_id]['name']}: {log.progress()}{step_text}{time_text}; {best_text}"
-                     f"{_retrained_text(results, env_id) if k is not None else ''}")
+                     f"{_retrained_text(runs.get((env_id, 'ddpg-gwo'))) if k is not None else ''}")
     return lines
 
 
-def _retrained_text(results, env_id) -> str:
+def _retrained_text(runs) -> str:
     """How the best wolf's fitness holds up when it is trained again with other seeds: the
     `ddpg-gwo` runs' mean return over their whole training, the search's fitness. The best
     of 2,000 evaluations is partly the luck of its seed, so this is expected to be lower."""
-    runs = load_runs(results, env_id, "ddpg-gwo")
     if runs is None:
         return ""
     fitness = np.array([r.mean() for r in runs.returns])
@@ -191,7 +191,7 @@ def compare(results, out_path=None) -> str:
                          f"{b.runs.env_steps_text()} env steps per seed")
     md += "\n".join(lines or ["- not enough stored runs to compare"]) + "\n"
     md += f"\n## The paper-scale GWO search (`{PAPER_SEARCH}`)\n\n"
-    md += "\n".join(paper_search_lines(results, pub)) + "\n"
+    md += "\n".join(paper_search_lines(results, pub, runs)) + "\n"
     md += "\n## Did GWO beat random search at equal budget? (the small-budget searches)\n\n"
     md += (f"These are the small-budget searches (`{SMALL_SEARCHES['gwo']}`, "
            f"`{SMALL_SEARCHES['random']}`; their budgets are listed under Table 4). Equal budget "

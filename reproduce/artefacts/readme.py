@@ -41,10 +41,9 @@ def sections(compare_md: str) -> dict[str, str]:
     return out
 
 
-def excerpts(readme: str) -> list[tuple[str, str]]:
-    """The (marker name, current content) of each excerpt block of a README text."""
-    blocks, lines = [], readme.splitlines()
-    i = 0
+def _blocks(lines: list[str]) -> list[tuple[int, int, str]]:
+    """(opening line index, closing line index, marker name) of each excerpt block."""
+    blocks, i = [], 0
     while i < len(lines):
         m = _OPEN.match(lines[i])
         if m:
@@ -53,29 +52,31 @@ def excerpts(readme: str) -> list[tuple[str, str]]:
             except ValueError:
                 raise ConfigError(f"README excerpt '{m.group(1)}' (line {i + 1}) has no "
                                   f"closing {_CLOSE}") from None
-            blocks.append((m.group(1), "\n".join(lines[i + 1:end]).strip("\n")))
+            blocks.append((i, end, m.group(1)))
             i = end
         i += 1
     return blocks
 
 
+def excerpts(readme: str) -> list[tuple[str, str]]:
+    """The (marker name, current content) of each excerpt block of a README text."""
+    lines = readme.splitlines()
+    return [(name, "\n".join(lines[i + 1:end]).strip("\n")) for i, end, name in _blocks(lines)]
+
+
 def refreshed(readme: str, compare_md: str) -> str:
     """README text with every excerpt block replaced by the compare.md part it names."""
-    parts = sections(compare_md)
-    names = [name for name, _ in excerpts(readme)]
-    missing = [name for name in names if not parts.get(name)]
+    parts, lines = sections(compare_md), readme.splitlines()
+    blocks = _blocks(lines)
+    missing = [name for _, _, name in blocks if not parts.get(name)]
     if missing:
         raise ConfigError(f"README quotes compare.md part(s) that compare.md does not have: "
                           f"{', '.join(missing)}")
-    out, lines, i = [], readme.splitlines(), 0
-    while i < len(lines):
-        out.append(lines[i])
-        m = _OPEN.match(lines[i])
-        if m:
-            end = lines.index(_CLOSE, i + 1)
-            out += ["", parts[m.group(1)], "", _CLOSE]  # blank lines: Markdown ends the table
-            i = end
-        i += 1
+    out, done = [], 0
+    for i, end, name in blocks:  # blank lines inside the markers: Markdown ends the table
+        out += [*lines[done:i + 1], "", parts[name], "", _CLOSE]
+        done = end + 1
+    out += lines[done:]
     return "\n".join(out) + ("\n" if readme.endswith("\n") else "")
 
 
