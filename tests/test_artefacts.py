@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reproduce.artefacts.compare import compare, poi_verdict, verdict
+from reproduce.artefacts.compare import compare, poi_verdict, search_lines, verdict
 from reproduce.artefacts.figures import draw_runs, figures
-from reproduce.artefacts.results import ResultsError, load_all_runs, load_runs, read_episodes
+from reproduce.artefacts.results import ResultsError, load_all_runs, load_runs, load_search, published, read_episodes
 from reproduce.artefacts.stats import iqm, performance_profile, probability_of_improvement
 from reproduce.artefacts.tables import table3, table4
 from reproduce.run.rundir import EPISODE_COLUMNS as CSV_COLUMNS
@@ -46,14 +46,17 @@ def write_eval(d: Path, returns, success=None, protocol=True):
                                              "protocol": "protocol-2026-12-14" if protocol else "custom"}))
 
 
-def write_search(d: Path, fitness_by_iteration):
+def write_search(d: Path, fitness_by_iteration, steps_by_iteration=None, order=None):
+    """wolves.csv with the given fitness (and env steps, when given), its rows in `order`
+    (a list of (iteration, wolf): the order workers finished) or else in (iteration, wolf)."""
     d.mkdir(parents=True)
+    cells = [(it, k) for it, values in enumerate(fitness_by_iteration) for k in range(len(values))]
     with open(d / "wolves.csv", "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["iteration", "wolf", "fitness", "status"])
-        for it, values in enumerate(fitness_by_iteration):
-            for k, f in enumerate(values):
-                w.writerow([it, k, f, "ok"])
+        w.writerow(["iteration", "wolf", "fitness", "status"] + (["env_steps"] if steps_by_iteration else []))
+        for it, k in order or cells:
+            steps = [steps_by_iteration[it][k]] if steps_by_iteration else []
+            w.writerow([it, k, fitness_by_iteration[it][k], "ok"] + steps)
     (d / "search.json").write_text(json.dumps({"budget": {"wolves": 3, "iterations": 2,
                                                                "text": "3 wolves x 2 iterations"},
                                                "status": "completed",
@@ -151,11 +154,33 @@ def test_compare_reports_shares_and_verdicts(tree, tmp_path):
     # the RobotArm runs have no eval.csv: a marked column, and no verdict
     assert "**not evaluated (5 of 5 seeds lack eval.csv: `python -m reproduce evaluate RUN_DIR`)**" in text
     assert "2DRobot, DDPG-GWO (paper's values) over DDPG, on evaluation return: no verdict" in text
-    assert ("2DRobot: one search seed (seed 0): GWO found the better wolf (best fitness GWO 9.000 "
-            "vs random 6.000; 6 vs 6 evaluations, env steps not recorded); with one search seed "
+    assert ("2DRobot: one search seed (seed 0): at equal evaluations, GWO found the better wolf "
+            "(best fitness GWO 9.000 vs random 6.000; 6 vs 6 evaluations, env steps not recorded); "
+            "at equal env steps: no answer, env steps not recorded; with one search seed "
             "this is not a general answer") in text
     assert "MountainCarContinuous: no stored small-budget GWO and random search pair" in text
     assert "- 2DRobot: not stored yet" in text  # no paper-scale search in this tree
+
+
+def test_gwo_against_random_at_equal_env_steps_counts_in_iteration_wolf_order(tmp_path):
+    # GWO spends 60 env steps in all; random spends 80, so at equal env steps only random's
+    # first evaluations in (iteration, wolf) order count: 10 + 20 + 10 + 5 = 45, and the next
+    # (30) would pass 60. Its best, 10, is iteration 1 wolf 2: finished first by its worker
+    # (written first), but generated last, so it is outside the equal-steps budget.
+    write_search(tmp_path / "search" / "RobotArm-v0" / "gwo-small", [[1, 5, 2], [3, 9, 4]],
+                 [[10] * 3, [10] * 3])
+    write_search(tmp_path / "search" / "RobotArm-v0" / "random-small", [[1, 5, 2], [6, 0, 10]],
+                 [[10, 20, 10], [5, 30, 5]], order=[(0, 0), (0, 1), (0, 2), (1, 2), (1, 0), (1, 1)])
+    rnd = load_search(tmp_path, "RobotArm-v0", "random-small")
+    steps, best = rnd.spending()
+    assert steps.tolist() == [10, 30, 40, 45, 75, 80] and best.tolist() == [1, 5, 5, 6, 6, 10]
+    assert rnd.best_within(60) == (6.0, 4) and rnd.best_within(9) == (-np.inf, 0)
+    robot = search_lines(tmp_path, published())[0]
+    assert robot == ("- 2DRobot: one search seed (seed 0): at equal evaluations, random search found "
+                     "the better wolf (best fitness GWO 9.000 vs random 10.000; 6 vs 6 evaluations, "
+                     "60 vs 80 env steps); at equal env steps (the first 60 of each), GWO found the "
+                     "better wolf (best fitness GWO 9.000 in 6 evaluations vs random 6.000 in 4); "
+                     "with one search seed this is not a general answer")
 
 
 def test_verdict_rules():

@@ -23,6 +23,7 @@ from reproduce.config import PAPER_SEARCH, SMALL_SEARCHES
 # (challenger, baseline) pairs of presets that the verdict section compares, where stored
 VERDICT_PAIRS = (("ddpg-gwo-paper", "ddpg"), ("ddpg-gwo", "ddpg"), ("ddpg-gwo", "ddpg-gwo-paper"),
                  ("ddpg-gwo-small", "ddpg"), ("ddpg-gwo-paper-scaled", "ddpg-scaled"))
+SEARCH_HEADING = "Did GWO beat random search? (the small-budget searches)"
 PROTOCOL_TEXT = ("evaluation return under the protocol (30 noiseless episodes of 500 steps "
                  "per seed, from start states fixed per env)")
 
@@ -93,7 +94,14 @@ def _retrained_text(runs) -> str:
             f"(mean return over the whole training) is {seeds} (IQM {_ci_text(fitness, 3)})")
 
 
+def _winner(g: float, r: float) -> str:
+    return "GWO" if g > r else ("random search" if r > g else "neither")
+
+
 def search_lines(results, pub) -> list[str]:
+    """GWO against random search, the small-budget pair: at equal evaluations (the whole of
+    each search) and at equal env steps (the first evaluations of each, in (iteration, wolf)
+    order, that fit in the smaller of the two searches' env steps)."""
     lines = []
     for env_id in ENVS:
         gwo, rnd = (load_search(results, env_id, SMALL_SEARCHES[m]) for m in ("gwo", "random"))
@@ -104,17 +112,22 @@ def search_lines(results, pub) -> list[str]:
         seeds = sorted({(s.manifest.get("settings") or {}).get("seed", "?") for s in (gwo, rnd)},
                        key=str)
         steps = [s.env_steps for s in (gwo, rnd)]
-        step_text = (f", {steps[0]:,} vs {steps[1]:,} env steps" if None not in steps
-                     else ", env steps not recorded")
-        which = "GWO" if g > r else ("random search" if r > g else "neither")
         if len(seeds) == 1:
-            answer = f"one search seed (seed {seeds[0]}): {which} found the better wolf"
-            caveat = "; with one search seed this is not a general answer"
+            who, caveat = f"one search seed (seed {seeds[0]})", "; with one search seed this is not a general answer"
         else:
-            answer, caveat = f"{len(seeds)} search seeds: {which} found the better wolf", ""
-        lines.append(f"- {pub[env_id]['name']}: {answer} (best fitness GWO {g:.3f} vs random "
-                     f"{r:.3f}; {len(gwo.fitness)} vs {len(rnd.fitness)} evaluations"
-                     f"{step_text}){caveat}")
+            who, caveat = f"{len(seeds)} search seeds", ""
+        text = (f"- {pub[env_id]['name']}: {who}: at equal evaluations, {_winner(g, r)} found the "
+                f"better wolf (best fitness GWO {g:.3f} vs random {r:.3f}; {len(gwo.fitness)} vs "
+                f"{len(rnd.fitness)} evaluations, ")
+        if None in steps:
+            text += "env steps not recorded); at equal env steps: no answer, env steps not recorded"
+        else:
+            budget = min(steps)
+            (ge, gn), (re, rn) = gwo.best_within(budget), rnd.best_within(budget)
+            text += (f"{steps[0]:,} vs {steps[1]:,} env steps); at equal env steps (the first "
+                     f"{budget:,} of each), {_winner(ge, re)} found the better wolf (best fitness "
+                     f"GWO {ge:.3f} in {gn} evaluations vs random {re:.3f} in {rn})")
+        lines.append(text + caveat)
     return lines
 
 
@@ -192,12 +205,14 @@ def compare(results, out_path=None) -> str:
     md += "\n".join(lines or ["- not enough stored runs to compare"]) + "\n"
     md += f"\n## The paper-scale GWO search (`{PAPER_SEARCH}`)\n\n"
     md += "\n".join(paper_search_lines(results, pub, runs)) + "\n"
-    md += "\n## Did GWO beat random search at equal budget? (the small-budget searches)\n\n"
+    md += f"\n## {SEARCH_HEADING}\n\n"
     md += (f"These are the small-budget searches (`{SMALL_SEARCHES['gwo']}`, "
-           f"`{SMALL_SEARCHES['random']}`; their budgets are listed under Table 4). Equal budget "
-           "means the same number of evaluations (wolves x iterations); the env "
-           "steps they used are given beside them, because each wolf's episode count and "
-           "length are searched values.\n\n")
+           f"`{SMALL_SEARCHES['random']}`; their budgets are listed under Table 4). Each wolf's "
+           "episode count and length are searched values, so the same number of evaluations "
+           "does not spend the same env steps. Two budgets are compared: equal evaluations "
+           "(wolves x iterations, the whole of each search) and equal env steps (the smaller "
+           "search's total; of the larger one, the evaluations that fit in it, counted in "
+           "(iteration, wolf) order, the order the search generates them).\n\n")
     md += "\n".join(search_lines(results, pub)) + "\n"
     if out_path is not None:
         Path(out_path).parent.mkdir(parents=True, exist_ok=True)

@@ -182,6 +182,30 @@ class SearchLog:
         except ValueError:
             return None
 
+    def spending(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(env steps spent, best fitness so far) after each evaluation, the evaluations taken
+        in (iteration, wolf) order: the order the search generates them, whichever worker
+        finished first. None when wolves.csv does not record env steps."""
+        if "env_steps" not in self.columns:
+            return None
+        try:
+            steps = np.array([float(r["env_steps"] or 0) for r in self.rows])
+        except ValueError:
+            return None
+        order = sorted(range(len(self.rows)),
+                       key=lambda i: (self.iterations[i], int(self.rows[i]["wolf"])))
+        fitness = np.where(np.isfinite(self.fitness), self.fitness, -np.inf)[order]
+        return np.cumsum(steps[order]), np.maximum.accumulate(fitness)
+
+    def best_within(self, env_steps: float) -> tuple[float, int] | None:
+        """(best fitness, number of evaluations) of the evaluations, in (iteration, wolf)
+        order, that fit in the first `env_steps` env steps; None without recorded env steps."""
+        spent = self.spending()
+        if spent is None:
+            return None
+        n = int(np.searchsorted(spent[0], env_steps, side="right"))
+        return (float(spent[1][n - 1]) if n else -math.inf), n
+
     def best_index(self) -> int | None:
         """The row of the best finished wolf, as the search driver picks it: the highest
         finite fitness, the first in (iteration, wolf) order; None before any finished."""

@@ -1,8 +1,10 @@
 """Figures of the stored searches: the small-budget GWO-against-random comparison, and the
 paper-scale GWO search's convergence and fitness against each searched hyperparameter.
 
-* ``search_small_gwo_vs_random.png``: best fitness so far per iteration of the small-budget
-  GWO search and the random search run at the same budget and seed (config.SMALL_SEARCHES).
+* ``search_small_gwo_vs_random.png``: best fitness so far of the small-budget GWO search and
+  the random search run with the same evaluations and seed (config.SMALL_SEARCHES), against
+  the env steps spent (evaluations in (iteration, wolf) order), with the equal-env-steps
+  budget marked; against the iteration where wolves.csv does not record env steps.
 * ``gwo_convergence.png``: the paper-scale search (config.PAPER_SEARCH), every iteration:
   each evaluated wolf's fitness as a point, the best fitness so far and the pack's median
   per iteration. A failed wolf (fitness -inf) is not a point; the title counts them.
@@ -52,14 +54,26 @@ def small_search_figure(results, out_dir: Path, plt, names: dict) -> Path | None
         return None
     fig, axes = plt.subplots(1, 2, figsize=(13, 4.5))
     for ax, env_id in zip(axes, ENVS):
+        pair = {m: searches[(env_id, m)] for m in ("gwo", "random")}
+        pair = {m: log for m, log in pair.items() if log is not None and len(log.fitness)}
+        spent = {m: log.spending() for m, log in pair.items()}
+        by_steps = bool(pair) and None not in spent.values()
         for method, colour in (("gwo", "tab:red"), ("random", "tab:gray")):
-            log = searches[(env_id, method)]
-            if log is not None and len(log.fitness):
-                best = log.best_per_iteration()
-                ax.plot(np.arange(1, len(best) + 1), best, marker="o", color=colour,
-                        label=f"{'GWO' if method == 'gwo' else 'random search'} "
-                              f"({SMALL_SEARCHES[method]})")
-        ax.set(title=names[env_id], xlabel="iteration", ylabel="best fitness so far")
+            if method not in pair:
+                continue
+            label = f"{'GWO' if method == 'gwo' else 'random search'} ({SMALL_SEARCHES[method]})"
+            if by_steps:
+                steps, best = spent[method]
+                ax.step(np.concatenate([[0], steps]), np.concatenate([[best[0]], best]),
+                        where="post", color=colour, label=label)
+            else:
+                best = pair[method].best_per_iteration()
+                ax.plot(np.arange(1, len(best) + 1), best, marker="o", color=colour, label=label)
+        if by_steps and len(pair) == 2:
+            budget = min(steps[-1] for steps, _ in spent.values())
+            ax.axvline(budget, color="k", ls=":", lw=1, label=f"equal env steps ({budget:,.0f})")
+        ax.set(title=names[env_id], xlabel="env steps spent" if by_steps else "iteration",
+               ylabel="best fitness so far")
         ax.grid(alpha=0.3)
         if ax.lines:
             ax.legend(fontsize=8)
@@ -67,8 +81,8 @@ def small_search_figure(results, out_dir: Path, plt, names: dict) -> Path | None
             ax.text(0.5, 0.5, "no stored search", ha="center", transform=ax.transAxes)
     budget = next((log.settings for log in searches.values() if log is not None), {})
     return save_figure(fig, plt, out_dir / "search_small_gwo_vs_random.png",
-                       f"Small-budget searches ({_shape(budget)}): GWO against random search at "
-                       "equal budget, one search seed")
+                       "Small-budget searches: GWO against random search, one search seed\n"
+                       f"({_shape(budget)})")
 
 
 def per_iteration(log: SearchLog) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
