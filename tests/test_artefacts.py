@@ -410,3 +410,8 @@ def test_verdicts_give_both_training_budgets_and_our_search_meets_the_papers_val
     assert verdicts[2].startswith("- MountainCarContinuous, DDPG-GWO (our paper-scale search) over "
                                   "DDPG-GWO (paper's values), on evaluation return: yes")
     assert verdicts[2].endswith("; trained on 8,400 vs 4,800 env steps per seed")
+    # one search seed behind the config, from the search that found it (none stored here: "?")
+    assert ("DDPG-GWO (our paper-scale search) (`ddpg-gwo`) is the best wolf of one `gwo-paper` search "
+            "per env (search seed ?). Its 5 seeds train that one config again") in text
+    write_search(root / "search" / car / "gwo-paper", [[1, 5, 2], [3, 9, 4]])
+    assert "`gwo-paper` search per env (search seed 0)." in compare(root)

@@ -18,7 +18,7 @@ from reproduce.artefacts.evals import EVAL_COMMAND, load_evals, per_seed_text, p
 from reproduce.artefacts.results import ALGORITHMS, ENVS, load_all_runs, load_search, published
 from reproduce.artefacts.stats import probability_of_improvement, stratified_bootstrap_ci
 from reproduce.artefacts.tables import _md_table, fmt, iqm
-from reproduce.config import PAPER_SEARCH, SMALL_SEARCHES
+from reproduce.config import PAPER_SEARCH, SEARCHED_PRESETS, SMALL_SEARCHES
 
 # (challenger, baseline) pairs of presets that the verdict section compares, where stored
 VERDICT_PAIRS = (("ddpg-gwo-paper", "ddpg"), ("ddpg-gwo", "ddpg"), ("ddpg-gwo", "ddpg-gwo-paper"),
@@ -92,6 +92,24 @@ def _retrained_text(runs) -> str:
     seeds = ", ".join(f"s{s}: {f:.3f}" for s, f in zip(runs.seeds, fitness))
     return (f"; trained again as `ddpg-gwo` with {len(runs.seeds)} other seeds, the same fitness "
             f"(mean return over the whole training) is {seeds} (IQM {_ci_text(fitness, 3)})")
+
+
+def searched_preset_notes(results, runs) -> list[str]:
+    """One caveat per searched preset that has runs: its seeds are training seeds of the one
+    config that one search (one search seed) found, not repeats of the search."""
+    notes = []
+    for preset, name in SEARCHED_PRESETS.items():
+        envs = [e for e in ENVS if (e, preset) in runs]
+        if not envs:
+            continue
+        logs = [load_search(results, e, name) for e in envs]
+        seeds = sorted({str(log.settings.get("seed", "?")) if log else "?" for log in logs})
+        n = sorted({len(runs[(e, preset)].seeds) for e in envs})
+        notes.append(f"{ALGORITHMS[preset][0]} (`{preset}`) is the best wolf of one `{name}` search "
+                     f"per env (search seed {', '.join(seeds)}). Its {' or '.join(map(str, n))} seeds "
+                     "train that one config again, so its verdicts rest on one search seed: they "
+                     "say how good the config it found is, not how often the search finds one.")
+    return notes
 
 
 def _winner(g: float, r: float) -> str:
@@ -185,6 +203,7 @@ def compare(results, out_path=None) -> str:
            "first algorithm scores higher than a seed of the second (ties count half), with "
            "its 95% bootstrap CI; the answer is yes when that CI lies above 0.5, no when it "
            "lies below, and unclear otherwise.\n\n")
+    md += "".join(f"{text}\n\n" for text in searched_preset_notes(results, runs))
     lines = []
     for env_id in ENVS:
         for challenger, baseline in VERDICT_PAIRS:
