@@ -175,25 +175,30 @@ class SearchLog:
     @property
     def env_steps(self) -> int | None:
         """Total env steps of the evaluations (wolves.csv's env_steps), None if not recorded."""
+        steps = self._row_steps()
+        return None if steps is None else int(steps.sum())
+
+    def _row_steps(self) -> np.ndarray | None:
+        """Each row's env steps (wolves.csv's env_steps, blank as 0); None if not recorded."""
         if "env_steps" not in self.columns:
             return None
         try:
-            return int(sum(float(r["env_steps"] or 0) for r in self.rows))
+            return np.array([float(r["env_steps"] or 0) for r in self.rows])
         except ValueError:
             return None
+
+    def _generation_order(self, rows) -> list[int]:
+        """`rows` (indices) in (iteration, wolf) order: the order the search generates them."""
+        return sorted(rows, key=lambda i: (self.iterations[i], int(self.rows[i]["wolf"])))
 
     def spending(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(env steps spent, best fitness so far) after each evaluation, the evaluations taken
         in (iteration, wolf) order: the order the search generates them, whichever worker
         finished first. None when wolves.csv does not record env steps."""
-        if "env_steps" not in self.columns:
+        steps = self._row_steps()
+        if steps is None:
             return None
-        try:
-            steps = np.array([float(r["env_steps"] or 0) for r in self.rows])
-        except ValueError:
-            return None
-        order = sorted(range(len(self.rows)),
-                       key=lambda i: (self.iterations[i], int(self.rows[i]["wolf"])))
+        order = self._generation_order(range(len(self.rows)))
         fitness = np.where(np.isfinite(self.fitness), self.fitness, -np.inf)[order]
         return np.cumsum(steps[order]), np.maximum.accumulate(fitness)
 
@@ -212,7 +217,7 @@ class SearchLog:
         ok = np.flatnonzero(np.isfinite(self.fitness))
         if not ok.size:
             return None
-        return int(min(ok, key=lambda i: (-self.fitness[i], self.iterations[i], int(self.rows[i]["wolf"]))))
+        return int(max(self._generation_order(ok), key=lambda i: self.fitness[i]))  # first of equals
 
     def best_per_iteration(self) -> np.ndarray:
         """Best fitness found so far after each iteration."""
