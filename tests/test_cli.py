@@ -170,7 +170,9 @@ def test_ctrl_c_keeps_the_finished_episodes(tmp_path):
     out = tmp_path / "interrupted"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-m", "reproduce", "train", "--env", "RobotArm-v0",
-                             "--preset", "ddpg", "--episodes", "1000", "--time-steps", "20",
+                             # 1000 x 200 steps: tens of seconds, so it is still running when the
+                             # signal comes, however late a loaded machine wakes this loop
+                             "--preset", "ddpg", "--episodes", "1000", "--time-steps", "200",
                              "--set", "batch_size=8", "--out", str(out)],
                             cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
@@ -179,6 +181,7 @@ def test_ctrl_c_keeps_the_finished_episodes(tmp_path):
         if csv_path.exists() and len(csv_path.read_text().splitlines()) >= 3:
             break
         time.sleep(0.2)
+    assert proc.poll() is None, "the run ended before it could be interrupted"
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
