@@ -14,6 +14,7 @@ import pytest
 from optimizer.space import SearchSpace
 from reproduce.search.cost import (
     DEFAULT_MODELS,
+    RECENT_PACKS,
     WORKER_START_S,
     CostModel,
     Sample,
@@ -99,6 +100,30 @@ def test_search_eta_before_and_after_measurements():
     assert eta.cost(w) == pytest.approx(50.0)
 
 
+def test_search_eta_costs_the_iterations_not_yet_asked_like_the_last_completed_ones():
+    space = SearchSpace.load()
+    base = base_config("MountainCarContinuous-v0")[0]
+    eta = SearchEta(space, base, (None, None), 2, 1, "graph", 2, 4, None)  # 2 workers, 4 wolves
+    drawn = eta.remaining([], 1)  # no iteration complete yet: packs drawn from the space
+    assert drawn == pytest.approx(eta.future_schedule().wall_s / 5)
+    assert "5 packs drawn from the space" in eta.describe()
+    for wall in (10, 10, 10, 10):
+        eta.add((1000, 1e6), 1000, wall, iteration=0)
+    # iteration 1: one 30 s wolf and three 10 s ones: costliest first, 30 | 10 + 10 + 10
+    for wall in (10, 30, 10):
+        eta.add((1000, 1e6), 1000, wall, iteration=1)
+    eta.record(1, 10.0)  # its fourth wolf; the measured cost is scheduled, not the model's
+    for wall in (500, 500, 500):  # iteration 2 is not complete: not a measure yet
+        eta.add((1000, 1e6), 1000, wall, iteration=2)
+    assert eta.iteration_s() == pytest.approx((20 + 30) / 2)
+    assert eta.remaining([], 2) == pytest.approx(50.0)
+    assert "the last 2 completed iteration(s)" in eta.describe()
+    for t in range(3, 3 + RECENT_PACKS):  # only the last RECENT_PACKS count
+        for _ in range(4):
+            eta.record(t, 1.0)
+    assert eta.iteration_s() == pytest.approx(2.0)
+
+
 def run_cli(*args):
     return subprocess.run([sys.executable, "-m", "reproduce", *args], capture_output=True, text=True,
                           timeout=600)
@@ -125,3 +150,59 @@ def test_estimate_bad_input_is_one_line(tmp_path, args, message):
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and message in lines[0]
+
+
+# ------------------------------------------------------------------ replaying a stored search's ETA
+
+
+def test_eta_replay_sets_the_search_eta_beside_the_measured_iterations(tmp_path, capsys):
+    import csv
+    import json
+    import shutil
+
+    from reproduce.bench.eta_replay import main, replay
+    from reproduce.config import RESULTS_DIR
+
+    search = tmp_path / "gwo-small"
+    shutil.copytree(RESULTS_DIR / "search" / "RobotArm-v0" / "gwo-small", search)
+    walls = {}
+    with open(search / "wolves.csv", newline="") as fh:
+        for row in csv.DictReader(fh):
+            walls.setdefault(int(row["iteration"]), []).append(float(row["wall_s"]))
+    assert sorted(walls) == list(range(10)) and all(len(w) == 20 for w in walls.values())
+    # search.json records iteration 2 whole; the others as if split across sessions
+    manifest = json.loads((search / "search.json").read_text())
+    manifest["iterations"] = [{"iteration": 2, "evaluations": 20, "wall_s": 123.0},
+                              {"iteration": 3, "evaluations": 7, "wall_s": 1.0}]
+    (search / "search.json").write_text(json.dumps(manifest))
+
+    result = replay(search, every=1, horizon=2, workers=1)  # one worker: a pack costs its sum
+    assert [r["start"] for r in result] == list(range(1, 10))
+    assert [r["iterations"] for r in result] == [2] * 8 + [1]
+    first, second = result[0], result[1]
+    assert first["recent_s"] == pytest.approx(2 * sum(walls[0]))  # only iteration 0 known
+    assert first["measured_s"] == pytest.approx(sum(walls[1]) + 123.0) and first["rescheduled"]
+    assert second["recent_s"] == pytest.approx(sum(walls[0]) + sum(walls[1]))  # 2 x their mean
+    assert second["measured_s"] == pytest.approx(123.0 + sum(walls[3]))  # iteration 3: its wolves
+    assert first["space_s"] > 0 and first["space_s"] != first["recent_s"]
+
+    assert main([str(search), "--every", "4", "--workers", "1"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("| iterations | ETA from recent (min) | error |")
+    assert [line.split(" | ")[0] for line in out[2:]] == ["| 4-9", "| 8-9"]
+    assert all(line.endswith(" * |") for line in out[2:])
+
+
+@pytest.mark.parametrize("args, message", [
+    (["{tmp}"], "not a search directory"),
+    (["{stored}", "--horizon", "0"], "--every and --horizon must be integers >= 1"),
+    (["{stored}", "--every", "10"], "no 10 completed iterations after iteration 10 to replay"),
+])
+def test_eta_replay_bad_input_is_one_line(tmp_path, capsys, args, message):
+    from reproduce.bench.eta_replay import main
+    from reproduce.config import RESULTS_DIR
+
+    stored = RESULTS_DIR / "search" / "RobotArm-v0" / "gwo-small"
+    assert main([a.format(tmp=tmp_path, stored=stored) for a in args]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and message in err[0]

@@ -252,6 +252,7 @@ def test_status_of_the_unfinished_paper_search_gives_an_eta(capsys):
     out = capsys.readouterr().out
     assert f"evaluations: {len(log.rows)} of 2000" in out
     assert "ETA: about " in out and f"for the {2000 - len(log.rows)} evaluations left with 2 worker(s)" in out
+    assert "the iterations not yet asked at the measured cost of the last 10 completed iteration(s)" in out
     # every session, from search.json: the first one was stopped before its first evaluation
     assert f"  sessions: {len(log.sessions)}, " in out
     assert "    1. started 2026-12-14 04:05:01 UTC, 0:02:21, 0 evaluation(s), interrupted" in out

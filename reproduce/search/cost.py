@@ -18,6 +18,10 @@ A search is then scheduled as the driver runs it (:func:`schedule`): each iterat
 wolves go to the workers costliest first (longest-processing-time order), a worker takes
 the next wolf as soon as it is free, and the next iteration starts only when the last
 wolf of this one has finished (GWO needs every fitness before it moves the pack).
+While a search runs, the iterations GWO has not asked for yet are costed from the measured
+wall times of its last completed iterations (:data:`RECENT_PACKS`), since the pack they
+come from sits near the leaders, far from a uniform draw of the space; before any
+iteration has completed, from packs drawn from the space (:func:`sample_space`).
 """
 
 from __future__ import annotations
@@ -181,6 +185,7 @@ DEFAULT_MODELS = {
 WORKER_START_S = 5.0  # a new worker process loading TensorFlow
 FUTURE_PACKS = 5      # packs drawn from the space to stand for the iterations not yet asked
 FUTURE_SEED = 0x6574612D  # fixed: the same search gets the same ETA sample
+RECENT_PACKS = 10     # completed iterations whose measured wall times stand for the ones not yet asked
 
 
 def stratified_unit(n: int, dims: int, seed: int) -> np.ndarray:
@@ -210,7 +215,8 @@ def parse_value(text: str):
 class SearchEta:
     """The ETA of a search while it runs: the cost model fitted to its finished wolves,
     the unfinished wolves of the current iteration scheduled costliest first, and the
-    iterations not yet asked as packs drawn from the space (GWO has not placed them)."""
+    iterations not yet asked at the measured cost of the last completed ones (GWO has not
+    placed them yet), or as packs drawn from the space while none has completed."""
 
     def __init__(self, space, base: Mapping, caps: tuple, obs_dim: int, act_dim: int,
                  engine: str, workers: int, wolves: int, max_tasks: int | None) -> None:
@@ -219,6 +225,7 @@ class SearchEta:
         self.default = DEFAULT_MODELS[engine]
         self.workers, self.wolves, self.max_tasks = max(1, workers), wolves, max_tasks
         self.samples: list[Sample] = []
+        self.walls: dict[int, list[float]] = {}  # iteration -> wall s of each of its recorded wolves
         self._model: CostModel | None = None
         self.future = [self.work(hp) for hp in sample_space(space, wolves * FUTURE_PACKS, FUTURE_SEED)]
 
@@ -234,16 +241,25 @@ class SearchEta:
         return wolf_work(cfg, self.obs_dim, self.act_dim)
 
     def add(self, work: tuple[int, float], env_steps: int, wall_s: float,
-            setup_s: float | None = None) -> None:
+            setup_s: float | None = None, iteration: int | None = None) -> None:
+        """A finished evaluation; with its `iteration`, also a wolf of that iteration's pack."""
         self.samples.append(Sample(work[0], int(env_steps), work[1], float(wall_s), setup_s))
         self._model = None
+        if iteration is not None:
+            self.record(iteration, wall_s)
+
+    def record(self, iteration: int, wall_s: float) -> None:
+        """One wolf of `iteration` is done after `wall_s` (0 for a config that never ran; a
+        crash without a time counts as 0). An iteration is complete once it has `wolves`."""
+        wall_s = float(wall_s)
+        self.walls.setdefault(int(iteration), []).append(wall_s if math.isfinite(wall_s) else 0.0)
 
     def add_row(self, row: Mapping) -> None:
         """A finished row of wolves.csv (hyperparameters as written); its set-up is unknown."""
         hp = {n: parse_value(row[n]) for n in self.space.names}
         steps, flops = self.work(hp)
         planned = int(row["episodes_used"]) * int(row["time_steps_used"]) or steps
-        self.add((planned, flops), row["env_steps"], row["wall_s"])
+        self.add((planned, flops), row["env_steps"], row["wall_s"], iteration=row["iteration"])
 
     @property
     def model(self) -> CostModel:
@@ -260,9 +276,27 @@ class SearchEta:
         return schedule([costs[i:i + self.wolves] for i in range(0, len(costs), self.wolves)],
                         self.workers)
 
+    def recent_packs(self) -> list[list[float]]:
+        """Measured wall times of the wolves of the last RECENT_PACKS completed iterations."""
+        done = sorted(t for t, walls in self.walls.items() if len(walls) >= self.wolves)
+        return [self.walls[t] for t in done[-RECENT_PACKS:]]
+
     def iteration_s(self) -> float:
-        """Mean wall time of one iteration of packs drawn from the space."""
+        """Mean wall time of one iteration not yet asked: the last completed iterations'
+        measured wolves rescheduled on this ETA's workers, or, while none has completed,
+        the packs drawn from the space."""
+        recent = self.recent_packs()
+        if recent:
+            return schedule(recent, self.workers).wall_s / len(recent)
         return self.future_schedule().wall_s / FUTURE_PACKS
+
+    def describe(self) -> str:
+        """Where the ETA comes from, for its line."""
+        recent = self.recent_packs()
+        future = (f"the iterations not yet asked at the measured cost of the last {len(recent)} "
+                  "completed iteration(s)" if recent else
+                  f"the iterations not yet asked as {FUTURE_PACKS} packs drawn from the space")
+        return f"{self.model.describe()}; {future}"
 
     def remaining(self, pending: Sequence[tuple[int, float]], iterations_left: int,
                   fresh: bool = False) -> float:

@@ -491,13 +491,14 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
                                 base, caps, faults, eta)
                 for row in it.invalid:
                     _append(fh, columns, row, rows, space.names)
+                    eta.record(it.t, 0.0)
                 started = time.perf_counter()
                 for i, outcome in backend.map_unordered(evaluate_wolf, it.tasks):
                     res = it.record(i, outcome)
                     row = it.meta[i]
                     _append(fh, columns, row, rows, space.names)
                     session["evaluations_run"] += 1
-                    eta.add(it.work[i], row["env_steps"], row["wall_s"], res.get("setup_s"))
+                    eta.add(it.work[i], row["env_steps"], row["wall_s"], res.get("setup_s"), it.t)
                     best = best_row(rows)
                     elapsed = time.perf_counter() - started
                     util = it.busy_s / (concurrency * elapsed) if elapsed > 0 else math.nan
@@ -535,7 +536,7 @@ def _announce(out, plan, rows, total, eta, opt, space, settings, concurrency, ba
               f"{out / WOLVES_CSV}", file=sys.stderr)
     print(f"ETA: about {fmt_duration(seconds)} for {left} evaluation(s) with {concurrency} "
           f"{backend_name} worker(s) and the {settings['engine']} engine, from "
-          f"{eta.model.describe()}", file=sys.stderr, flush=True)
+          f"{eta.describe()}", file=sys.stderr, flush=True)
 
 
 def _finish(status, rows, total, out, env_id, quiet) -> int:

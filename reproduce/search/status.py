@@ -7,7 +7,8 @@ in (iteration, wolf) order), its sessions (each start and resume, with its wall 
 evaluations; a running one's are those recorded at its last completed iteration), and the
 ETA of the rest: the cost model of reproduce/search/cost.py fitted to the finished wolves,
 the current iteration's unfinished wolves (from state.json) scheduled costliest first,
-then the iterations not yet asked, as the running search computes it.
+then the iterations not yet asked at the measured cost of the last completed ones, as the
+running search computes it.
 """
 
 from __future__ import annotations
@@ -19,20 +20,11 @@ from reproduce.config import ConfigError
 from reproduce.search.searchdir import session_seconds
 
 
-def search_status(search_dir, workers: int | None = None) -> list[str]:
-    """The status lines of the search in `search_dir`; ConfigError if it is not one."""
+def read_search(search_dir):
+    """(manifest, settings, space, base config values, rows, optimizer) of the search in
+    `search_dir`, read from its files; ConfigError naming the problem if it is not one."""
     from optimizer.space import SearchSpace
-    from reproduce.search.cost import SearchEta, fmt_duration
-    from reproduce.search.driver import WORKER_MAX_TASKS
-    from reproduce.search.searchdir import (
-        SEARCH_JSON,
-        WOLVES_CSV,
-        best_row,
-        load_optimizer,
-        read_rows,
-        wolf_columns,
-    )
-    from reproduce.search.wolf import env_dims
+    from reproduce.search.searchdir import SEARCH_JSON, WOLVES_CSV, load_optimizer, read_rows, wolf_columns
 
     out = Path(search_dir)
     try:
@@ -50,6 +42,18 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
         opt = load_optimizer(out, settings, space)
     except OSError as exc:
         raise ConfigError(f"incomplete search directory {out}: {exc.strerror}: {exc.filename}") from None
+    return manifest, settings, space, base, rows, opt
+
+
+def search_status(search_dir, workers: int | None = None) -> list[str]:
+    """The status lines of the search in `search_dir`; ConfigError if it is not one."""
+    from reproduce.search.cost import SearchEta, fmt_duration
+    from reproduce.search.driver import WORKER_MAX_TASKS
+    from reproduce.search.searchdir import SEARCH_JSON, best_row
+    from reproduce.search.wolf import env_dims
+
+    out = Path(search_dir)
+    manifest, settings, space, base, rows, opt = read_search(out)
     caps = (settings["max_episodes"], settings["max_time_steps"])
     total = settings["wolves"] * settings["iterations"]
     failed = sum(1 for r in rows.values() if r["status"] != "ok")
@@ -89,5 +93,5 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
                if (opt.iteration, w) not in rows]
     seconds = eta.remaining(pending, settings["iterations"] - opt.iteration - 1, fresh=True)
     lines.append(f"  ETA: about {fmt_duration(seconds)} for the {total - len(rows)} evaluations left "
-                 f"with {workers} worker(s), from {eta.model.describe()}")
+                 f"with {workers} worker(s), from {eta.describe()}")
     return lines
