@@ -170,9 +170,10 @@ def test_ctrl_c_keeps_the_finished_episodes(tmp_path):
     out = tmp_path / "interrupted"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-m", "reproduce", "train", "--env", "RobotArm-v0",
-                             # 1000 x 200 steps: tens of seconds, so it is still running when the
-                             # signal comes, however late a loaded machine wakes this loop
-                             "--preset", "ddpg", "--episodes", "1000", "--time-steps", "200",
+                             # 100,000 episodes: hours, so it is still running when the signal
+                             # comes however late a loaded machine wakes this loop (1000 episodes
+                             # took 5 s at 25,000 steps/s, and once ended first, in its teardown)
+                             "--preset", "ddpg", "--episodes", "100000", "--time-steps", "200",
                              "--set", "batch_size=8", "--out", str(out)],
                             cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
@@ -189,7 +190,7 @@ def test_ctrl_c_keeps_the_finished_episodes(tmp_path):
     manifest = json.loads((out / "run.json").read_text())
     rows = read_csv(csv_path)
     assert manifest["status"] == "interrupted"
-    assert 2 <= manifest["episodes_done"] == len(rows) < 1000
+    assert 2 <= manifest["episodes_done"] == len(rows) < 100_000
     assert [int(r["episode"]) for r in rows] == list(range(len(rows)))
     assert (out / "actor.weights.h5").exists()
 
