@@ -175,7 +175,10 @@ def test_ctrl_c_keeps_the_finished_episodes(tmp_path):
                              # took 5 s at 25,000 steps/s, and once ended first, in its teardown)
                              "--preset", "ddpg", "--episodes", "100000", "--time-steps", "200",
                              "--set", "batch_size=8", "--out", str(out)],
-                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            # a shell's background job (`make test &`) ignores SIGINT, and a
+                            # child inherits that: give it the default Ctrl-C back
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.time() + 120
     csv_path = out / "episodes.csv"
     while time.time() < deadline:
@@ -184,7 +187,12 @@ def test_ctrl_c_keeps_the_finished_episodes(tmp_path):
         time.sleep(0.2)
     assert proc.poll() is None, "the run ended before it could be interrupted"
     proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    try:
+        _, err = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        pytest.fail("the run did not stop within 60 s of SIGINT")
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "interrupted" in err
     manifest = json.loads((out / "run.json").read_text())
