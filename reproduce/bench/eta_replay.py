@@ -55,15 +55,16 @@ def replay(search_dir, every: int = 5, horizon: int = 10, workers: int | None = 
         return schedule([[float(r["wall_s"]) for r in by_iteration[t]]], workers).wall_s, True
 
     out = []
+    eta = SearchEta(space, base, caps, *dims, settings["engine"], workers, wolves, WORKER_MAX_TASKS)
+    known = 0  # eta holds the wolves of iterations 0 .. known - 1
     for k in range(every, opt.iteration, every):
         ahead = [t for t in range(k, min(k + horizon, opt.iteration)) if t in complete]
         if len(ahead) < min(horizon, opt.iteration - k):
             continue
-        eta = SearchEta(space, base, caps, *dims, settings["engine"], workers, wolves,
-                        WORKER_MAX_TASKS)
-        for t in range(k):
+        for t in range(known, k):
             for row in by_iteration.get(t, []):
                 eta.add_row(row)
+        known = k
         walls = [measured(t) for t in ahead]
         out.append({"start": k, "iterations": len(ahead),
                     "recent_s": len(ahead) * eta.iteration_s(),
