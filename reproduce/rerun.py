@@ -11,19 +11,17 @@ ddpg-gwo stage trains its best wolf (`ddpg-gwo`), as it trains the small-budget 
 
 from __future__ import annotations
 
-import csv
 import json
 import os
 import subprocess
 import sys
 import tempfile
 import time
-import tomllib
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
-from reproduce.artefacts.results import ENVS
+from reproduce.artefacts.results import ENVS, ResultsError, load_search
 from reproduce.config import SEARCHED_CONFIG, SEARCHED_PRESETS, SMALL_SEARCHES, ConfigError, to_toml, validate
 from reproduce.run.rundir import RUN_JSON
 
@@ -141,23 +139,24 @@ def ddpg_gwo_config(root: Path, env_id: str, plan: Plan, preset: str = "ddpg-gwo
     the uncapped paper-scale search is exactly what it trained with (the small search capped
     them)."""
     search = root / "search" / env_id / SEARCHED_PRESETS[preset]
-    best_path = search / "best.toml"
     try:
-        with open(best_path, "rb") as fh:
-            best = tomllib.load(fh)
-        manifest = json.loads((search / "search.json").read_text())
-        with open(search / "wolves.csv", newline="") as fh:
-            rows = list(csv.DictReader(fh))
-    except (OSError, json.JSONDecodeError, tomllib.TOMLDecodeError) as exc:
+        log = load_search(root, env_id, SEARCHED_PRESETS[preset])
+        best = log.best_wolf_config() if log is not None else None
+    except ResultsError as exc:
         raise ConfigError(f"cannot read the GWO search in {search}: {exc}") from None
-    where = manifest.get("best") or {}
-    row = next((r for r in rows if int(r["iteration"]) == int(where.get("iteration", -1))
-                and int(r["wolf"]) == int(where.get("wolf", -1))), None)
-    if row is None:
-        raise ConfigError(f"{search / 'search.json'} names no best wolf found in wolves.csv")
-    best["episodes"] = int(row["episodes"]) if plan.episodes is None else plan.episodes
-    best["time_steps"] = int(row["time_steps"]) if plan.time_steps is None else plan.time_steps
-    cfg = validate(best, str(best_path))
+    if best is None:
+        raise ConfigError(f"{search} holds no finished best wolf with a best.toml")
+    row = log.rows[log.best_index()]
+    named = log.manifest.get("best") or {}
+    if (str(named.get("iteration")), str(named.get("wolf"))) != (row["iteration"], row["wolf"]):
+        raise ConfigError(f"{search / 'search.json'} names best wolf iteration {named.get('iteration')}, "
+                          f"wolf {named.get('wolf')}, but the best of wolves.csv is iteration "
+                          f"{row['iteration']}, wolf {row['wolf']}")
+    if plan.episodes is not None:
+        best["episodes"] = plan.episodes
+    if plan.time_steps is not None:
+        best["time_steps"] = plan.time_steps
+    cfg = validate(best, str(search / "best.toml"))
     out = search / SEARCHED_CONFIG
     out.write_text(to_toml(cfg, header=(
         f"{preset} for {env_id}: the best wolf of {search} (iteration {row['iteration']}, "

@@ -59,5 +59,6 @@ def test_ddpg_gwo_config_uses_the_best_wolfs_own_length(tmp_path):
     quick = tomllib.loads(ddpg_gwo_config(tmp_path, "RobotArm-v0", QUICK, "ddpg-gwo-small").read_text())
     assert (quick["episodes"], quick["time_steps"]) == (QUICK.episodes, QUICK.time_steps)
     (search / "search.json").write_text(json.dumps({"best": {"iteration": 5, "wolf": 0}}))
-    with pytest.raises(ConfigError, match="names no best wolf"):
+    with pytest.raises(ConfigError, match=r"search.json names best wolf iteration 5, wolf 0, but the "
+                                          r"best of wolves.csv is iteration 1, wolf 2"):
         ddpg_gwo_config(tmp_path, "RobotArm-v0", FULL, "ddpg-gwo-small")

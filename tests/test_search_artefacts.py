@@ -38,11 +38,11 @@ def write_paper_search(d, status="running", leaders=True):
     d.mkdir(parents=True)
     with open(d / "wolves.csv", "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["iteration", "wolf", "episodes", "critic_lr", "critic_layers", "episodes_used",
-                    "time_steps_used", "env_steps", "fitness", "status"])
+        w.writerow(["iteration", "wolf", "episodes", "time_steps", "critic_lr", "critic_layers",
+                    "episodes_used", "time_steps_used", "env_steps", "fitness", "status"])
         for it, pack in enumerate(WOLVES):
             for k, (ep, lr, layers, fit) in enumerate(pack):
-                w.writerow([it, k, ep, lr, layers, ep, 100, ep * 100, fit,
+                w.writerow([it, k, ep, 100, lr, layers, ep, 100, ep * 100, fit,
                             "ok" if math.isfinite(fit) else "failed: TrainingDiverged"])
     (d / "search.json").write_text(json.dumps({
         "status": status, "settings": {"seed": 0, "wolves": 3, "iterations": 4, "space": SPACE},
@@ -55,7 +55,12 @@ def write_paper_search(d, status="running", leaders=True):
         (d / "state.json").write_text(json.dumps({
             "maximize": True, "leader_scores": [0.5, 1.0, None],
             "leader_positions": [[0.0, 0.5, 1.0, 0.0], [1.0, 1.0, 0.0, 1.0], [0.5, 0.5, 0.5, 0.5]]}))
-    (d / "best.toml").write_text("episodes = 500\ncritic_lr = 0.01\ncritic_layers = [128, 128]\n")
+    (d / "best.toml").write_text(to_toml(BEST_WOLF))
+
+
+# the best wolf of WOLVES (iteration 1, wolf 1) as a whole config, the other keys Table 1's
+BEST_WOLF = {**resolve("MountainCarContinuous-v0", preset="ddpg"),
+             "episodes": 500, "time_steps": 100, "critic_lr": 0.01, "critic_layers": [128, 128]}
 
 
 @pytest.fixture
@@ -148,12 +153,18 @@ def test_compare_sets_the_best_wolfs_fitness_beside_its_retrained_seeds(tmp_path
     text = compare(root)
     assert "best fitness -0.500 (iteration 1, wolf 1)\n" in text  # no runs yet: nothing more
     # three seeds whose mean training returns are -2, 1 and 4 (IQM of three: the middle one)
+    runs = root / "runs" / "MountainCarContinuous-v0" / "ddpg-gwo"
     for seed, returns in enumerate(([-3.0, -1.0], [0.0, 2.0], [3.0, 5.0])):
-        write_run(root / "runs" / "MountainCarContinuous-v0" / "ddpg-gwo" / f"seed{seed}", np.array(returns))
+        write_run(runs / f"seed{seed}", np.array(returns))
+        (runs / f"seed{seed}" / "config.toml").write_text(to_toml(BEST_WOLF))
     text = compare(root)
     assert ("best fitness -0.500 (iteration 1, wolf 1); trained again as `ddpg-gwo` with 3 other "
-            "seeds, the same fitness (mean return over the whole training) is s0: -2.000, "
-            "s1: 1.000, s2: 4.000 (IQM 1.000 [") in text
+            "seeds (each run's config.toml is the best wolf's config), the same fitness (mean "
+            "return over the whole training) is s0: -2.000, s1: 1.000, s2: 4.000 (IQM 1.000 [") in text
+    # a run that trained something else is named, with the keys that differ
+    (runs / "seed2" / "config.toml").write_text(to_toml({**BEST_WOLF, "gamma": 0.5, "time_steps": 99}))
+    assert ("trained again as `ddpg-gwo` with 3 other seeds (NOT the best wolf's config: s2 differs "
+            "in time_steps, gamma), the same fitness") in compare(root)
 
 
 def _search(root, name, status, episodes=437, env_id="RobotArm-v0"):
@@ -202,6 +213,28 @@ def test_the_stored_small_searches_keep_their_labelled_folders():
             assert log.completed and log.settings["max_episodes"] == 5
             assert len(log.fitness) == 200
         assert not (RESULTS_DIR / "search" / env_id / "gwo").exists()
+
+
+def test_the_stored_runs_of_a_searched_preset_train_its_searchs_best_wolf():
+    """results/runs/<env>/ddpg-gwo-small (and ddpg-gwo, once stored) trained exactly the best
+    wolf of its stored search at its own episode count and length, key for key."""
+    from reproduce.artefacts.results import config_differences, load_runs
+    from reproduce.config import RESULTS_DIR, SEARCHED_PRESETS
+
+    checked = 0
+    for preset, name in SEARCHED_PRESETS.items():
+        for env_id in ("RobotArm-v0", "MountainCarContinuous-v0"):
+            runs = load_runs(RESULTS_DIR, env_id, preset)
+            if runs is None:
+                continue
+            log = load_search(RESULTS_DIR, env_id, name)
+            assert log.completed, f"{preset} runs stored before their {name} search completed"
+            expected = log.best_wolf_config()
+            assert expected["episodes"] == int(log.rows[log.best_index()]["episodes"])
+            for d in runs.dirs:
+                assert config_differences(d, expected) == [], d
+                checked += 1
+    assert checked >= 10  # ddpg-gwo-small's 5 seeds on each env at least
 
 
 def test_the_stored_paper_search_is_the_papers_budget():

@@ -15,7 +15,15 @@ from pathlib import Path
 import numpy as np
 
 from reproduce.artefacts.evals import EVAL_COMMAND, load_evals, per_seed_text, per_step_final_means
-from reproduce.artefacts.results import ALGORITHMS, ENVS, load_all_runs, load_search, published
+from reproduce.artefacts.results import (
+    ALGORITHMS,
+    ENVS,
+    ResultsError,
+    config_differences,
+    load_all_runs,
+    load_search,
+    published,
+)
 from reproduce.artefacts.stats import probability_of_improvement, stratified_bootstrap_ci
 from reproduce.artefacts.tables import _md_table, fmt, iqm
 from reproduce.config import PAPER_SEARCH, SEARCHED_PRESETS, SMALL_SEARCHES
@@ -78,20 +86,39 @@ def paper_search_lines(results, pub, runs: dict) -> list[str]:
         time_text = (f", {log.wall_seconds / 3600:.1f} h of wall time in {n} session"
                      f"{'s' if n != 1 else ''} ({n - 1} resume{'s' if n != 2 else ''})" if n else "")
         lines.append(f"- {pub[env_id]['name']}: {log.progress()}{step_text}{time_text}; {best_text}"
-                     f"{_retrained_text(runs.get((env_id, 'ddpg-gwo'))) if k is not None else ''}")
+                     f"{_retrained_text(runs.get((env_id, 'ddpg-gwo')), log) if k is not None else ''}")
     return lines
 
 
-def _retrained_text(runs) -> str:
+def _retrained_text(runs, log) -> str:
     """How the best wolf's fitness holds up when it is trained again with other seeds: the
     `ddpg-gwo` runs' mean return over their whole training, the search's fitness. The best
-    of 2,000 evaluations is partly the luck of its seed, so this is expected to be lower."""
+    of 2,000 evaluations is partly the luck of its seed, so this is expected to be lower.
+    Says whether each run's config.toml is the best wolf's config, as the search stores it."""
     if runs is None:
         return ""
     fitness = np.array([r.mean() for r in runs.returns])
     seeds = ", ".join(f"s{s}: {f:.3f}" for s, f in zip(runs.seeds, fitness))
-    return (f"; trained again as `ddpg-gwo` with {len(runs.seeds)} other seeds, the same fitness "
-            f"(mean return over the whole training) is {seeds} (IQM {_ci_text(fitness, 3)})")
+    check = _config_check(runs, log)
+    return (f"; trained again as `ddpg-gwo` with {len(runs.seeds)} other seeds ({check}), the "
+            f"same fitness (mean return over the whole training) is {seeds} (IQM {_ci_text(fitness, 3)})")
+
+
+def _config_check(runs, log) -> str:
+    """Whether each run's config.toml is the best wolf's config as the search stores it
+    (SearchLog.best_wolf_config), naming the seeds and keys that differ."""
+    try:
+        expected = log.best_wolf_config()
+        if expected is None:
+            return "their config not checked: the search has no best wolf with a best.toml"
+        differ = {s: config_differences(d, expected) for s, d in zip(runs.seeds, runs.dirs)}
+    except ResultsError as exc:
+        return f"their config not checked: {exc}"
+    differ = {s: keys for s, keys in differ.items() if keys}
+    if not differ:
+        return "each run's config.toml is the best wolf's config"
+    return "NOT the best wolf's config: " + ", ".join(f"s{s} differs in {', '.join(keys)}"
+                                                      for s, keys in differ.items())
 
 
 def searched_preset_notes(results, runs) -> list[str]:

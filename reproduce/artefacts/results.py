@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from envs.make import PAPER_ENVS
+from reproduce.config import ConfigError, validate
 from reproduce.search.searchdir import session_seconds
 
 ENVS = PAPER_ENVS  # the paper's envs, defined once in envs/make.py
@@ -235,6 +236,33 @@ class SearchLog:
                 return tomllib.load(fh)
         except tomllib.TOMLDecodeError as exc:
             raise ResultsError(f"malformed {path}: {exc}") from None
+
+    def best_wolf_config(self) -> dict | None:
+        """The best wolf's config at its own decoded episode count and episode length: what
+        its searched preset (config.SEARCHED_PRESETS) trains. For an uncapped search that is
+        best.toml, exactly as the wolf trained; a capped search trained it shorter. None
+        before any wolf has finished or without a best.toml."""
+        k, cfg = self.best_index(), self.best_config()
+        if k is None or cfg is None:
+            return None
+        row = self.rows[k]
+        try:
+            return {**cfg, "episodes": int(row["episodes"]), "time_steps": int(row["time_steps"])}
+        except (KeyError, ValueError, TypeError) as exc:
+            raise ResultsError(f"malformed {self.path / 'wolves.csv'}: {exc}") from None
+
+
+def config_differences(run_dir, expected: dict) -> list[str]:
+    """The keys where run_dir/config.toml, the config the run trained, differs from
+    `expected`, both checked and filled with defaults by config.validate; [] if equal."""
+    path = Path(run_dir) / "config.toml"
+    try:
+        with open(path, "rb") as fh:
+            trained = validate(tomllib.load(fh), str(path))
+        wanted = validate(dict(expected))
+    except (OSError, tomllib.TOMLDecodeError, ConfigError) as exc:
+        raise ResultsError(f"cannot read the config of {run_dir}: {exc}") from None
+    return [k for k in wanted if trained.get(k) != wanted[k]]
 
 
 def load_search(root, env_id: str, name: str) -> SearchLog | None:
