@@ -2,6 +2,7 @@
 
 import csv
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -413,5 +414,12 @@ def test_verdicts_give_both_training_budgets_and_our_search_meets_the_papers_val
     # one search seed behind the config, from the search that found it (none stored here: "?")
     assert ("DDPG-GWO (our paper-scale search) (`ddpg-gwo`) is the best wolf of one `gwo-paper` search "
             "per env (search seed ?). Its 5 seeds train that one config again") in text
+    assert ("Finding it took the search an unstored number of env steps on MountainCarContinuous, "
+            "which the verdicts' training env steps per seed leave out.") in text
     write_search(root / "search" / car / "gwo-paper", [[1, 5, 2], [3, 9, 4]])
     assert "`gwo-paper` search per env (search seed 0)." in compare(root)
+    assert "took the search unrecorded env steps in 6 evaluations on MountainCarContinuous" in compare(root)
+    shutil.rmtree(root / "search" / car / "gwo-paper")
+    write_search(root / "search" / car / "gwo-paper", [[1, 5, 2], [3, 9, 4]],
+                 steps_by_iteration=[[100, 2000, 300], [40, 5, 60000]])
+    assert "took the search 62,445 env steps in 6 evaluations on MountainCarContinuous" in compare(root)

@@ -121,9 +121,21 @@ def _config_check(runs, log) -> str:
                                                       for s, keys in differ.items())
 
 
-def searched_preset_notes(results, runs) -> list[str]:
+def _search_cost_text(pub, env_id: str, log) -> str:
+    """What one env's search spent to find its best wolf: "128,055 env steps in 200
+    evaluations on 2DRobot"."""
+    where = pub[env_id]["name"]
+    if log is None:
+        return f"an unstored number of env steps on {where}"
+    steps = log.env_steps
+    spent = "unrecorded env steps" if steps is None else f"{steps:,} env steps"
+    return f"{spent} in {len(log.fitness)} evaluations on {where}"
+
+
+def searched_preset_notes(results, runs, pub) -> list[str]:
     """One caveat per searched preset that has runs: its seeds are training seeds of the one
-    config that one search (one search seed) found, not repeats of the search."""
+    config that one search (one search seed) found, not repeats of the search; and finding
+    that config cost the search env steps that the verdicts' per-seed budgets leave out."""
     notes = []
     for preset, name in SEARCHED_PRESETS.items():
         envs = [e for e in ENVS if (e, preset) in runs]
@@ -132,10 +144,13 @@ def searched_preset_notes(results, runs) -> list[str]:
         logs = [load_search(results, e, name) for e in envs]
         seeds = sorted({str(log.settings.get("seed", "?")) if log else "?" for log in logs})
         n = sorted({len(runs[(e, preset)].seeds) for e in envs})
+        costs = " and ".join(_search_cost_text(pub, e, log) for e, log in zip(envs, logs))
         notes.append(f"{ALGORITHMS[preset][0]} (`{preset}`) is the best wolf of one `{name}` search "
                      f"per env (search seed {', '.join(seeds)}). Its {' or '.join(map(str, n))} seeds "
                      "train that one config again, so its verdicts rest on one search seed: they "
-                     "say how good the config it found is, not how often the search finds one.")
+                     "say how good the config it found is, not how often the search finds one. "
+                     f"Finding it took the search {costs}, which the verdicts' training env "
+                     "steps per seed leave out.")
     return notes
 
 
@@ -230,7 +245,7 @@ def compare(results, out_path=None) -> str:
            "first algorithm scores higher than a seed of the second (ties count half), with "
            "its 95% bootstrap CI; the answer is yes when that CI lies above 0.5, no when it "
            "lies below, and unclear otherwise.\n\n")
-    md += "".join(f"{text}\n\n" for text in searched_preset_notes(results, runs))
+    md += "".join(f"{text}\n\n" for text in searched_preset_notes(results, runs, pub))
     lines = []
     for env_id in ENVS:
         for challenger, baseline in VERDICT_PAIRS:
