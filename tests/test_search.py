@@ -349,6 +349,52 @@ def test_resume_redoes_only_the_missing_wolves(reference, tmp_path, capsys):
     assert read_json(out / "search.json")["sessions"][-1]["evaluations_run"] == 0
 
 
+def test_a_wolves_csv_replaced_under_the_search_stops_it_and_a_resume_finishes_it(
+        reference, tmp_path, monkeypatch, capsys):
+    """A `git stash` (or checkout) writes a new wolves.csv under the running search: rows
+    appended to the old, open file would be lost unseen. The search stops at its next row
+    with one line naming the file, that row not written, and a resume trains the missing
+    wolves to the same result as the uninterrupted search."""
+    import reproduce.search.driver as driver
+
+    env_id = "MountainCarContinuous-v0"
+    out = tmp_path / "s"
+    shutil.copytree(reference[env_id], out)
+    lines = (out / "wolves.csv").read_text().splitlines(keepends=True)
+    (out / "wolves.csv").write_text("".join([lines[0]] + [ln for ln in lines[1:] if ln.startswith("0,")]))
+    opt = GWO(np.zeros(14), np.ones(14), wolves=4, iterations=2, seed=SEED)
+    opt.ask()
+    table = by_key(read_rows(reference[env_id]))
+    opt.tell([float(table[(0, w)]["fitness"]) for w in range(4)])
+    (out / "state.json").write_text(json.dumps(opt.state_dict()))
+    real_fmt, replaced = driver.fmt_value, []
+
+    def fmt_then_replace(value):  # once the first row of iteration 1 is written: what git stash does
+        if not replaced:
+            shutil.copy(out / "wolves.csv", tmp_path / "copy.csv")
+            os.replace(tmp_path / "copy.csv", out / "wolves.csv")
+            replaced.append(True)
+        return real_fmt(value)
+
+    monkeypatch.setattr(driver, "fmt_value", fmt_then_replace)
+    capsys.readouterr()
+    assert search(env_id, out, "--resume", "--workers", "1", engine=False) == 2
+    err = capsys.readouterr().err
+    assert err.splitlines()[-1] == (
+        f"error: {out / 'wolves.csv'} was replaced or removed while the search ran (git stash or "
+        "checkout?); stopped so that no evaluation is written where it is lost; resume with "
+        "--resume to train again the wolves that file lacks")
+    assert "Traceback" not in err
+    rows = read_rows(out)
+    assert len(rows) == 5 and rows[-1]["iteration"] == "1"  # iteration 0 and the first row of 1
+    assert read_json(out / "search.json")["status"] == "failed"
+
+    monkeypatch.setattr(driver, "fmt_value", real_fmt)
+    assert search(env_id, out, "--resume", "--workers", "1", engine=False) == 0
+    assert without_wall(read_rows(out)) == without_wall(read_rows(reference[env_id]))
+    assert read_json(out / "search.json")["sessions"][-1]["evaluations_run"] == 3
+
+
 # ------------------------------------------------------------------ faults
 
 

@@ -591,7 +591,9 @@ def _sigterm_interrupts():
 
 
 def _append(fh, columns, row, rows, names) -> None:
-    """Write one finished evaluation to wolves.csv (flushed, fsynced) and remember it."""
+    """Write one finished evaluation to wolves.csv (flushed, fsynced) and remember it;
+    first check that wolves.csv is still the file the search opened (_check_same_file)."""
+    _check_same_file(fh)
     fh.write(row_line(columns, row))
     fh.flush()
     os.fsync(fh.fileno())
@@ -599,6 +601,22 @@ def _append(fh, columns, row, rows, names) -> None:
     for name in names:  # hyperparameters kept as written, like rows read back on resume
         stored[name] = fmt_value(row[name])
     rows[(row["iteration"], row["wolf"])] = stored
+
+
+def _check_same_file(fh) -> None:
+    """Stop the search if its wolves.csv was replaced or removed while it ran. A `git stash`,
+    `git checkout` or an editor's save writes a new file at the path, and the rows appended to
+    the old, open one would be lost unseen: on 2026-12-15, 8 evaluations of the paper-scale
+    search went that way (docs/REPRODUCTION.md). The row in hand is not written; a resume
+    trains again the wolves that the file at the path lacks."""
+    try:
+        same = os.path.samestat(os.fstat(fh.fileno()), os.stat(fh.name))
+    except FileNotFoundError:
+        same = False
+    if not same:
+        raise ConfigError(f"{fh.name} was replaced or removed while the search ran (git stash or "
+                          "checkout?); stopped so that no evaluation is written where it is lost; "
+                          "resume with --resume to train again the wolves that file lacks")
 
 
 def _write_best(out, rows, opt, space, base, caps, env_id, settings) -> None:
