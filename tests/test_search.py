@@ -395,6 +395,21 @@ def test_a_wolves_csv_replaced_under_the_search_stops_it_and_a_resume_finishes_i
     assert read_json(out / "search.json")["sessions"][-1]["evaluations_run"] == 3
 
 
+def test_a_removed_wolves_csv_is_caught_as_a_replaced_one(tmp_path):
+    from reproduce.config import ConfigError
+    from reproduce.search.driver import _check_same_file
+
+    path = tmp_path / "wolves.csv"
+    with open(path, "a") as fh:
+        _check_same_file(fh)  # the file it opened: nothing to say
+        path.unlink()
+        with pytest.raises(ConfigError, match=r"wolves.csv was replaced or removed while the search ran"):
+            _check_same_file(fh)
+        path.write_text("iteration,wolf\n")  # a new file at the path is not the open one either
+        with pytest.raises(ConfigError, match="replaced or removed"):
+            _check_same_file(fh)
+
+
 # ------------------------------------------------------------------ faults
 
 
