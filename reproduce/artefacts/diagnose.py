@@ -22,8 +22,9 @@ from pathlib import Path
 import numpy as np
 
 ENV_ID = "RobotArm-v0"
-# unscaled (the paper's observation) and the scale_obs deviation, Table 1 and Table 4 values
-PRESETS = ("ddpg", "ddpg-gwo-paper", "ddpg-scaled", "ddpg-gwo-paper-scaled")
+# unscaled (the paper's observation) and the scale_obs deviation, Table 1 and Table 4 values,
+# and the paper-scale search's best wolf once its runs are stored (a preset without runs is skipped)
+PRESETS = ("ddpg", "ddpg-gwo-paper", "ddpg-scaled", "ddpg-gwo-paper-scaled", "ddpg-gwo")
 SATURATED = 0.99  # |a| above this: the actor's tanh is saturated
 COLUMNS = ("preset", "seed", "episodes", "steps", "eval_return_mean", "eval_return_per_step",
            "success_rate", "within_tolerance_frac", "joint_at_limit_frac", "t1_at_limit_frac",
