@@ -293,6 +293,33 @@ def test_status_of_the_unfinished_paper_search_gives_an_eta(capsys):
     assert len(resumed) == len(log.sessions) - 1
 
 
+@pytest.mark.parametrize("counts, note", [
+    ((120, 80), None),
+    ((120, 83), "note: the sessions ran 203 evaluations for the 200 trained rows of wolves.csv: "
+                "3 were trained again after they were lost from it"),
+    ((120, 75), "note: the sessions ran 195 evaluations, but wolves.csv has 200 trained rows: "
+                "5 were not recorded by any session"),
+])
+def test_status_notes_sessions_that_do_not_add_up_to_the_rows(tmp_path, capsys, counts, note):
+    """A stopped search whose sessions ran more evaluations than wolves.csv holds (rows lost
+    and trained again, as in the MountainCar paper search's session 6) says so, with the count."""
+    import shutil
+
+    from reproduce.cli import main
+    from reproduce.config import RESULTS_DIR
+
+    search = tmp_path / "s"
+    shutil.copytree(RESULTS_DIR / "search" / "RobotArm-v0" / "gwo-small", search)
+    manifest = json.loads((search / "search.json").read_text())
+    first = manifest["sessions"][0]
+    manifest["sessions"] = [{**first, "evaluations_run": counts[0], "status": "interrupted"},
+                            {**first, "evaluations_run": counts[1], "status": "completed"}]
+    (search / "search.json").write_text(json.dumps(manifest))
+    assert main(["status", str(search)]) == 0
+    notes = [line.strip() for line in capsys.readouterr().out.splitlines() if "note:" in line]
+    assert notes == ([note] if note else [])
+
+
 @pytest.mark.parametrize("setup, message", [
     (lambda d: None, "not a search directory: .* has no search.json"),
     (lambda d: (d / "search.json").write_text("{"), "malformed .*search.json"),

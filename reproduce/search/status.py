@@ -4,8 +4,8 @@ from its files alone, while it runs or after it stopped. It trains and writes no
 It prints the search's settings, evaluations done (and failed) out of the total, iterations
 done, env steps, the best wolf so far (the driver's rule: highest finite fitness, the first
 in (iteration, wolf) order), its sessions (each start and resume, with its wall time and
-evaluations; a running one's are those recorded at its last completed iteration), and the
-ETA of the rest: the cost model of reproduce/search/cost.py fitted to the finished wolves,
+evaluations; a running one's are those recorded at its last completed iteration), a note
+if the stopped sessions' evaluations do not add up to wolves.csv's rows, and the ETA of the rest: the cost model of reproduce/search/cost.py fitted to the finished wolves,
 the current iteration's unfinished wolves (from state.json) scheduled costliest first,
 then the iterations not yet asked at the measured cost of the last completed ones, as the
 running search computes it.
@@ -45,6 +45,24 @@ def read_search(search_dir):
     return manifest, settings, space, base, rows, opt
 
 
+def _unrecorded_work(sessions: list, rows: dict) -> list[str]:
+    """A line when the sessions' evaluations do not add up to wolves.csv's trained rows (a
+    wolf whose config is invalid gets a row without a training, and is not counted). Only
+    once no session is running: a running one's count is as of its last completed iteration.
+    More evaluations than rows means some were trained again after wolves.csv lost them."""
+    if not sessions or any(s.get("status") == "running" for s in sessions):
+        return []
+    trained = sum(1 for r in rows.values() if not r["status"].startswith("failed: ConfigError"))
+    ran = sum(int(s.get("evaluations_run", 0)) for s in sessions)
+    if ran > trained:
+        return [f"  note: the sessions ran {ran} evaluations for the {trained} trained rows of "
+                f"wolves.csv: {ran - trained} were trained again after they were lost from it"]
+    if ran < trained:
+        return [f"  note: the sessions ran {ran} evaluations, but wolves.csv has {trained} trained "
+                f"rows: {trained - ran} were not recorded by any session"]
+    return []
+
+
 def search_status(search_dir, workers: int | None = None) -> list[str]:
     """The status lines of the search in `search_dir`; ConfigError if it is not one."""
     from reproduce.search.cost import SearchEta, fmt_duration
@@ -82,6 +100,7 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
                      f"{fmt_duration(session_seconds(session))}, {session.get('evaluations_run', '?')} "
                      f"evaluation(s), {session.get('status', '?')}"
                      + (" (as of its last completed iteration)" if session.get("status") == "running" else ""))
+    lines.extend(_unrecorded_work(sessions, rows))
     if opt.done:
         return lines
     dims = env_dims(settings["env_id"], space, base, caps)
