@@ -273,22 +273,28 @@ def test_status_reads_a_stored_search_from_its_files(capsys):
     assert "ETA" not in out  # nothing left
 
 
-def test_status_of_the_unfinished_paper_search_gives_an_eta(capsys):
+@pytest.mark.parametrize("env_id", ["MountainCarContinuous-v0", "RobotArm-v0"])
+def test_status_of_an_unfinished_paper_search_gives_an_eta(capsys, env_id):
     from reproduce.cli import main
     from reproduce.config import RESULTS_DIR
+    from reproduce.search.cost import fmt_duration
+    from reproduce.search.searchdir import session_seconds
 
-    search = RESULTS_DIR / "search" / "MountainCarContinuous-v0" / "gwo-paper"
-    log = load_search(RESULTS_DIR, "MountainCarContinuous-v0", "gwo-paper")
+    search = RESULTS_DIR / "search" / env_id / "gwo-paper"
+    log = load_search(RESULTS_DIR, env_id, "gwo-paper")
     if log is None or log.completed:
-        pytest.skip("no unfinished paper-scale search stored")
+        pytest.skip(f"no unfinished paper-scale search of {env_id} stored")
     assert main(["status", str(search), "--workers", "2"]) == 0
     out = capsys.readouterr().out
     assert f"evaluations: {len(log.rows)} of 2000" in out
     assert "ETA: about " in out and f"for the {2000 - len(log.rows)} evaluations left with 2 worker(s)" in out
-    assert "the iterations not yet asked at the measured cost of the last 10 completed iteration(s)" in out
-    # every session, from search.json: the first one was stopped before its first evaluation
+    if log.manifest.get("iterations"):  # an iteration completed: the rest is priced from it
+        assert "the iterations not yet asked at the measured cost of the last" in out
+    # every session, from search.json, in order: the first start, then each resume
     assert f"  sessions: {len(log.sessions)}, " in out
-    assert "    1. started 2026-12-14 04:05:01 UTC, 0:02:21, 0 evaluation(s), interrupted" in out
+    first = log.sessions[0]
+    assert (f"    1. started {first['start_time'][:19].replace('T', ' ')} UTC, "
+            f"{fmt_duration(session_seconds(first))}, {first['evaluations_run']} evaluation(s)") in out
     resumed = [line for line in out.splitlines() if line.startswith("    ") and " resumed " in line]
     assert len(resumed) == len(log.sessions) - 1
 
