@@ -5,7 +5,8 @@ It prints the search's settings, evaluations done (and failed) out of the total,
 done, env steps, the best wolf so far (the driver's rule: highest finite fitness, the first
 in (iteration, wolf) order), its sessions (each start and resume, with its wall time and
 evaluations; a running one's are those recorded at its last completed iteration), a note
-if the stopped sessions' evaluations do not add up to wolves.csv's rows, and the ETA of the rest: the cost model of reproduce/search/cost.py fitted to the finished wolves,
+if the stopped sessions' evaluations do not add up to wolves.csv's rows, and the ETA of
+the rest: the cost model of reproduce/search/cost.py fitted to the finished wolves,
 the current iteration's unfinished wolves (from state.json) scheduled costliest first,
 then the iterations not yet asked at the measured cost of the last completed ones, as the
 running search computes it.
