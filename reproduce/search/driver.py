@@ -52,6 +52,7 @@ from reproduce.search.backends import make_backend, ray_working_dir_excludes
 from reproduce.search.cost import SearchEta, fmt_duration, lpt_order
 from reproduce.search.searchdir import (
     BEST_TOML,
+    INVALID_CONFIG_STATUS,
     SEARCH_JSON,
     STATE_JSON,
     WOLVES_CSV,
@@ -413,7 +414,7 @@ class _Iteration:
                 cfg = wolf_config(hp, base, *caps)
             except ConfigError as exc:
                 row.update({"episodes_used": 0, "time_steps_used": 0, "env_steps": 0,
-                            "fitness": WORST_FITNESS, "status": f"failed: ConfigError: {exc}",
+                            "fitness": WORST_FITNESS, "status": f"{INVALID_CONFIG_STATUS}: {exc}",
                             "wall_s": 0.0})
                 self.fitness[w] = WORST_FITNESS
                 self.invalid.append(row)

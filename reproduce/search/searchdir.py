@@ -27,6 +27,8 @@ WOLVES_CSV, STATE_JSON, BEST_TOML, SEARCH_JSON = ("wolves.csv", "state.json", "b
                                                   "search.json")
 #: What an evaluation used and scored, after its hyperparameters, in wolves.csv.
 USED_COLUMNS = ("episodes_used", "time_steps_used", "env_steps", "fitness", "status", "wall_s")
+# The status of a row whose wolf was never trained (its config is invalid), followed by the error.
+INVALID_CONFIG_STATUS = "failed: ConfigError"
 
 
 def wolf_columns(space) -> list[str]:
