@@ -252,6 +252,12 @@ def test_the_stored_paper_search_is_the_papers_budget():
         assert len(log.fitness) <= 2000 and all(r["status"] == "ok" or r["status"].startswith("failed")
                                                 for r in log.rows)
         assert all(0 <= int(r["wolf"]) < 20 for r in log.rows)
+        pairs = [(int(r["iteration"]), int(r["wolf"])) for r in log.rows]
+        assert len(set(pairs)) == len(pairs)  # each evaluation once
+        if log.completed:  # every one of the 2,000 evaluations recorded, none failed
+            assert sorted(pairs) == [(i, w) for i in range(100) for w in range(20)]
+            assert all(r["status"] == "ok" for r in log.rows)
+            assert log.manifest["best"]["iteration"] is not None
 
 
 def test_status_reads_a_stored_search_from_its_files(capsys):
