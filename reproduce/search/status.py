@@ -18,7 +18,7 @@ import json
 from pathlib import Path
 
 from reproduce.config import ConfigError
-from reproduce.search.searchdir import session_seconds
+from reproduce.search.searchdir import INVALID_CONFIG_STATUS, session_seconds
 
 
 def read_search(search_dir):
@@ -53,8 +53,6 @@ def _unrecorded_work(sessions: list, rows: dict) -> list[str]:
     More evaluations than rows means some were trained again after wolves.csv lost them."""
     if not sessions or any(s.get("status") == "running" for s in sessions):
         return []
-    from reproduce.search.searchdir import INVALID_CONFIG_STATUS
-
     trained = sum(1 for r in rows.values() if not r["status"].startswith(INVALID_CONFIG_STATUS))
     ran = sum(int(s.get("evaluations_run", 0)) for s in sessions)
     if ran > trained:
