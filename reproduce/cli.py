@@ -109,6 +109,9 @@ def build_parser() -> Parser:
     ver.add_argument("--episodes", type=int, default=3, metavar="N", help="episodes (default 3)")
     ver.add_argument("--wolf", metavar="ITERATION:WOLF",
                      help="for a search directory: the wolf to re-train, or `random` (the default)")
+    ver.add_argument("--exact", action="store_true",
+                     help="demand bit-identical numbers also on another CPU type than the one "
+                          "that made the result (there, by default, float32 rounding is allowed)")
 
     st = sub.add_parser("status", help="progress, best wolf and ETA of a stored search, read "
                                        "from its files (it may be running)")
@@ -228,11 +231,12 @@ def cmd_verify(args, argv) -> int:
     if (Path(args.run_dir) / "search.json").is_file():
         from reproduce.search.verify import verify_wolf
 
-        ok, message = verify_wolf(args.run_dir, args.wolf or "random", log=sys.stderr)
+        ok, message = verify_wolf(args.run_dir, args.wolf or "random", log=sys.stderr,
+                                  exact=args.exact)
     elif args.wolf is not None:
         raise ConfigError(f"--wolf needs a search directory; {args.run_dir} has no search.json")
     else:
-        ok, message = verify_run(args.run_dir, episodes=args.episodes)
+        ok, message = verify_run(args.run_dir, episodes=args.episodes, exact=args.exact)
     print(("verified: " if ok else "MISMATCH: ") + message, file=sys.stdout if ok else sys.stderr)
     return 0 if ok else 1
 

@@ -11,6 +11,7 @@ from pathlib import Path
 import pytest
 
 from reproduce.cli import main
+from reproduce.run.manifest import SIMD_PREFIXES
 from reproduce.run.rundir import EPISODE_COLUMNS as CSV_COLUMNS
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -55,6 +56,9 @@ def test_train_writes_csv_config_manifest_and_weights(robot_run):
     assert manifest["episodes_done"] == 3 and manifest["total_steps"] == 90
     assert "--set batch_size=16" in manifest["command"]
     assert {"python", "keras", "gymnasium", "numpy"} <= set(manifest["versions"])
+    cpu = manifest["machine"]["cpu"]  # the CPU type bit-exact re-execution depends on
+    assert set(cpu) == {"vendor", "model", "simd"} and cpu["model"]
+    assert cpu["simd"] == sorted(cpu["simd"]) and all(f.startswith(SIMD_PREFIXES) for f in cpu["simd"])
     assert manifest["mean_return"] == pytest.approx(sum(returns) / 3)
     config = (robot_run / "config.toml").read_text()
     assert "batch_size = 16" in config and "episodes = 3" in config and 'score_limit = "none"' in config

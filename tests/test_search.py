@@ -227,6 +227,10 @@ def test_tiny_search_writes_every_file_with_its_contents(reference, env_id):
     assert m["env_steps_done"] == sum(int(r["env_steps"]) for r in rows)
     assert m["sessions"][0]["backend"] == "local" and m["sessions"][0]["evaluations_run"] == 8
     assert m["sessions"][0]["max_tasks_per_worker"] == 25
+    # each session records the code and the CPU it ran on (exact re-training needs the same CPU type)
+    from reproduce.run.manifest import cpu, git_info
+
+    assert m["sessions"][0]["machine"]["cpu"] == cpu() and m["sessions"][0]["git"] == git_info()
 
 
 def test_best_toml_trains_to_its_fitness_with_reproduce_train(reference, tmp_path):

@@ -1,6 +1,8 @@
 """`reproduce verify` re-executes a run and catches a tampered CSV; artefact commands' errors."""
 
 import csv
+import json
+import math
 from pathlib import Path
 
 import pytest
@@ -47,13 +49,97 @@ def test_artefact_commands_report_missing_results(tmp_path, capsys):
     assert "has no run.json" in capsys.readouterr().err
 
 
+def _edit_csv(path: Path, edits: dict) -> None:
+    """Scale cells of episodes.csv: edits maps (episode, column) to a factor."""
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    for (k, column), factor in edits.items():
+        rows[k][column] = repr(float(rows[k][column]) * factor)
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def test_relative_difference_by_hand():
+    from reproduce.run.verify import relative_difference
+
+    assert relative_difference("0.25", "0.25") == 0.0
+    assert relative_difference("2.0", "-2.0") == 2.0  # |2 - (-2)| / 2
+    assert relative_difference("0.13535151784445582", "0.13535152968948072") == pytest.approx(8.75e-8, rel=1e-2)
+    assert relative_difference("500", "499") == math.inf  # integers (steps, flags) must be equal
+    assert relative_difference("nan", "nan") == 0.0 and relative_difference("nan", "1.0") == math.inf
+    assert relative_difference("1.0", "") == math.inf
+
+
+def test_verify_on_another_cpu_type_allows_float32_rounding_in_episode_0_only(short_run, tmp_path,
+                                                                               monkeypatch, capsys):
+    """The short run was made here, so here its rows must be identical. Episode 0 nudged by
+    1e-7 relative (float32 rounding) and episode 2 by 1% (rounding grown by training): a
+    mismatch on this CPU; on another CPU type a pass that says it is not identical; with
+    --exact a mismatch again. Episode 0 off by 1e-3 fails everywhere."""
+    import shutil
+
+    import reproduce.run.verify as verify
+
+    manifest = json.loads((short_run / "run.json").read_text())
+    assert manifest["machine"]["cpu"] == verify.cpu()
+    nudged = tmp_path / "nudged"
+    shutil.copytree(short_run, nudged)
+    _edit_csv(nudged / "episodes.csv", {(0, "actor_loss"): 1 + 1e-7, (2, "critic_loss"): 1.01})
+    assert main(["verify", str(nudged)]) == 1
+    err = capsys.readouterr().err
+    assert "episode 0, column actor_loss" in err and "on the CPU type that made it" in err
+
+    other = {"vendor": "OtherVendor", "model": "Other CPU", "simd": ["avx512f", "sse2"]}
+    monkeypatch.setattr(verify, "cpu", lambda: other)
+    assert main(["verify", str(short_run)]) == 0  # identical rows are identical anywhere
+    assert "3 episodes" in capsys.readouterr().out
+    assert main(["verify", str(nudged)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("verified: episode 0 of") and "within float32 rounding" in out
+    assert "not identical (largest relative difference 1.0e-07" in out
+    assert "episodes 1-2 differ by up to 9.9e-03 relative" in out  # 0.01 / 1.01
+    assert "this is Other CPU (OtherVendor; avx512f sse2)" in out
+    assert main(["verify", str(nudged), "--exact"]) == 1
+    capsys.readouterr()
+    far = tmp_path / "far"
+    shutil.copytree(short_run, far)
+    _edit_csv(far / "episodes.csv", {(0, "critic_loss"): 1 + 1e-3})
+    assert main(["verify", str(far)]) == 1
+    err = capsys.readouterr().err
+    assert "episode 0, column critic_loss differs by 0.001 relative, beyond float32 rounding" in err
+
+
+STORED_RUNS = Path(__file__).resolve().parent.parent / "results" / "runs"
+
+
 @pytest.mark.parametrize("run", ["RobotArm-v0/ddpg/seed0", "MountainCarContinuous-v0/ddpg-gwo-paper/seed2"])
 def test_verify_passes_on_stored_runs(run, capsys):
-    from pathlib import Path
+    """Stored runs re-execute identically on the CPU type that made them and within float32
+    rounding elsewhere (the runs stored before CPU records count as elsewhere)."""
+    from reproduce.run.manifest import cpu
 
-    run_dir = Path(__file__).resolve().parent.parent / "results" / "runs" / run
+    run_dir = STORED_RUNS / run
     assert main(["verify", str(run_dir), "--episodes", "2"]) == 0
-    assert "identical" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    recorded = json.loads((run_dir / "run.json").read_text())["machine"].get("cpu")
+    assert "identical (wall time aside)" in out or (
+        recorded != cpu() and "within float32 rounding" in out), out
+
+
+def test_verify_catches_a_tampered_stored_run_on_any_cpu(tmp_path, capsys):
+    """A stored run with episode 0's return one better than it was fails, whether or not
+    this is the CPU type that made it."""
+    import shutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(STORED_RUNS / "RobotArm-v0" / "ddpg" / "seed0", copy)
+    with open(copy / "episodes.csv", newline="") as fh:
+        first = next(csv.DictReader(fh))
+    _edit_csv(copy / "episodes.csv", {(0, "return"): (float(first["return"]) + 1) / float(first["return"])})
+    assert main(["verify", str(copy), "--episodes", "1"]) == 1
+    assert "episode 0, column return" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------ a stored search's wolf
@@ -75,25 +161,56 @@ def test_verify_retrains_a_stored_search_wolf(capsys):
         f"{float(row['wall_s']):.0f} s in the search) ...")
 
 
-def test_verify_fails_on_a_tampered_search_row(tmp_path, capsys):
+def _search_with_fitness(tmp_path, change):
+    """A copy of the stored small search with wolf 0:3's fitness changed by `change`."""
     import shutil
 
     copy = tmp_path / "search"
     shutil.copytree(STORED_SEARCH, copy)
     with open(copy / "wolves.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
-    fields = list(rows[0])
     for row in rows:
         if (row["iteration"], row["wolf"]) == ("0", "3"):
-            row["fitness"] = repr(float(row["fitness"]) + 0.5)
+            row["fitness"] = repr(change(float(row["fitness"])))
     with open(copy / "wolves.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=fields, lineterminator="\n")
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]), lineterminator="\n")
         writer.writeheader()
         writer.writerows(rows)
+    return copy
+
+
+def test_verify_fails_on_a_tampered_search_row(tmp_path, capsys):
+    copy = _search_with_fitness(tmp_path, lambda fitness: fitness + 0.5)
     assert main(["verify", str(copy), "--wolf", "0:3"]) == 1
     err = capsys.readouterr().err.splitlines()
     assert err[0].startswith("re-training iteration 0, wolf 3")
     assert err[-1].startswith("MISMATCH: iteration 0, wolf 3") and "fitness stored" in err[-1]
+
+
+def test_search_cpus_are_known_only_when_every_session_recorded_one():
+    from reproduce.search.verify import search_cpus
+
+    a, b = {"model": "A"}, {"model": "B"}
+    assert search_cpus({"sessions": [{"machine": {"cpu": a}}, {"machine": {"cpu": b}}]}) == [a, b]
+    assert search_cpus({"sessions": [{"machine": {"cpu": a}}, {"machine": {}}]}) == []
+    assert search_cpus({"sessions": []}) == [] and search_cpus({}) == []
+
+
+def test_verify_wolf_allows_float32_rounding_only_off_the_search_cpu(tmp_path, monkeypatch, capsys):
+    """A fitness nudged by 1e-7 relative passes on a CPU type the search did not record
+    (the stored small search predates CPU records), saying it is not identical; it fails
+    with --exact, and where the search's sessions all recorded this CPU."""
+    import reproduce.search.verify as verify
+
+    copy = _search_with_fitness(tmp_path, lambda fitness: fitness * (1 + 1e-7))
+    assert main(["verify", str(copy), "--wolf", "0:3"]) == 0
+    out = capsys.readouterr().out
+    assert "within float32 rounding, not identical (1.0e-07 relative" in out and "an unrecorded CPU" in out
+    assert main(["verify", str(copy), "--wolf", "0:3", "--exact"]) == 1
+    capsys.readouterr()
+    monkeypatch.setattr(verify, "search_cpus", lambda manifest: [verify.cpu()])
+    assert main(["verify", str(copy), "--wolf", "0:3"]) == 1
+    assert "on the CPU type that made it" in capsys.readouterr().err.splitlines()[-1]
 
 
 @pytest.mark.parametrize("args, message", [
@@ -122,4 +239,8 @@ def test_graph_engine_wolves_keep_their_fitness(env_id, capsys):
     3 episodes x 120 steps each), re-train to exactly the same fitness now."""
     for wolf in range(3):
         assert main(["verify", str(ENGINE_REFERENCE / env_id), "--wolf", f"0:{wolf}"]) == 0
-        assert "identical to wolves.csv" in capsys.readouterr().out
+        out = capsys.readouterr().out
+        # the reference did not record its CPU: identical on the CPU type that made it,
+        # within float32 rounding (and the same env steps) on another
+        assert "identical to wolves.csv" in out or ("within float32 rounding" in out
+                                                    and "an unrecorded CPU" in out), out

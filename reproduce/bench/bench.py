@@ -318,13 +318,9 @@ def graph_breakdown(graph: GraphPath, seconds: float, bare: bool) -> dict:
 
 # -------------------------------------------------------------------- machine, threads
 def cpu_model() -> str:
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor() or platform.machine()
+    from reproduce.run.manifest import cpu
+
+    return cpu()["model"]
 
 
 def os_threads() -> int | None:

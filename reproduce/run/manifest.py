@@ -44,12 +44,45 @@ def versions() -> dict:
     return found
 
 
+# x86 /proc/cpuinfo flags (and aarch64 "Features") of the vector instruction sets that
+# Eigen, oneDNN and XLA choose float32 kernels by
+SIMD_PREFIXES = ("sse", "ssse3", "avx", "fma", "f16c", "amx", "asimd", "sve", "neon")
+
+
+def cpu() -> dict:
+    """This CPU: vendor, model name and the vector instruction sets it offers. Kernels for
+    different instruction sets (AVX2 against AVX-512, say) add float32 numbers in another
+    order, so a training re-executes bit for bit only on a CPU with the same record."""
+    fields = {}
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            key, sep, value = line.partition(":")
+            if sep and key.strip() not in fields:
+                fields[key.strip()] = value.strip()
+    except OSError:
+        pass
+    flags = (fields.get("flags") or fields.get("Features") or "").split()
+    return {
+        "vendor": fields.get("vendor_id") or fields.get("CPU implementer") or platform.machine(),
+        "model": fields.get("model name") or platform.processor() or platform.machine(),
+        "simd": sorted({f for f in flags if f.startswith(SIMD_PREFIXES)}),
+    }
+
+
+def describe_cpu(record: dict | None) -> str:
+    """One line for a CPU record: 'AMD EPYC (AuthenticAMD; avx avx2 fma ...)'."""
+    if not record:
+        return "an unrecorded CPU"
+    return f"{record.get('model')} ({record.get('vendor')}; {' '.join(record.get('simd', []))})"
+
+
 def machine() -> dict:
     return {
         "hostname": socket.gethostname(),
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
         "cpu_count": os.cpu_count(),
+        "cpu": cpu(),
     }
 
 

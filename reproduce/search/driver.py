@@ -47,7 +47,8 @@ from agents.engines import ENGINES, resolve_engine
 from optimizer.gwo import GWO, RandomSearch
 from reproduce import argtypes
 from reproduce.config import SCHEMA, ConfigError, to_toml
-from reproduce.run.manifest import REPO_ROOT, base_manifest, command_line, now, write_json_atomic, write_text_atomic
+from reproduce.run.manifest import (REPO_ROOT, base_manifest, command_line, git_info, machine, now,
+                                     write_json_atomic, write_text_atomic)
 from reproduce.search.backends import make_backend, ray_working_dir_excludes
 from reproduce.search.cost import SearchEta, fmt_duration, lpt_order
 from reproduce.search.searchdir import (
@@ -464,8 +465,9 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
     manifest, opt, rows, cut = _open(out, stored, settings, space, base, base_source, plan, argv)
     _check_unfinished_iteration(out, opt, space, rows)
     manifest.setdefault("iterations", [])
-    session = {"start_time": now(), "command": command_line(list(argv)), **backend.describe(),
-               "evaluations_run": 0, "status": "running"}
+    session = {"start_time": now(), "command": command_line(list(argv)), "git": git_info(),
+               "machine": machine(), **backend.describe(), "evaluations_run": 0,
+               "status": "running"}
     total = settings["wolves"] * settings["iterations"]
     concurrency = min(backend.concurrency, settings["wolves"])
     eta = SearchEta(space, base, caps, *dims, settings["engine"], concurrency, settings["wolves"],

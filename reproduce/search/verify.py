@@ -1,6 +1,9 @@
 """`reproduce verify SEARCH_DIR --wolf ITERATION:WOLF|random`: re-check a stored search by
 re-training one of its wolves, with the seed, config and engine that search recorded, and
-comparing its fitness (and env steps) with its row of wolves.csv, exactly."""
+comparing its fitness (and env steps) with its row of wolves.csv: exactly where every
+session of the search recorded this CPU type, else within float32 rounding (FLOAT32_RTOL),
+which a short wolf meets on another CPU and a long one does not (the rounding differences
+grow through training)."""
 
 from __future__ import annotations
 
@@ -10,6 +13,8 @@ import random
 from pathlib import Path
 
 from reproduce.config import ConfigError
+from reproduce.run.manifest import cpu
+from reproduce.run.verify import FLOAT32_RTOL, cpu_context, relative_difference
 
 
 def _pick(rows: dict, which: str, path: Path) -> tuple[int, int]:
@@ -27,9 +32,19 @@ def _pick(rows: dict, which: str, path: Path) -> tuple[int, int]:
     return it, w
 
 
-def verify_wolf(search_dir, which: str = "random", log=None) -> tuple[bool, str]:
-    """(True, summary) if the re-trained wolf's fitness and env steps equal its stored row,
-    else (False, the difference). `log` (a file, e.g. sys.stderr) gets one line naming the
+def search_cpus(manifest: dict) -> list:
+    """The CPU records of a search's sessions; [] if any session did not record one (the
+    sessions before CPU records, or a search that never ran)."""
+    sessions = manifest.get("sessions") or []
+    cpus = [(s.get("machine") or {}).get("cpu") for s in sessions]
+    return cpus if sessions and all(cpus) else []
+
+
+def verify_wolf(search_dir, which: str = "random", log=None,
+                exact: bool = False) -> tuple[bool, str]:
+    """(True, summary) if the re-trained wolf's fitness and env steps equal its stored row
+    (or, where the search's sessions did not all run on this CPU type and without `exact`,
+    its fitness is within FLOAT32_RTOL), else (False, the difference). `log` (a file, e.g. sys.stderr) gets one line naming the
     wolf and its size before the re-training starts: a paper-scale wolf takes minutes."""
     from optimizer.space import SearchSpace
     from reproduce.search.cost import parse_value
@@ -61,9 +76,24 @@ def verify_wolf(search_dir, which: str = "random", log=None) -> tuple[bool, str]
     res = evaluate_wolf({"env_id": settings["env_id"], "engine": engine, "config": cfg,
                          "seed": row["seed"]})
     stored, fresh = row["fitness"], float(res["fitness"])
-    if not (stored == fresh or (math.isnan(stored) and math.isnan(fresh))):
-        return False, f"{where}: fitness stored {stored!r}, re-trained {fresh!r} ({res['status']})"
+    same_cpu, cpus = cpu_context(search_cpus(manifest), cpu())
+    grown = ("" if same_cpu or exact else "; on another CPU type float32 rounding differences "
+             "grow through a long training")
     if res["env_steps"] != row["env_steps"]:
-        return False, f"{where}: env steps stored {row['env_steps']}, re-trained {res['env_steps']}"
+        return False, (f"{where}: env steps stored {row['env_steps']}, re-trained "
+                       f"{res['env_steps']}{grown} ({cpus})")
+    if stored == fresh or (math.isnan(stored) and math.isnan(fresh)):
+        return True, (f"{where} re-trained with seed {row['seed']} on the {engine} engine: "
+                      f"fitness {fresh!r} and {res['env_steps']:,} env steps, identical to "
+                      f"wolves.csv")
+    diff = f"{where}: fitness stored {stored!r}, re-trained {fresh!r} ({res['status']})"
+    rel = relative_difference(repr(stored), repr(fresh))
+    if same_cpu or exact or rel > FLOAT32_RTOL:
+        beyond = "" if same_cpu or exact else (
+            f", {rel:.2g} relative, beyond float32 rounding ({FLOAT32_RTOL:g})")
+        return False, f"{diff}{beyond}{grown} ({cpus})"
     return True, (f"{where} re-trained with seed {row['seed']} on the {engine} engine: fitness "
-                  f"{fresh!r} and {res['env_steps']:,} env steps, identical to wolves.csv")
+                  f"{fresh!r} against {stored!r} stored, within float32 rounding, not identical "
+                  f"({rel:.1e} relative, tolerance {FLOAT32_RTOL:g}), and {res['env_steps']:,} "
+                  f"env steps, identical: {cpus}; only that CPU type re-trains it identically "
+                  f"(--exact demands it)")
