@@ -151,7 +151,9 @@ def test_verify_retrains_a_stored_search_wolf(capsys):
     of <= 200 steps) re-trains to exactly its recorded fitness."""
     assert main(["verify", str(STORED_SEARCH), "--wolf", "0:3"]) == 0
     captured = capsys.readouterr()
-    assert captured.out.startswith("verified: iteration 0, wolf 3") and "identical to wolves.csv" in captured.out
+    assert captured.out.startswith("verified: iteration 0, wolf 3")
+    # identical on the CPU type that made it (unrecorded), else within float32 rounding
+    assert "identical to wolves.csv" in captured.out or "within float32 rounding" in captured.out
     with open(STORED_SEARCH / "wolves.csv", newline="") as fh:
         row = next(r for r in csv.DictReader(fh) if (r["iteration"], r["wolf"]) == ("0", "3"))
     # before the re-training, one line says which wolf and how big it is
