@@ -47,8 +47,16 @@ from agents.engines import ENGINES, resolve_engine
 from optimizer.gwo import GWO, RandomSearch
 from reproduce import argtypes
 from reproduce.config import SCHEMA, ConfigError, to_toml
-from reproduce.run.manifest import (REPO_ROOT, base_manifest, command_line, git_info, machine, now,
-                                     write_json_atomic, write_text_atomic)
+from reproduce.run.manifest import (
+    REPO_ROOT,
+    base_manifest,
+    command_line,
+    git_info,
+    machine,
+    now,
+    write_json_atomic,
+    write_text_atomic,
+)
 from reproduce.search.backends import make_backend, ray_working_dir_excludes
 from reproduce.search.cost import SearchEta, fmt_duration, lpt_order
 from reproduce.search.searchdir import (

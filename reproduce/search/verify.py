@@ -44,8 +44,9 @@ def verify_wolf(search_dir, which: str = "random", log=None,
                 exact: bool = False) -> tuple[bool, str]:
     """(True, summary) if the re-trained wolf's fitness and env steps equal its stored row
     (or, where the search's sessions did not all run on this CPU type and without `exact`,
-    its fitness is within FLOAT32_RTOL), else (False, the difference). `log` (a file, e.g. sys.stderr) gets one line naming the
-    wolf and its size before the re-training starts: a paper-scale wolf takes minutes."""
+    its fitness is within FLOAT32_RTOL), else (False, the difference). `log` (a file, e.g.
+    sys.stderr) gets one line naming the wolf and its size before the re-training starts: a
+    paper-scale wolf takes minutes."""
     from optimizer.space import SearchSpace
     from reproduce.search.cost import parse_value
     from reproduce.search.searchdir import SEARCH_JSON, WOLVES_CSV, read_rows, wolf_columns
