@@ -305,6 +305,31 @@ def test_status_of_an_unfinished_paper_search_gives_an_eta(capsys, env_id):
     assert len(resumed) == len(log.sessions) - 1
 
 
+def test_status_names_the_cpu_each_session_recorded(tmp_path, capsys):
+    """Exact re-training of a wolf needs the CPU type of the session that trained it, so
+    `reproduce status` shows it where the session recorded one."""
+    import shutil
+
+    from reproduce.cli import main
+    from reproduce.config import RESULTS_DIR
+
+    search = tmp_path / "s"
+    shutil.copytree(RESULTS_DIR / "search" / "RobotArm-v0" / "gwo-small", search)
+    manifest = json.loads((search / "search.json").read_text())
+    first = {**manifest["sessions"][0], "status": "interrupted"}
+    first.pop("machine", None)
+    amd = {"vendor": "AuthenticAMD", "model": "AMD EPYC", "simd": ["avx", "avx2", "fma", "sse2"]}
+    xeon = {"vendor": "GenuineIntel", "model": "Intel Xeon", "simd": ["avx", "avx2", "avx512f", "sse2"]}
+    manifest["sessions"] = [first, {**first, "machine": {"cpu": amd}},
+                            {**first, "machine": {"cpu": xeon}, "status": "completed"}]
+    (search / "search.json").write_text(json.dumps(manifest))
+    assert main(["status", str(search)]) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if line.startswith("    ")]
+    assert lines[0].endswith("interrupted")  # recorded before the CPU record: nothing claimed
+    assert lines[1].endswith("interrupted, on AMD EPYC (avx2)")
+    assert lines[2].endswith("completed, on Intel Xeon (avx512)")
+
+
 @pytest.mark.parametrize("counts, note", [
     ((120, 80), None),
     ((120, 83), "note: the sessions ran 203 evaluations for the 200 trained rows of wolves.csv: "

@@ -76,6 +76,16 @@ def describe_cpu(record: dict | None) -> str:
     return f"{record.get('model')} ({record.get('vendor')}; {' '.join(record.get('simd', []))})"
 
 
+def widest_simd(record: dict) -> str:
+    """The widest vector instruction set of a CPU record, for one-line displays: avx512 over
+    avx2 over avx; else the last SIMD flag (or '' for none)."""
+    simd = record.get("simd") or []
+    for family in ("avx512", "avx2", "avx"):
+        if any(f.startswith(family) for f in simd):
+            return family
+    return simd[-1] if simd else ""
+
+
 def machine() -> dict:
     return {
         "hostname": socket.gethostname(),

@@ -3,13 +3,13 @@ from its files alone, while it runs or after it stopped. It trains and writes no
 
 It prints the search's settings, evaluations done (and failed) out of the total, iterations
 done, env steps, the best wolf so far (the driver's rule: highest finite fitness, the first
-in (iteration, wolf) order), its sessions (each start and resume, with its wall time and
-evaluations; a running one's are those recorded at its last completed iteration), a note
-if the stopped sessions' evaluations do not add up to wolves.csv's rows, and the ETA of
-the rest: the cost model of reproduce/search/cost.py fitted to the finished wolves,
-the current iteration's unfinished wolves (from state.json) scheduled costliest first,
-then the iterations not yet asked at the measured cost of the last completed ones, as the
-running search computes it.
+in (iteration, wolf) order), its sessions (each start and resume, with its wall time,
+evaluations and, where it recorded one, its CPU; a running one's are those recorded at its
+last completed iteration), a note if the stopped sessions' evaluations do not add up to
+wolves.csv's rows, and the ETA of the rest: the cost model of reproduce/search/cost.py
+fitted to the finished wolves, the current iteration's unfinished wolves (from
+state.json) scheduled costliest first, then the iterations not yet asked at the measured
+cost of the last completed ones, as the running search computes it.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ import json
 from pathlib import Path
 
 from reproduce.config import ConfigError
+from reproduce.run.manifest import widest_simd
 from reproduce.search.searchdir import INVALID_CONFIG_STATUS, session_seconds
 
 
@@ -44,6 +45,13 @@ def read_search(search_dir):
     except OSError as exc:
         raise ConfigError(f"incomplete search directory {out}: {exc.strerror}: {exc.filename}") from None
     return manifest, settings, space, base, rows, opt
+
+
+def _cpu(session: dict) -> str:
+    """', on MODEL (WIDEST SIMD)' for a session that recorded its CPU (exact re-training of
+    its wolves needs that CPU type), else ''."""
+    record = (session.get("machine") or {}).get("cpu")
+    return f", on {record.get('model')} ({widest_simd(record)})" if record else ""
 
 
 def _unrecorded_work(sessions: list, rows: dict) -> list[str]:
@@ -100,7 +108,8 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
         lines.append(f"    {n}. {'started' if n == 1 else 'resumed'} {started} UTC, "
                      f"{fmt_duration(session_seconds(session))}, {session.get('evaluations_run', '?')} "
                      f"evaluation(s), {session.get('status', '?')}"
-                     + (" (as of its last completed iteration)" if session.get("status") == "running" else ""))
+                     + (" (as of its last completed iteration)" if session.get("status") == "running" else "")
+                     + _cpu(session))
     lines.extend(_unrecorded_work(sessions, rows))
     if opt.done:
         return lines
