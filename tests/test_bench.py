@@ -45,9 +45,10 @@ def check_runs(result):
             assert e["warmup_steps"] > 0 and e["warmup_s"] > 0, name
             assert math.isfinite(e["critic_loss"]) and math.isfinite(e["actor_loss"]), name
             rates = [r["steps"] / r["wall_s"] for r in e["rounds"]]
-            assert e["steps_per_s"] == pytest.approx(rates, rel=1e-3)
-            assert e["median"] == pytest.approx(statistics.median(rates), rel=1e-3)
-            assert (e["min"], e["max"]) == pytest.approx((min(rates), max(rates)), rel=1e-3)
+            # rates are stored to 0.1 step/s (a slow round on a busy machine runs ~5 step/s)
+            assert e["steps_per_s"] == pytest.approx(rates, rel=1e-3, abs=0.05)
+            assert e["median"] == pytest.approx(statistics.median(rates), rel=1e-3, abs=0.05)
+            assert (e["min"], e["max"]) == pytest.approx((min(rates), max(rates)), rel=1e-3, abs=0.05)
             assert close(e["ratio_to_kerasio"], e["median"] / base["median"]), name
             paired = [x / b for x, b in zip(rates, base_rates)]
             assert close(e["ratio_min"], min(paired)) and close(e["ratio_max"], max(paired)), name
