@@ -272,3 +272,6 @@ def main(argv=None) -> int:
     except RunFailed as exc:
         print(f"error: training failed: {exc}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # whoever read stdout stopped (`reproduce status DIR | head -3`)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no error at exit
+        return 1

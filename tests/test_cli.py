@@ -243,3 +243,17 @@ def test_evaluate_on_the_graph_engine(tmp_path, capsys):
     assert main(["evaluate", str(out), "--engine", "graph", "--gif", str(tmp_path / "a.gif"),
                  "--force"]) == 2
     assert "--engine gym" in capsys.readouterr().err
+
+
+def test_a_closed_stdout_pipe_ends_quietly():
+    """`reproduce status DIR | head -3`: the reader goes away before the output is written.
+    The command ends with status 1 and no traceback or 'Exception ignored' on stderr."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)  # every write to write_end now fails with EPIPE
+    try:
+        done = subprocess.run([sys.executable, "-m", "reproduce", "status",
+                               str(ROOT / "results" / "search" / "RobotArm-v0" / "gwo-small")],
+                              cwd=ROOT, stdout=write_end, stderr=subprocess.PIPE, text=True, timeout=300)
+    finally:
+        os.close(write_end)
+    assert done.returncode == 1 and "Traceback" not in done.stderr and "Exception" not in done.stderr, done.stderr
