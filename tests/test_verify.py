@@ -24,16 +24,31 @@ def test_verify_passes_on_an_untouched_run(short_run, capsys):
     assert "2 episodes" in capsys.readouterr().out
 
 
+def _rewrite_csv(path: Path, change_rows) -> None:
+    """Read a CSV's rows, let `change_rows` edit them in place, and write them back."""
+    with open(path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    change_rows(rows)
+    with open(path, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def _edit_csv(path: Path, edits: dict) -> None:
+    """Change cells of episodes.csv: edits maps (episode, column) to a function of its value."""
+    def change_rows(rows):
+        for (k, column), change in edits.items():
+            rows[k][column] = repr(change(float(rows[k][column])))
+    _rewrite_csv(path, change_rows)
+
+
 def test_verify_fails_on_a_tampered_csv(short_run, tmp_path, capsys):
     import shutil
 
     copy = tmp_path / "tampered"
     shutil.copytree(short_run, copy)
-    lines = (copy / "episodes.csv").read_text().splitlines()
-    fields = lines[2].split(",")
-    fields[1] = repr(float(fields[1]) + 1.0)  # episode 1's return, one better than it was
-    lines[2] = ",".join(fields)
-    (copy / "episodes.csv").write_text("\n".join(lines) + "\n")
+    _edit_csv(copy / "episodes.csv", {(1, "return"): lambda x: x + 1.0})  # one better than it was
     assert main(["verify", str(copy), "--episodes", "3"]) == 1
     err = capsys.readouterr().err
     assert "episode 1, column return" in err
@@ -49,24 +64,13 @@ def test_artefact_commands_report_missing_results(tmp_path, capsys):
     assert "has no run.json" in capsys.readouterr().err
 
 
-def _edit_csv(path: Path, edits: dict) -> None:
-    """Scale cells of episodes.csv: edits maps (episode, column) to a factor."""
-    with open(path, newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    for (k, column), factor in edits.items():
-        rows[k][column] = repr(float(rows[k][column]) * factor)
-    with open(path, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
-
-
 def test_relative_difference_by_hand():
     from reproduce.run.verify import relative_difference
 
     assert relative_difference("0.25", "0.25") == 0.0
     assert relative_difference("2.0", "-2.0") == 2.0  # |2 - (-2)| / 2
     assert relative_difference("0.13535151784445582", "0.13535152968948072") == pytest.approx(8.75e-8, rel=1e-2)
+    assert relative_difference("0.0", "-0.0") == 0.0  # equal numbers, other texts
     assert relative_difference("500", "499") == math.inf  # integers (steps, flags) must be equal
     assert relative_difference("nan", "nan") == 0.0 and relative_difference("nan", "1.0") == math.inf
     assert relative_difference("1.0", "") == math.inf
@@ -86,7 +90,8 @@ def test_verify_on_another_cpu_type_allows_float32_rounding_in_episode_0_only(sh
     assert manifest["machine"]["cpu"] == verify.cpu()
     nudged = tmp_path / "nudged"
     shutil.copytree(short_run, nudged)
-    _edit_csv(nudged / "episodes.csv", {(0, "actor_loss"): 1 + 1e-7, (2, "critic_loss"): 1.01})
+    _edit_csv(nudged / "episodes.csv", {(0, "actor_loss"): lambda x: x * (1 + 1e-7),
+                                         (2, "critic_loss"): lambda x: x * 1.01})
     assert main(["verify", str(nudged)]) == 1
     err = capsys.readouterr().err
     assert "episode 0, column actor_loss" in err and "on the CPU type that made it" in err
@@ -105,7 +110,7 @@ def test_verify_on_another_cpu_type_allows_float32_rounding_in_episode_0_only(sh
     capsys.readouterr()
     far = tmp_path / "far"
     shutil.copytree(short_run, far)
-    _edit_csv(far / "episodes.csv", {(0, "critic_loss"): 1 + 1e-3})
+    _edit_csv(far / "episodes.csv", {(0, "critic_loss"): lambda x: x * (1 + 1e-3)})
     assert main(["verify", str(far)]) == 1
     err = capsys.readouterr().err
     assert "episode 0, column critic_loss differs by 0.001 relative, beyond float32 rounding" in err
@@ -135,9 +140,7 @@ def test_verify_catches_a_tampered_stored_run_on_any_cpu(tmp_path, capsys):
 
     copy = tmp_path / "run"
     shutil.copytree(STORED_RUNS / "RobotArm-v0" / "ddpg" / "seed0", copy)
-    with open(copy / "episodes.csv", newline="") as fh:
-        first = next(csv.DictReader(fh))
-    _edit_csv(copy / "episodes.csv", {(0, "return"): (float(first["return"]) + 1) / float(first["return"])})
+    _edit_csv(copy / "episodes.csv", {(0, "return"): lambda x: x + 1.0})
     assert main(["verify", str(copy), "--episodes", "1"]) == 1
     assert "episode 0, column return" in capsys.readouterr().err
 
@@ -169,15 +172,12 @@ def _search_with_fitness(tmp_path, change):
 
     copy = tmp_path / "search"
     shutil.copytree(STORED_SEARCH, copy)
-    with open(copy / "wolves.csv", newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    for row in rows:
-        if (row["iteration"], row["wolf"]) == ("0", "3"):
-            row["fitness"] = repr(change(float(row["fitness"])))
-    with open(copy / "wolves.csv", "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=list(rows[0]), lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
+
+    def change_rows(rows):
+        for row in rows:
+            if (row["iteration"], row["wolf"]) == ("0", "3"):
+                row["fitness"] = repr(change(float(row["fitness"])))
+    _rewrite_csv(copy / "wolves.csv", change_rows)
     return copy
 
 

@@ -316,12 +316,6 @@ def graph_breakdown(graph: GraphPath, seconds: float, bare: bool) -> dict:
 
 
 # -------------------------------------------------------------------- machine, threads
-def cpu_model() -> str:
-    from reproduce.run.manifest import cpu
-
-    return cpu()["model"]
-
-
 def os_threads() -> int | None:
     """Threads of this process now (Linux), which shows the thread pools TF started."""
     try:
@@ -343,7 +337,7 @@ def machine_info() -> dict:
     from reproduce.run.manifest import git_info, machine, versions
 
     info = machine()
-    info.update({"cpu_model": cpu_model(), "cpu_count": os.cpu_count(),
+    info.update({"cpu_model": info["cpu"]["model"], "cpu_count": os.cpu_count(),
                  "cpus_usable": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None,
                  "versions": versions(), "git": git_info(), "thread_env": thread_env(),
                  "loadavg_start": [round(x, 2) for x in os.getloadavg()]})

@@ -51,8 +51,10 @@ def relative_difference(stored: str, fresh: str) -> float:
         a, b = float(stored), float(fresh)
     except (TypeError, ValueError):
         return math.inf
+    if a == b or (math.isnan(a) and math.isnan(b)):  # 0.0 and -0.0, or two nans
+        return 0.0
     if not (math.isfinite(a) and math.isfinite(b)):
-        return 0.0 if (math.isnan(a) and math.isnan(b)) or a == b else math.inf
+        return math.inf
     return abs(a - b) / max(abs(a), abs(b))
 
 

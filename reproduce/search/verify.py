@@ -8,7 +8,6 @@ grow through training)."""
 from __future__ import annotations
 
 import json
-import math
 import random
 from pathlib import Path
 
@@ -83,12 +82,12 @@ def verify_wolf(search_dir, which: str = "random", log=None,
     if res["env_steps"] != row["env_steps"]:
         return False, (f"{where}: env steps stored {row['env_steps']}, re-trained "
                        f"{res['env_steps']}{grown} ({cpus})")
-    if stored == fresh or (math.isnan(stored) and math.isnan(fresh)):
+    rel = relative_difference(repr(stored), repr(fresh))  # 0 for equal numbers or two nans
+    if rel == 0.0:
         return True, (f"{where} re-trained with seed {row['seed']} on the {engine} engine: "
                       f"fitness {fresh!r} and {res['env_steps']:,} env steps, identical to "
                       f"wolves.csv")
     diff = f"{where}: fitness stored {stored!r}, re-trained {fresh!r} ({res['status']})"
-    rel = relative_difference(repr(stored), repr(fresh))
     if same_cpu or exact or rel > FLOAT32_RTOL:
         beyond = "" if same_cpu or exact else (
             f", {rel:.2g} relative, beyond float32 rounding ({FLOAT32_RTOL:g})")
