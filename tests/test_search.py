@@ -33,6 +33,7 @@ from optimizer.gwo import GWO
 from optimizer.space import DEFAULT_SPACE_PATH, SearchSpace
 from reproduce.cli import main
 from reproduce.config import load_config_file, validate
+from reproduce.run.manifest import cpu, describe_cpu
 from reproduce.search.backends import LocalPool
 from reproduce.search.driver import budget, parse_faults
 from reproduce.search.wolf import _apply_fault, base_config, wolf_config, wolf_seed
@@ -317,6 +318,25 @@ def test_search_killed_mid_iteration_resumes_to_the_same_result(reference, tmp_p
     assert sessions[0]["status"].startswith("stopped without a word")
     assert sessions[1]["status"] == "completed"
     assert sessions[1]["evaluations_run"] == 8 - rows_at_kill
+    # the killed session's count never reached its rows, so no wolf's CPU is known
+    from reproduce.search.verify import wolf_cpus
+    stored = by_key(read_rows(out))
+    assert set(wolf_cpus(read_json(out / "search.json"), stored).values()) == {None}
+
+
+def test_verify_random_draws_a_wolf_of_this_cpu_type_and_retrains_it_identically(reference, capsys):
+    """Every session of the tiny search recorded this machine's CPU: `--wolf random` draws
+    among all its evaluated wolves, re-trains the drawn one bit for bit, and says so."""
+    out = reference["RobotArm-v0"]
+    ok = sum(r["status"] == "ok" for r in read_rows(out))
+    capsys.readouterr()
+    assert main(["verify", str(out), "--wolf", "random"]) == 0
+    captured = capsys.readouterr()
+    drawn = (f"drawn from the {ok} of {ok} evaluated wolves trained on this CPU type, "
+             f"{describe_cpu(cpu())}")
+    assert f"({drawn}): " in captured.err.splitlines()[0]
+    assert captured.out.startswith("verified: iteration ")
+    assert "identical to wolves.csv" in captured.out and captured.out.rstrip().endswith(drawn)
 
 
 def test_resume_redoes_only_the_missing_wolves(reference, tmp_path, capsys):

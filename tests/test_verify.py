@@ -189,13 +189,55 @@ def test_verify_fails_on_a_tampered_search_row(tmp_path, capsys):
     assert err[-1].startswith("MISMATCH: iteration 0, wolf 3") and "fitness stored" in err[-1]
 
 
-def test_search_cpus_are_known_only_when_every_session_recorded_one():
-    from reproduce.search.verify import search_cpus
+def _session(n, cpu=None, backend="local"):
+    return {"evaluations_run": n, "backend": backend, "machine": {"cpu": cpu} if cpu else {}}
 
-    a, b = {"model": "A"}, {"model": "B"}
-    assert search_cpus({"sessions": [{"machine": {"cpu": a}}, {"machine": {"cpu": b}}]}) == [a, b]
-    assert search_cpus({"sessions": [{"machine": {"cpu": a}}, {"machine": {}}]}) == []
-    assert search_cpus({"sessions": []}) == [] and search_cpus({}) == []
+
+# rows in wolves.csv order: iteration 0 asked by session A (its config error first), the
+# rest of iteration 1 by an unrecorded session, one wolf by a Ray session, iteration 2 by B
+CPU_A = {"vendor": "V", "model": "A", "simd": ["avx2"]}
+CPU_B = {"vendor": "V", "model": "B", "simd": ["avx512f"]}
+ROWS = {(0, 2): "failed: ConfigError: bad", (0, 0): "ok", (0, 1): "ok",
+        (1, 1): "failed: ConfigError: bad", (1, 0): "ok", (1, 2): "ok", (2, 0): "ok",
+        (2, 1): "failed: NaN"}
+SESSIONS = [_session(2, CPU_A), _session(1), _session(0, CPU_B), _session(1, CPU_A, "ray"),
+            _session(2, CPU_B)]
+
+
+def test_wolf_cpus_follow_the_sessions_evaluation_counts():
+    from reproduce.search.verify import wolf_cpus
+
+    rows = {k: {"status": v} for k, v in ROWS.items()}
+    made = wolf_cpus({"sessions": SESSIONS}, rows)
+    assert made == {(0, 2): CPU_A, (0, 0): CPU_A, (0, 1): CPU_A,  # session A
+                    (1, 1): None, (1, 0): None,  # the unrecorded session (B's ran nothing)
+                    (1, 2): None,  # Ray records the driver's CPU, not the worker's
+                    (2, 0): CPU_B, (2, 1): CPU_B}
+    assert list(made) == list(rows)
+    # a session killed before its count was written: the counts miss rows, no CPU is known
+    short = [*SESSIONS[:-1], _session(1, CPU_B)]
+    assert wolf_cpus({"sessions": short}, rows) == dict.fromkeys(rows)
+    assert wolf_cpus({}, rows) == dict.fromkeys(rows)
+
+
+def test_random_draws_among_the_wolves_trained_on_this_cpu_type():
+    from reproduce.search.verify import _pick, wolf_cpus
+
+    rows = {k: {"status": v} for k, v in ROWS.items()}
+    made = wolf_cpus({"sessions": SESSIONS}, rows)
+    picks = {_pick(rows, "random", Path("w.csv"), made, CPU_A) for _ in range(40)}
+    assert {k for k, _ in picks} == {(0, 0), (0, 1)}  # A's evaluated wolves (40 draws miss one: p ~ 2e-12)
+    assert {how for _, how in picks} == {
+        "drawn from the 2 of 5 evaluated wolves trained on this CPU type, A (V; avx2)"}
+    # B trained one evaluated wolf (its other failed); C none, so from all 5
+    assert _pick(rows, "random", Path("w.csv"), made, CPU_B) == (
+        (2, 0), "drawn from the 1 of 5 evaluated wolves trained on this CPU type, B (V; avx512f)")
+    cpu_c = {**CPU_B, "model": "C"}
+    picks = {_pick(rows, "random", Path("w.csv"), made, cpu_c) for _ in range(200)}
+    assert {k for k, _ in picks} == {(0, 0), (0, 1), (1, 0), (1, 2), (2, 0)}
+    assert {how for _, how in picks} == {
+        "drawn from all 5 evaluated wolves: the search recorded none trained on this CPU type, C (V; avx512f)"}
+    assert _pick(rows, "1:0", Path("w.csv"), made, CPU_A) == ((1, 0), "")
 
 
 def test_verify_wolf_allows_float32_rounding_only_off_the_search_cpu(tmp_path, monkeypatch, capsys):
@@ -210,7 +252,7 @@ def test_verify_wolf_allows_float32_rounding_only_off_the_search_cpu(tmp_path, m
     assert "within float32 rounding, not identical (1.0e-07 relative" in out and "an unrecorded CPU" in out
     assert main(["verify", str(copy), "--wolf", "0:3", "--exact"]) == 1
     capsys.readouterr()
-    monkeypatch.setattr(verify, "search_cpus", lambda manifest: [verify.cpu()])
+    monkeypatch.setattr(verify, "wolf_cpus", lambda manifest, rows: dict.fromkeys(rows, verify.cpu()))
     assert main(["verify", str(copy), "--wolf", "0:3"]) == 1
     assert "on the CPU type that made it" in capsys.readouterr().err.splitlines()[-1]
 

@@ -1,9 +1,10 @@
 """`reproduce verify SEARCH_DIR --wolf ITERATION:WOLF|random`: re-check a stored search by
 re-training one of its wolves, with the seed, config and engine that search recorded, and
-comparing its fitness (and env steps) with its row of wolves.csv: exactly where every
-session of the search recorded this CPU type, else within float32 rounding (FLOAT32_RTOL),
+comparing its fitness (and env steps) with its row of wolves.csv: exactly where the session
+that trained the wolf recorded this CPU type, else within float32 rounding (FLOAT32_RTOL),
 which a short wolf meets on another CPU and a long one does not (the rounding differences
-grow through training)."""
+grow through training). `random` draws among the wolves made on this CPU type where the
+search recorded any, since only those can be re-trained identically here."""
 
 from __future__ import annotations
 
@@ -12,40 +13,69 @@ import random
 from pathlib import Path
 
 from reproduce.config import ConfigError
-from reproduce.run.manifest import cpu
+from reproduce.run.manifest import cpu, describe_cpu
 from reproduce.run.verify import FLOAT32_RTOL, cpu_context, relative_difference
+from reproduce.search.searchdir import INVALID_CONFIG_STATUS
 
 
-def _pick(rows: dict, which: str, path: Path) -> tuple[int, int]:
+def wolf_cpus(manifest: dict, rows: dict) -> dict:
+    """{(iteration, wolf): the CPU record of the session that trained it, or None}.
+
+    wolves.csv is append-only and each session record counts the evaluations it ran
+    (`evaluations_run`), so its rows fall to the sessions in order. A config error's row
+    is not an evaluation; it belongs to the session that asked its iteration, the one
+    current when the row is met. None where a session recorded no CPU (those before the
+    record), ran on Ray (its record is the driver's CPU, not the workers'), or where the
+    counts do not add up to the rows (a session killed before its record was written): then
+    no wolf's CPU is known."""
+    sessions = manifest.get("sessions") or []
+    counts = [int(s.get("evaluations_run", 0)) for s in sessions]
+    evaluated = {k for k, r in rows.items() if not r["status"].startswith(INVALID_CONFIG_STATUS)}
+    if sum(counts) != len(evaluated):
+        return dict.fromkeys(rows)
+    made = [(s.get("machine") or {}).get("cpu") if s.get("backend") == "local" else None
+            for s in sessions]
+    out, k, left = {}, -1, 0
+    for key in rows:
+        while left == 0 and k + 1 < len(sessions):
+            k += 1
+            left = counts[k]
+        out[key] = made[k] if k >= 0 else None
+        if key in evaluated:
+            left -= 1
+    return out
+
+
+def _pick(rows: dict, which: str, path: Path, made: dict, here: dict) -> tuple[tuple[int, int], str]:
+    """(the wolf to re-train, how it was drawn: '' unless `random`)."""
     if which == "random":
         keys = sorted(k for k, r in rows.items() if r["status"] == "ok")
         if not keys:
             raise ConfigError(f"{path} has no successful evaluation to verify")
-        return random.SystemRandom().choice(keys)
+        local = [k for k in keys if made.get(k) == here]
+        if local:
+            return random.SystemRandom().choice(local), (
+                f"drawn from the {len(local):,} of {len(keys):,} evaluated wolves trained on this "
+                f"CPU type, {describe_cpu(here)}")
+        return random.SystemRandom().choice(keys), (
+            f"drawn from all {len(keys):,} evaluated wolves: the search recorded none trained on "
+            f"this CPU type, {describe_cpu(here)}")
     try:
         it, w = (int(v) for v in which.split(":"))
     except ValueError:
         raise ConfigError(f"--wolf must be ITERATION:WOLF (e.g. 3:7) or random, got {which!r}") from None
     if (it, w) not in rows:
         raise ConfigError(f"{path} has no row for iteration {it}, wolf {w}")
-    return it, w
-
-
-def search_cpus(manifest: dict) -> list:
-    """The CPU records of a search's sessions; [] if any session did not record one (the
-    sessions before CPU records, or a search that never ran)."""
-    sessions = manifest.get("sessions") or []
-    cpus = [(s.get("machine") or {}).get("cpu") for s in sessions]
-    return cpus if sessions and all(cpus) else []
+    return (it, w), ""
 
 
 def verify_wolf(search_dir, which: str = "random", log=None,
                 exact: bool = False) -> tuple[bool, str]:
     """(True, summary) if the re-trained wolf's fitness and env steps equal its stored row
-    (or, where the search's sessions did not all run on this CPU type and without `exact`,
-    its fitness is within FLOAT32_RTOL), else (False, the difference). `log` (a file, e.g.
-    sys.stderr) gets one line naming the wolf and its size before the re-training starts: a
-    paper-scale wolf takes minutes."""
+    (or, where the session that trained it did not record this CPU type and without `exact`,
+    its fitness is within FLOAT32_RTOL), else (False, the difference); a drawn wolf's summary
+    says what it was drawn from. `log` (a file, e.g. sys.stderr) gets one line naming the
+    wolf and its size before the re-training starts: a paper-scale wolf takes minutes."""
     from optimizer.space import SearchSpace
     from reproduce.search.cost import parse_value
     from reproduce.search.searchdir import SEARCH_JSON, WOLVES_CSV, read_rows, wolf_columns
@@ -61,22 +91,34 @@ def verify_wolf(search_dir, which: str = "random", log=None,
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise ConfigError(f"{out / SEARCH_JSON} is not a search manifest ({exc})") from None
     rows, _ = read_rows(out / WOLVES_CSV, wolf_columns(space))
-    it, w = _pick(rows, which, out / WOLVES_CSV)
+    made, here = wolf_cpus(manifest, rows), cpu()
+    (it, w), drawn = _pick(rows, which, out / WOLVES_CSV, made, here)
     row = rows[(it, w)]
     where = f"iteration {it}, wolf {w} of {out}"
+    tail = f"; the wolf was {drawn}" if drawn else ""
     if row["seed"] != wolf_seed(settings["seed"], it, w):
-        return False, f"{where}: seed {row['seed']} is not the search's seed for it"
+        return False, f"{where}: seed {row['seed']} is not the search's seed for it{tail}"
     cfg = wolf_config({n: parse_value(row[n]) for n in space.names}, base,
                       settings["max_episodes"], settings["max_time_steps"])
     engine = settings.get("engine", "gym")  # searches from before --engine trained with gym
     if log is not None:
-        print(f"re-training {where}: {row['episodes_used']} episodes, {row['env_steps']:,} env "
+        how = f" ({drawn})" if drawn else ""
+        print(f"re-training {where}{how}: {row['episodes_used']} episodes, {row['env_steps']:,} env "
               f"steps on the {engine} engine (it took {row['wall_s']:.0f} s in the search) ...",
               file=log, flush=True)
     res = evaluate_wolf({"env_id": settings["env_id"], "engine": engine, "config": cfg,
                          "seed": row["seed"]})
+    ok, message = _judge(row, res, where, engine, [made[(it, w)]] if made[(it, w)] else [],
+                         here, exact)
+    return ok, message + tail
+
+
+def _judge(row: dict, res: dict, where: str, engine: str, recorded: list, here: dict,
+           exact: bool) -> tuple[bool, str]:
+    """Compare a re-trained wolf `res` with its stored `row`; `recorded` is [the CPU record
+    of its session] or [] where unknown."""
     stored, fresh = row["fitness"], float(res["fitness"])
-    same_cpu, cpus = cpu_context(search_cpus(manifest), cpu())
+    same_cpu, cpus = cpu_context(recorded, here)
     grown = ("" if same_cpu or exact else "; on another CPU type float32 rounding differences "
              "grow through a long training")
     if res["env_steps"] != row["env_steps"]:
