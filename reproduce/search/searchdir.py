@@ -31,6 +31,12 @@ USED_COLUMNS = ("episodes_used", "time_steps_used", "env_steps", "fitness", "sta
 INVALID_CONFIG_STATUS = "failed: ConfigError"
 
 
+def was_trained(row: dict) -> bool:
+    """Whether a wolves.csv row is an evaluation (a config error's row gets no training and
+    is not counted in a session's `evaluations_run`)."""
+    return not row["status"].startswith(INVALID_CONFIG_STATUS)
+
+
 def wolf_columns(space) -> list[str]:
     """wolves.csv's header for a search over `space`."""
     return ["iteration", "wolf", "seed", *space.names, *USED_COLUMNS]

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from reproduce.config import ConfigError
 from reproduce.run.manifest import widest_simd
-from reproduce.search.searchdir import INVALID_CONFIG_STATUS, session_seconds
+from reproduce.search.searchdir import session_seconds, was_trained
 
 
 def read_search(search_dir):
@@ -61,7 +61,7 @@ def _unrecorded_work(sessions: list, rows: dict) -> list[str]:
     More evaluations than rows means some were trained again after wolves.csv lost them."""
     if not sessions or any(s.get("status") == "running" for s in sessions):
         return []
-    trained = sum(1 for r in rows.values() if not r["status"].startswith(INVALID_CONFIG_STATUS))
+    trained = sum(1 for r in rows.values() if was_trained(r))
     ran = sum(int(s.get("evaluations_run", 0)) for s in sessions)
     if ran > trained:
         return [f"  note: the sessions ran {ran} evaluations for the {trained} trained rows of "

@@ -15,7 +15,7 @@ from pathlib import Path
 from reproduce.config import ConfigError
 from reproduce.run.manifest import cpu, describe_cpu
 from reproduce.run.verify import FLOAT32_RTOL, cpu_context, relative_difference
-from reproduce.search.searchdir import INVALID_CONFIG_STATUS
+from reproduce.search.searchdir import was_trained
 
 
 def wolf_cpus(manifest: dict, rows: dict) -> dict:
@@ -30,7 +30,7 @@ def wolf_cpus(manifest: dict, rows: dict) -> dict:
     no wolf's CPU is known."""
     sessions = manifest.get("sessions") or []
     counts = [int(s.get("evaluations_run", 0)) for s in sessions]
-    evaluated = {k for k, r in rows.items() if not r["status"].startswith(INVALID_CONFIG_STATUS)}
+    evaluated = {k for k, r in rows.items() if was_trained(r)}
     if sum(counts) != len(evaluated):
         return dict.fromkeys(rows)
     made = [(s.get("machine") or {}).get("cpu") if s.get("backend") == "local" else None
