@@ -16,6 +16,11 @@ def tiny_runs(tmp_path_factory):
         cfg = resolve("RobotArm-v0", preset=preset, sets=["batch_size=8"], episodes=1, time_steps=20)
         train_run("RobotArm-v0", cfg, 0, root / "runs" / "RobotArm-v0" / preset / "seed0",
                   preset=preset, quiet=True, engine="gym")
+    # ddpg-gwo's runs are trained from the search's ddpg-gwo.toml (--config), so their
+    # run.json names no preset: only their folder says what they are
+    cfg = resolve("RobotArm-v0", preset="ddpg", sets=["batch_size=8"], episodes=1, time_steps=20)
+    train_run("RobotArm-v0", cfg, 0, root / "runs" / "RobotArm-v0" / "ddpg-gwo" / "seed0",
+              preset=None, quiet=True, engine="gym")
     return root
 
 
@@ -45,4 +50,6 @@ def test_diagnosis_table_names_the_deviation(tiny_runs, monkeypatch, tmp_path):
     assert path.name == "diagnosis_robotarm.md" and (tmp_path / "diagnosis_robotarm.csv").is_file()
     assert "DDPG, scaled obs (deviation) (`ddpg-scaled`)" in text
     assert "| DDPG (`ddpg`) | 1 |" in text
+    assert "| DDPG-GWO (our paper-scale search) (`ddpg-gwo`) | 1 |" in text
+    assert "| `ddpg-gwo` | 0 |" in text and "None" not in text
     assert diagnose.main(["--results", str(tmp_path / "none")]) == 2

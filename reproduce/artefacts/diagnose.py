@@ -188,6 +188,7 @@ def diagnose(results="results", out_dir=None, presets=PRESETS, log=sys.stderr) -
         for d in dirs:
             r = diagnose_run(d)
             r.pop("_returns")
+            r["preset"] = preset  # its folder: a run trained from a --config file records none
             print(f"diagnosed {d}: success {r['success_rate']:.2f}, joint at limit "
                   f"{r['joint_at_limit_frac']:.2f}, saturated {r['saturated_action_frac']:.2f}",
                   file=log, flush=True)
