@@ -216,8 +216,8 @@ def test_the_stored_small_searches_keep_their_labelled_folders():
 
 
 def test_the_stored_runs_of_a_searched_preset_train_its_searchs_best_wolf():
-    """results/runs/<env>/ddpg-gwo-small (and ddpg-gwo, once stored) trained exactly the best
-    wolf of its stored search at its own episode count and length, key for key."""
+    """results/runs/<env>/ddpg-gwo-small and ddpg-gwo trained exactly the best wolf of their
+    stored search at its own episode count and length, key for key."""
     from reproduce.artefacts.results import config_differences, load_runs
     from reproduce.config import RESULTS_DIR, SEARCHED_PRESETS
 
@@ -234,7 +234,7 @@ def test_the_stored_runs_of_a_searched_preset_train_its_searchs_best_wolf():
             for d in runs.dirs:
                 assert config_differences(d, expected) == [], d
                 checked += 1
-    assert checked >= 10  # ddpg-gwo-small's 5 seeds on each env at least
+    assert checked == 20  # 5 seeds of each of the two presets on each env
 
 
 def test_the_stored_paper_search_is_the_papers_budget():
@@ -279,30 +279,74 @@ def test_status_reads_a_stored_search_from_its_files(capsys):
     assert "ETA" not in out  # nothing left
 
 
+def _cut_back(search, out, keep: int):
+    """Copy of the stored search `search` in `out`, cut back to its last iteration's first
+    `keep` wolves, as a stop then would have left it: state.json is GWO replayed from the
+    stored fitness values up to that iteration, the last session interrupted."""
+    from optimizer.gwo import GWO
+
+    out.mkdir()
+    manifest = json.loads((search / "search.json").read_text())
+    stored = json.loads((search / "state.json").read_text())
+    s = manifest["settings"]
+    with open(search / "wolves.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    fitness = {(int(r["iteration"]), int(r["wolf"])): float(r["fitness"]) for r in rows}
+    opt = GWO(np.zeros(len(stored["lower"])), np.ones(len(stored["upper"])), wolves=s["wolves"],
+              iterations=s["iterations"], seed=s["seed"])
+    last = s["iterations"] - 1
+    for it in range(s["iterations"]):
+        if it == last:
+            cut = opt.state_dict()
+        opt.ask()
+        opt.tell([fitness[(it, w)] for w in range(s["wolves"])])
+    # the replay is the stored search's own optimizer: its final state, to the bit
+    assert json.loads(json.dumps(opt.state_dict())) == stored
+    (out / "state.json").write_text(json.dumps(cut))
+    kept = [r for r in rows if int(r["iteration"]) < last] + [r for r in rows if int(r["iteration"]) == last][:keep]
+    with open(out / "wolves.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(kept)
+    manifest["status"] = "interrupted"
+    manifest["sessions"][-1].update(status="interrupted", evaluations_run=int(
+        manifest["sessions"][-1]["evaluations_run"]) - (len(rows) - len(kept)))
+    (out / "search.json").write_text(json.dumps(manifest))
+    return manifest, len(kept)
+
+
 @pytest.mark.parametrize("env_id", ["MountainCarContinuous-v0", "RobotArm-v0"])
-def test_status_of_an_unfinished_paper_search_gives_an_eta(capsys, env_id):
+def test_status_of_an_unfinished_paper_search_gives_an_eta(capsys, tmp_path, env_id):
+    """The stored paper-scale search, cut back to mid-iteration 99 (both have completed):
+    status counts what is left and prices it from the wolves already timed."""
     from reproduce.cli import main
     from reproduce.config import RESULTS_DIR
     from reproduce.search.cost import fmt_duration
     from reproduce.search.searchdir import session_seconds
 
     search = RESULTS_DIR / "search" / env_id / "gwo-paper"
-    log = load_search(RESULTS_DIR, env_id, "gwo-paper")
-    if log is None or log.completed:
-        pytest.skip(f"no unfinished paper-scale search of {env_id} stored")
-    assert main(["status", str(search), "--workers", "2"]) == 0
+    if load_search(RESULTS_DIR, env_id, "gwo-paper") is None:
+        pytest.skip(f"no paper-scale search of {env_id} stored")
+    manifest, done = _cut_back(search, tmp_path / "cut", keep=7)
+    assert main(["status", str(tmp_path / "cut"), "--workers", "2"]) == 0
     out = capsys.readouterr().out
-    assert f"evaluations: {len(log.rows)} of 2000" in out
-    assert "ETA: about " in out and f"for the {2000 - len(log.rows)} evaluations left with 2 worker(s)" in out
-    if log.manifest.get("iterations"):  # an iteration completed: the rest is priced from it
-        assert "the iterations not yet asked at the measured cost of the last" in out
+    assert "cut: interrupted (status in search.json)" in out
+    assert f"evaluations: {done} of 2000" in out and "iterations done: 99 of 100" in out
+    assert "best so far: fitness " in out
+    assert "ETA: about " in out and "for the 13 evaluations left with 2 worker(s)" in out
+    assert "the iterations not yet asked at the measured cost of the last" in out
     # every session, from search.json, in order: the first start, then each resume
-    assert f"  sessions: {len(log.sessions)}, " in out
-    first = log.sessions[0]
+    sessions = manifest["sessions"]
+    assert f"  sessions: {len(sessions)}, " in out
+    first = sessions[0]
     assert (f"    1. started {first['start_time'][:19].replace('T', ' ')} UTC, "
             f"{fmt_duration(session_seconds(first))}, {first['evaluations_run']} evaluation(s)") in out
     resumed = [line for line in out.splitlines() if line.startswith("    ") and " resumed " in line]
-    assert len(resumed) == len(log.sessions) - 1
+    assert len(resumed) == len(sessions) - 1
+    # the cut keeps the stored search's count of evaluations against rows (MountainCar's
+    # sixth session trained 8 wolves again after a replaced wolves.csv lost them)
+    again = sum(int(x["evaluations_run"]) for x in sessions) - done
+    assert (f"{again} were trained again after they were lost" in out) if again else ("note:" not in out)
 
 
 def test_status_names_the_cpu_each_session_recorded(tmp_path, capsys):
