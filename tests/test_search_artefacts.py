@@ -279,18 +279,15 @@ def test_status_reads_a_stored_search_from_its_files(capsys):
     assert "ETA" not in out  # nothing left
 
 
-def _cut_back(search, out, keep: int):
-    """Copy of the stored search `search` in `out`, cut back to its last iteration's first
-    `keep` wolves, as a stop then would have left it: state.json is GWO replayed from the
-    stored fitness values up to that iteration, the last session interrupted."""
+def _cut_back(log, out, keep: int):
+    """Copy of the stored search `log` (a SearchLog) in `out`, cut back to its last
+    iteration's first `keep` wolves, as a stop then would have left it: state.json is GWO
+    replayed from the stored fitness values up to that iteration, the last session interrupted."""
     from optimizer.gwo import GWO
 
     out.mkdir()
-    manifest = json.loads((search / "search.json").read_text())
-    stored = json.loads((search / "state.json").read_text())
-    s = manifest["settings"]
-    with open(search / "wolves.csv", newline="") as fh:
-        rows = list(csv.DictReader(fh))
+    stored = json.loads((log.path / "state.json").read_text())
+    manifest, s, rows = log.manifest, log.settings, log.rows
     fitness = {(int(r["iteration"]), int(r["wolf"])): float(r["fitness"]) for r in rows}
     opt = GWO(np.zeros(len(stored["lower"])), np.ones(len(stored["upper"])), wolves=s["wolves"],
               iterations=s["iterations"], seed=s["seed"])
@@ -305,7 +302,7 @@ def _cut_back(search, out, keep: int):
     (out / "state.json").write_text(json.dumps(cut))
     kept = [r for r in rows if int(r["iteration"]) < last] + [r for r in rows if int(r["iteration"]) == last][:keep]
     with open(out / "wolves.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w = csv.DictWriter(fh, fieldnames=list(log.columns))
         w.writeheader()
         w.writerows(kept)
     manifest["status"] = "interrupted"
@@ -324,10 +321,10 @@ def test_status_of_an_unfinished_paper_search_gives_an_eta(capsys, tmp_path, env
     from reproduce.search.cost import fmt_duration
     from reproduce.search.searchdir import session_seconds
 
-    search = RESULTS_DIR / "search" / env_id / "gwo-paper"
-    if load_search(RESULTS_DIR, env_id, "gwo-paper") is None:
+    log = load_search(RESULTS_DIR, env_id, "gwo-paper")
+    if log is None:
         pytest.skip(f"no paper-scale search of {env_id} stored")
-    manifest, done = _cut_back(search, tmp_path / "cut", keep=7)
+    manifest, done = _cut_back(log, tmp_path / "cut", keep=7)
     assert main(["status", str(tmp_path / "cut"), "--workers", "2"]) == 0
     out = capsys.readouterr().out
     assert "cut: interrupted (status in search.json)" in out
