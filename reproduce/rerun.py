@@ -44,9 +44,11 @@ class Plan:
     search_seed: int = 0
 
 
-# The searches' budget is what one session on the 2-core machine allows: 20 wolves x 10
-# iterations, each wolf capped at 5 episodes of at most 200 steps (docs/REPRODUCTION.md).
-FULL = Plan(seeds=(0, 1, 2, 3, 4), episodes=None, time_steps=None, wolves=20, iterations=10,
+# Training seeds 0-19 for every stored preset (SPEC section 7, 2026-12-18): outcomes are
+# all-or-nothing, so a preset's verdict rests on 20 seeds. The searches' budget is what one
+# session on the 2-core machine allows: 20 wolves x 10 iterations, each wolf capped at 5
+# episodes of at most 200 steps (docs/REPRODUCTION.md).
+FULL = Plan(seeds=tuple(range(20)), episodes=None, time_steps=None, wolves=20, iterations=10,
             max_episodes=5, max_time_steps=200)
 QUICK = Plan(seeds=(0, 1), episodes=4, time_steps=50, wolves=4, iterations=2, max_episodes=2,
              max_time_steps=40)

@@ -9,11 +9,11 @@ from reproduce.config import ConfigError, resolve, to_toml
 from reproduce.rerun import FULL, QUICK, ddpg_gwo_config, train_jobs
 
 
-def test_full_plan_covers_both_envs_presets_and_five_seeds(tmp_path):
+def test_full_plan_covers_both_envs_presets_and_twenty_seeds(tmp_path):
     jobs = train_jobs(tmp_path, FULL, ("ddpg", "ddpg-gwo-paper"))
-    assert len(jobs) == 2 * 2 * 5
+    assert len(jobs) == 2 * 2 * 20
     labels = {label for _, label, _ in jobs}
-    assert "train RobotArm-v0 ddpg-gwo-paper seed 4" in labels
+    assert "train RobotArm-v0 ddpg-gwo-paper seed 19" in labels
     cmd, _, out = jobs[0]
     assert cmd[-2:] != ["--episodes", "4"]  # full plan: the preset's own length
     assert out == tmp_path / "runs" / "RobotArm-v0" / "ddpg" / "seed0"
@@ -24,9 +24,9 @@ def test_scaled_presets_are_planned_for_robot_arm_only(tmp_path):
     from reproduce.rerun import SCALED_ENVS, SCALED_PRESETS
 
     jobs = train_jobs(tmp_path, FULL, SCALED_PRESETS, envs=SCALED_ENVS)
-    assert len(jobs) == 2 * 5
+    assert len(jobs) == 2 * 20
     assert {out.parts[-3] for _, _, out in jobs} == {"RobotArm-v0"}
-    assert "train RobotArm-v0 ddpg-gwo-paper-scaled seed 4" in {label for _, label, _ in jobs}
+    assert "train RobotArm-v0 ddpg-gwo-paper-scaled seed 19" in {label for _, label, _ in jobs}
     assert all("--preset" in cmd for cmd, _, _ in jobs)
 
 

@@ -189,13 +189,13 @@ def test_rerun_trains_each_searched_preset_once_its_search_has_completed(tmp_pat
     log = io.StringIO()
     rerun_module.rerun(tmp_path, stages=("ddpg-gwo",), log=log)
     labels = [label for _, label, _ in planned]
-    assert labels == [f"train RobotArm-v0 ddpg-gwo-small seed {k}" for k in range(5)]
+    assert labels == [f"train RobotArm-v0 ddpg-gwo-small seed {k}" for k in range(20)]
     assert f"skip   ddpg-gwo on RobotArm-v0: no completed gwo-paper search in {tmp_path}" in log.getvalue()
     assert not (paper / "ddpg-gwo.toml").exists()
     (paper / "search.json").write_text(json.dumps({"status": "completed", "best": {"iteration": 0, "wolf": 0}}))
     planned.clear()
     rerun_module.rerun(tmp_path, stages=("ddpg-gwo",), log=io.StringIO())
-    assert sum(label.startswith("train RobotArm-v0 ddpg-gwo seed") for _, label, _ in planned) == 5
+    assert sum(label.startswith("train RobotArm-v0 ddpg-gwo seed") for _, label, _ in planned) == 20
     cmd, _, out = planned[0]
     assert out == tmp_path / "runs" / "RobotArm-v0" / "ddpg-gwo" / "seed0"
     assert cmd[cmd.index("--config") + 1] == str(paper / "ddpg-gwo.toml")
