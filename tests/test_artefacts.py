@@ -151,7 +151,9 @@ def test_compare_reports_shares_and_verdicts(tree, tmp_path):
     assert f"{share:.0f}%" in text
     assert ("MountainCarContinuous, DDPG-GWO (paper's values) over DDPG, on evaluation return: "
             "yes; P(improvement) 1.00 [1.00, 1.00]") in text
-    assert "| 100% (5 of 5 seeds) |" in text and "| 0% (0 of 5 seeds) |" in text
+    # success share of episodes, then seeds that solve with the Wilson interval (5 of 5:
+    # [0.566, 1]; 0 of 5: [0, 0.434])
+    assert "| 100% | 5 of 5 [57%, 100%] |" in text and "| 0% | 0 of 5 [0%, 43%] |" in text
     # the RobotArm runs have no eval.csv: a marked column, and no verdict
     assert "**not evaluated (5 of 5 seeds lack eval.csv: `python -m reproduce evaluate RUN_DIR`)**" in text
     assert "2DRobot, DDPG-GWO (paper's values) over DDPG, on evaluation return: no verdict" in text
@@ -182,6 +184,56 @@ def test_gwo_against_random_at_equal_env_steps_counts_in_iteration_wolf_order(tm
                      "60 vs 80 env steps); at equal env steps (the first 60 of each), GWO found the "
                      "better wolf (best fitness GWO 9.000 in 6 evaluations vs random 6.000 in 4); "
                      "with one search seed this is not a general answer")
+
+
+def test_wilson_interval_matches_hand_computed_values():
+    from reproduce.artefacts.stats import wilson_interval
+
+    # 1 of 5: p = 0.2, z^2 = 3.8415: centre 0.58415 / 1.76829 = 0.33034, half 0.29413
+    assert wilson_interval(1, 5) == pytest.approx((0.03622, 0.62447), abs=1e-5)
+    assert wilson_interval(0, 20) == pytest.approx((0.0, 0.16113), abs=1e-5)
+    assert wilson_interval(10, 20) == pytest.approx((0.29930, 0.70070), abs=1e-5)
+    low, high = wilson_interval(20, 20)
+    assert high == 1.0 and low == pytest.approx(1 - 0.16113, abs=1e-5)  # symmetric to 0 of 20
+    with pytest.raises(ValueError, match="a count of 6 out of 5"):
+        wilson_interval(6, 5)
+
+
+def test_a_seed_solves_when_half_its_protocol_episodes_succeed(tmp_path):
+    """Seeds with 15, 14, 30, 0 and 16 of 30 successful episodes: seeds 0, 2 and 4 solve.
+    The summary row, the verdict line and Table 3 give both presets' counts."""
+    rng = np.random.default_rng(4)
+    car = "MountainCarContinuous-v0"
+    for preset, wins in (("ddpg", (15, 14, 30, 0, 16)), ("ddpg-gwo-paper", (30,) * 5)):
+        for seed, k in enumerate(wins):
+            d = tmp_path / "runs" / car / preset / f"seed{seed}"
+            write_run(d, rng.normal(0, 1, 120))
+            score = 90.0 if preset == "ddpg-gwo-paper" else 0.0
+            write_eval(d, score + rng.normal(0, 1, 30), success=[1] * k + [0] * (30 - k))
+    runs = load_runs(tmp_path, car, "ddpg")
+    from reproduce.artefacts.evals import load_evals
+
+    ev = load_evals(runs)
+    assert ev.solved_seeds() == [0, 2, 4] and ev.which_solve_text() == "all but seeds 1, 3"
+    assert ev.solves_text() == "3 of 5 [23%, 88%]"  # Wilson 3 of 5: [0.2307, 0.8824]
+    text = compare(tmp_path)
+    summary = next(ln for ln in text.splitlines() if ln.startswith("| MountainCarContinuous | `ddpg-gwo-paper`"))
+    assert summary.startswith("| MountainCarContinuous | `ddpg-gwo-paper` over `ddpg` | yes | "
+                              "1.00 [1.00, 1.00] | 5 of 5 [57%, 100%] | 3 of 5 [23%, 88%] |")
+    line = next(ln for ln in text.splitlines() if ln.startswith("- MountainCarContinuous, DDPG-GWO"))
+    assert "; solves 5 of 5 (all) vs 3 of 5 (all but seeds 1, 3); trained on" in line
+    import re
+
+    # every seed a row, its evaluation in bold where it solves: seed 1 of DDPG does not
+    cells = {ln.split(" | ")[0]: ln.split(" | ")[1:] for ln in text.split("## Every seed")[1].splitlines()
+             if re.match(r"\| \d+ \|", ln)}
+    assert sorted(cells) == [f"| {k}" for k in range(5)]
+    assert re.fullmatch(r"-?[0-9.]+ / -?[0-9.]+", cells["| 1"][0])
+    assert re.fullmatch(r"-?[0-9.]+ / \*\*-?[0-9.]+\*\*", cells["| 2"][0])
+    _, csv_path = table3(tmp_path, tmp_path / "tables")
+    rows = {r["preset"]: r for r in read_rows(csv_path)}
+    assert rows["ddpg"]["eval_seeds_solved"] == "3" and rows["ddpg-gwo-paper"]["eval_seeds_solved"] == "5"
+    assert float(rows["ddpg"]["eval_seeds_solved_ci_low"]) == pytest.approx(0.23072, abs=1e-5)
 
 
 def test_verdict_rules():
@@ -334,6 +386,14 @@ Metric text.
 ## Second
 
 - only line
+
+## Summary
+
+A table in a section.
+
+| a | b |
+|---|---|
+| 1 | 2 |
 """
 
 
@@ -350,6 +410,9 @@ def test_readme_excerpts_are_rewritten_from_compare_md_and_prose_is_kept():
     assert new.startswith("# Title\n\nOwn prose.\n\n") and new.endswith("\nEnd.\n")
     assert "### Verdicts, in README's words" in new and "Metric text." not in new
     assert refreshed(new, COMPARE_MD) == new  # a second refresh changes nothing
+    # a section's table is quoted like its bullets
+    table = refreshed("<!-- compare.md: ## Summary -->\n<!-- /compare.md -->\n", COMPARE_MD)
+    assert excerpts(table) == [("## Summary", "| a | b |\n|---|---|\n| 1 | 2 |")]
 
 
 @pytest.mark.parametrize("readme, message", [

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reproduce.artefacts.evals import EVAL_COMMAND, load_evals, per_seed_text, per_step_final_means
+from reproduce.artefacts.evals import EVAL_COMMAND, load_evals, per_seed_table, per_step_final_means
 from reproduce.artefacts.results import (
     ALGORITHMS,
     ENVS,
@@ -191,6 +191,64 @@ def search_lines(results, pub) -> list[str]:
     return lines
 
 
+PRESET_KEY = ("`ddpg`: Table 1's DDPG; `ddpg-gwo-paper`: Table 4's published DDPG-GWO values; "
+              "`ddpg-gwo`: the best wolf of our paper-scale GWO search (20 x 100, one search "
+              "seed); `ddpg-gwo-small`: the best wolf of our small-budget GWO search; "
+              "`-scaled`: the same with 2DRobot's observation scaled (`scale_obs`, a deviation "
+              "from the paper).")
+
+
+def _solves_cell(ev) -> str:
+    return ev.solves_text() if ev.complete else "**not evaluated**"
+
+
+def verdict_rows(evals: dict, pub) -> list[dict]:
+    """One dict per (env, challenger, baseline) of VERDICT_PAIRS whose both presets are
+    stored: the verdict on evaluation return, P(improvement) with its CI, both presets'
+    seeds that solve and their training env steps per seed; `poi` None when not evaluated."""
+    rows = []
+    for env_id in ENVS:
+        for challenger, baseline in VERDICT_PAIRS:
+            a, b = evals.get((env_id, challenger)), evals.get((env_id, baseline))
+            if a is None or b is None:
+                continue
+            row = {"env": pub[env_id]["name"], "a": a, "b": b, "poi": None,
+                   "missing": a.status() or b.status()}
+            if a.complete and b.complete:
+                row["poi"] = probability_of_improvement(a.scores(), b.scores())
+            rows.append(row)
+    return rows
+
+
+def _verdict_line(row) -> str:
+    a, b = row["a"], row["b"]
+    head = f"- {row['env']}, {a.runs.label} over {b.runs.label}, on evaluation return: "
+    if row["poi"] is None:
+        return head + f"no verdict, {row['missing']}"
+    poi = row["poi"]
+    return (head + f"{poi_verdict(poi)}; P(improvement) {poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]; "
+            f"evaluation return IQM {_ci_text(a.scores())} vs {_ci_text(b.scores())}; solves "
+            f"{a.solves_text(interval=False)} ({a.which_solve_text()}) vs "
+            f"{b.solves_text(interval=False)} ({b.which_solve_text()}); trained on "
+            f"{a.runs.env_steps_text()} vs {b.runs.env_steps_text()} env steps per seed")
+
+
+def summary_table(rows) -> str:
+    """The one-screen summary: a row per verdict, its answer, P(improvement) and both
+    presets' seeds that solve; presets by name (PRESET_KEY says what each is)."""
+    body = []
+    for row in rows:
+        a, b, poi = row["a"], row["b"], row["poi"]
+        answer = "not evaluated" if poi is None else poi_verdict(poi).split(" (")[0]
+        body.append([row["env"], f"`{a.runs.preset}` over `{b.runs.preset}`", answer,
+                     "n/a" if poi is None else f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]",
+                     _solves_cell(a), _solves_cell(b),
+                     f"{a.runs.env_steps_text()} vs {b.runs.env_steps_text()}"])
+    return _md_table(["env", "comparison (A over B)", "verdict", "P(improvement) [95% CI]",
+                      "A solves (k of n) [95% CI]", "B solves (k of n) [95% CI]",
+                      "training env steps per seed (A vs B)"], body)
+
+
 def compare(results, out_path=None) -> str:
     """The comparison as Markdown; written to `out_path` if given."""
     runs = load_all_runs(results)
@@ -209,61 +267,62 @@ def compare(results, out_path=None) -> str:
         if ev.complete:
             eval_cell = _ci_text(ev.scores())
             rate = ev.success_rate()
-            success_cell = ("n/a" if math.isnan(rate) else
-                            f"{100 * rate:.0f}% ({ev.seeds_with_success()} of {len(rs.seeds)} seeds)")
+            success_cell = "n/a" if math.isnan(rate) else f"{100 * rate:.0f}%"
         else:
             eval_cell, success_cell = f"**{ev.status()}**", "**not evaluated**"
         body.append([pub[env_id]["name"], rs.label, f"{lo} to {hi}",
                      f"{fmt(returns.min())} to {fmt(returns.max())}",
                      f"{100 * inside:.0f}%" + (f" ({inside_text})" if inside_text else ""),
                      _ci_text(rs.final_means()), _ci_text(per_step_final_means(rs), 3),
-                     eval_cell, success_cell, per_seed_text(rs, ev), rs.env_steps_text(),
+                     eval_cell, success_cell, _solves_cell(ev), rs.env_steps_text(),
                      str(len(rs.seeds))])
+    rows = verdict_rows(evals, pub)
     md = ("# Rerun against the published results\n\n"
-          f"Results tree: `{results}`. Published ranges are the paper's Table 3 (for 2DRobot the "
-          "abstract's ranges are given in brackets); the training columns are the paper's "
-          "quantity, the training episode reward. Final-100 is each seed's mean return over its "
-          "last 100 training episodes; per-step is the same with each episode's return divided "
-          "by its steps, so presets that train on episodes of different length compare. "
-          f"Evaluation is the {PROTOCOL_TEXT}, written by `{EVAL_COMMAND}`: a seed's score is "
-          "its mean evaluation return. Success: MountainCar reached the goal; 2DRobot's tip is "
-          "within tolerance (10 px) at the last step. IQM is the interquartile mean over seeds, "
-          "with a 95% stratified percentile-bootstrap CI (reproduce/artefacts/stats.py: "
-          "rliable's definitions in NumPy and SciPy, because rliable 1.2.0 does not import "
-          "with the pinned pandas). Per seed: `s<seed>: final-100 mean / evaluation mean`. "
-          "Training env steps per seed: what each seed's training took. The presets train "
-          "different episode counts and lengths, so their training budgets differ; the "
-          "verdicts below compare the trained policies under the protocol, not equal "
-          "training budgets, and give both budgets.\n\n")
+          f"Results tree: `{results}`. Every verdict rests on the {PROTOCOL_TEXT}, written by "
+          f"`{EVAL_COMMAND}`. A seed *solves* when at least half of its 30 protocol episodes "
+          "succeed (MountainCar: the goal is reached; 2DRobot: the tip is within tolerance, "
+          "10 px, at the last step); k of n counts the seeds that solve, with the 95% Wilson "
+          "interval of that share.\n\n")
+    md += "## Summary\n\n"
+    md += ("A over B: P(improvement) is the probability that a seed of A scores a higher "
+           "mean evaluation return than a seed of B (ties count half), with its 95% bootstrap "
+           "CI; the verdict is yes when that CI lies above 0.5, no when it lies below, and "
+           f"unclear otherwise. {PRESET_KEY}\n\n")
+    md += (summary_table(rows) if rows else "- not enough stored runs to compare\n")
+    md += "\n## Every preset\n\n"
+    md += ("Published ranges are the paper's Table 3 (for 2DRobot the abstract's ranges are "
+           "given in brackets); the training columns are the paper's quantity, the training "
+           "episode reward. Final-100 is each seed's mean return over its last 100 training "
+           "episodes; per-step is the same with each episode's return divided by its steps, "
+           "so presets that train on episodes of different length compare. A seed's "
+           "evaluation score is its mean evaluation return; evaluation success is the share "
+           "of all its seeds' protocol episodes that succeed. IQM is the interquartile mean "
+           "over seeds, with a 95% stratified percentile-bootstrap CI "
+           "(reproduce/artefacts/stats.py: rliable's definitions in NumPy and SciPy, because "
+           "rliable 1.2.0 does not import with the pinned pandas). Training env steps per "
+           "seed: what each seed's training took. The presets train different episode counts "
+           "and lengths, so their training budgets differ; the verdicts compare the trained "
+           "policies under the protocol, not equal training budgets, and give both "
+           "budgets.\n\n")
     md += _md_table(["env", "algorithm", "published reward", "rerun reward (min to max)",
                      "episodes inside published range", "final-100 IQM [95% CI]",
                      "final-100 per-step IQM [95% CI]", "evaluation return IQM [95% CI]",
-                     "evaluation success", "per seed: final-100 / evaluation",
+                     "evaluation success", "solves (k of n) [95% CI]",
                      "training env steps per seed", "seeds"], body)
+    md += "\n## Every seed\n\n"
+    md += ("Each cell is `final-100 mean / evaluation mean` of one training seed; the "
+           "evaluation is in bold where the seed solves.\n")
+    for env_id in ENVS:
+        sets = [ev for (e, _), ev in evals.items() if e == env_id]
+        if sets:
+            md += f"\n{pub[env_id]['name']}:\n\n" + _md_table(*per_seed_table(sets))
     md += "\n## Does DDPG-GWO beat DDPG in this rerun?\n\n"
     md += (f"Metric: {PROTOCOL_TEXT}. P(improvement) is the probability that a seed of the "
            "first algorithm scores higher than a seed of the second (ties count half), with "
            "its 95% bootstrap CI; the answer is yes when that CI lies above 0.5, no when it "
            "lies below, and unclear otherwise.\n\n")
     md += "".join(f"{text}\n\n" for text in searched_preset_notes(results, runs, pub))
-    lines = []
-    for env_id in ENVS:
-        for challenger, baseline in VERDICT_PAIRS:
-            a, b = evals.get((env_id, challenger)), evals.get((env_id, baseline))
-            if a is None or b is None:
-                continue
-            head = (f"- {pub[env_id]['name']}, {a.runs.label} over {b.runs.label}, "
-                    "on evaluation return: ")
-            if not (a.complete and b.complete):
-                missing = a.status() or b.status()
-                lines.append(head + f"no verdict, {missing}")
-                continue
-            poi = probability_of_improvement(a.scores(), b.scores())
-            lines.append(head + f"{poi_verdict(poi)}; P(improvement) {poi[0]:.2f} "
-                         f"[{poi[1]:.2f}, {poi[2]:.2f}]; evaluation return IQM {_ci_text(a.scores())} vs "
-                         f"{_ci_text(b.scores())}; trained on {a.runs.env_steps_text()} vs "
-                         f"{b.runs.env_steps_text()} env steps per seed")
-    md += "\n".join(lines or ["- not enough stored runs to compare"]) + "\n"
+    md += "\n".join([_verdict_line(r) for r in rows] or ["- not enough stored runs to compare"]) + "\n"
     md += f"\n## The paper-scale GWO search (`{PAPER_SEARCH}`)\n\n"
     md += "\n".join(paper_search_lines(results, pub, runs)) + "\n"
     md += f"\n## {SEARCH_HEADING}\n\n"

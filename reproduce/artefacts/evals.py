@@ -17,6 +17,9 @@ from reproduce.artefacts.results import ResultsError, RunSet
 
 EVAL_COMMAND = "python -m reproduce evaluate RUN_DIR"
 EVAL_CSV_COLUMNS = ("episode", "seed", "return", "steps", "terminated", "success")
+# A seed solves its env when at least this share of its protocol episodes succeed (SPEC
+# section 7, 2026-12-18: at least half of 30).
+SOLVE_SHARE = 0.5
 
 
 def is_stale(run_dir, meta: dict) -> bool:
@@ -46,6 +49,12 @@ class EvalRun:
     @property
     def is_protocol(self) -> bool:
         return bool(self.meta.get("is_protocol"))
+
+    @property
+    def solves(self) -> bool:
+        """At least SOLVE_SHARE of its episodes succeed (a missing success counts as none)."""
+        ok = np.nan_to_num(self.success, nan=0.0) > 0
+        return bool(ok.size) and int(ok.sum()) >= SOLVE_SHARE * ok.size
 
 
 def _float(text: str) -> float:
@@ -134,6 +143,33 @@ class EvalSet:
     def seeds_with_success(self) -> int:
         return sum(1 for e in self.evals if e is not None and np.nansum(e.success) > 0)
 
+    def solved_seeds(self) -> list[int]:
+        """The seeds that solve their env (EvalRun.solves)."""
+        return [s for s, e in zip(self.runs.seeds, self.evals) if e is not None and e.solves]
+
+    def solves_text(self, interval: bool = True) -> str:
+        """"3 of 20 [5%, 36%]": seeds that solve, of the stored seeds, with the 95% Wilson
+        interval of the share."""
+        from reproduce.artefacts.stats import wilson_interval
+
+        k, n = len(self.solved_seeds()), len(self.evals)
+        if not interval:
+            return f"{k} of {n}"
+        low, high = wilson_interval(k, n)
+        return f"{k} of {n} [{100 * low:.0f}%, {100 * high:.0f}%]"
+
+    def which_solve_text(self) -> str:
+        """Which seeds solve, named: "seeds 3, 7", "all but seed 2", "none", "all"."""
+        solved = self.solved_seeds()
+        failed = [s for s in self.runs.seeds if s not in solved]
+        if not solved:
+            return "none"
+        if not failed:
+            return "all"
+        if len(solved) <= len(failed):
+            return f"seed{'s' if len(solved) > 1 else ''} {', '.join(map(str, solved))}"
+        return f"all but seed{'s' if len(failed) > 1 else ''} {', '.join(map(str, failed))}"
+
     def within_frac(self) -> float:
         values = np.concatenate([e.within for e in self.evals if e is not None] or [np.array([])])
         values = values[np.isfinite(values)]
@@ -157,3 +193,21 @@ def per_seed_text(runs: RunSet, ev: EvalSet) -> str:
     for seed, f, e in zip(runs.seeds, runs.final_means(), ev.scores()):
         parts.append(f"s{seed}: {f:.1f} / " + ("not evaluated" if np.isnan(e) else f"{e:.2f}"))
     return "; ".join(parts)
+
+
+def per_seed_table(sets: list[EvalSet]) -> tuple[list[str], list[list[str]]]:
+    """(header, body) of one env's per-seed table: a row per seed, a column per preset, each
+    cell `final-100 mean / evaluation mean`, the evaluation in bold where the seed solves;
+    "-" where a preset has no run of that seed."""
+    seeds = sorted({s for ev in sets for s in ev.runs.seeds})
+    cells = []
+    for ev in sets:
+        solved = set(ev.solved_seeds())
+        by_seed = {}
+        for seed, f, e in zip(ev.runs.seeds, ev.runs.final_means(), ev.scores()):
+            score = "not evaluated" if np.isnan(e) else f"{e:.2f}"
+            by_seed[seed] = f"{f:.1f} / " + (f"**{score}**" if seed in solved else score)
+        cells.append(by_seed)
+    header = ["seed"] + [ev.runs.label for ev in sets]
+    body = [[str(s)] + [c.get(s, "-") for c in cells] for s in seeds]
+    return header, body

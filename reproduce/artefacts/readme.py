@@ -1,10 +1,10 @@
 """Keep README's excerpt of compare.md equal to compare.md.
 
-README quotes parts of `results/tables/compare.md`: its results table and the bullet lists
+README quotes parts of `results/tables/compare.md`: its summary table and the bullet lists
 of its sections. Each quoted part sits between two markers that name its source,
 
-    <!-- compare.md: table -->              (the table under the title)
-    <!-- compare.md: ## SECTION HEADING --> (the "- " lines of that section)
+    <!-- compare.md: table -->              (a table under the title, before any section)
+    <!-- compare.md: ## SECTION HEADING --> (the table rows and "- " lines of that section)
     <!-- /compare.md -->
 
 (with a blank line inside each marker, so that Markdown ends a table before the closing
@@ -25,8 +25,8 @@ TABLE = "table"
 
 
 def sections(compare_md: str) -> dict[str, str]:
-    """What each marker name stands for in a compare.md text: `table` is the first table's
-    lines, `## HEADING` the bullet lines of that section."""
+    """What each marker name stands for in a compare.md text: `table` is the lines of a table
+    before the first section, `## HEADING` the table and bullet lines of that section."""
     found, current, table = {}, None, []
     for line in compare_md.splitlines():
         if line.startswith("## "):
@@ -34,7 +34,7 @@ def sections(compare_md: str) -> dict[str, str]:
             found[current] = []
         elif current is None and line.startswith("|"):
             table.append(line)
-        elif current is not None and line.startswith("- "):
+        elif current is not None and line.startswith(("- ", "|")):
             found[current].append(line)
     out = {name: "\n".join(lines) for name, lines in found.items()}
     out[TABLE] = "\n".join(table)

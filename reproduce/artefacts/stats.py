@@ -17,6 +17,10 @@ rliable.library`). The four functions below follow rliable's definitions instead
 - `performance_profile`: the fraction of runs whose score exceeds tau, for each tau, with
   pointwise bootstrap bands (rliable's `create_performance_profile`).
 
+`wilson_interval` is the Wilson score interval of a count of successes (here: seeds that
+solve an env, out of the stored seeds), the interval for a binomial share that stays
+inside [0, 1] and is not degenerate at 0 or n, as small counts need.
+
 Scores are arrays of shape (runs,) or (runs, tasks); here a task is one env, a run one
 seed, and its score the mean evaluation return of that seed."""
 
@@ -87,6 +91,22 @@ def probability_of_improvement(x, y, confidence: float = 0.95, reps: int = REPS,
     alpha = (1 - confidence) / 2
     low, high = np.quantile(values, [alpha, 1 - alpha])
     return point, float(low), float(high)
+
+
+def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval of the share k / n: the p for which |k/n - p| <= z sqrt(p(1-p)/n),
+    z the normal quantile of the confidence; (nan, nan) for n = 0."""
+    from scipy.stats import norm
+
+    if not 0 <= k <= n:
+        raise ValueError(f"a count of {k} out of {n}")
+    if n == 0:
+        return float("nan"), float("nan")
+    z = float(norm.ppf(1 - (1 - confidence) / 2))
+    p, z2 = k / n, z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z * np.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
+    return float(max(0.0, centre - half)), float(min(1.0, centre + half))
 
 
 def performance_profile(scores, taus, confidence: float = 0.95, reps: int = REPS,

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from reproduce.artefacts.evals import load_evals, per_seed_text, per_step_final_means
+from reproduce.artefacts.evals import load_evals, per_seed_table, per_seed_text, per_step_final_means
 from reproduce.artefacts.results import ALGORITHMS, ENVS, RunSet, load_all_runs, load_runs, load_search, published
+from reproduce.artefacts.stats import wilson_interval
 from reproduce.config import PAPER_SEARCH, SEARCHED_PRESETS, SMALL_SEARCHES
 
 TABLE4_ROWS = ("episodes", "time_steps", "exploration", "critic_lr", "actor_lr", "gamma",
@@ -32,7 +33,7 @@ def iqm_ci(values, confidence: float = 0.95, seed: int = 0) -> tuple[float, floa
 
 
 def run_stats(runs: RunSet) -> dict:
-    """The Table 3 statistics of one env x algorithm, over all its seeds."""
+    """The Table 3 statistics of one env x algorithm, over all its seeds, and its EvalSet."""
     all_returns = np.concatenate(runs.returns)
     all_avg = np.concatenate(runs.running_avg)
     finals = runs.final_means()
@@ -42,6 +43,9 @@ def run_stats(runs: RunSet) -> dict:
     ev = load_evals(runs)
     scores = ev.scores()
     ev_low, ev_high = iqm_ci(scores) if ev.complete else (math.nan, math.nan)
+    solved = len(ev.solved_seeds()) if ev.complete else ""
+    solved_low, solved_high = (wilson_interval(solved, len(runs.seeds)) if ev.complete
+                               else (math.nan, math.nan))
     return {
         "seeds": len(runs.seeds),
         "episodes": sorted({len(r) for r in runs.returns}),
@@ -57,18 +61,21 @@ def run_stats(runs: RunSet) -> dict:
         "eval_ci_low": ev_low, "eval_ci_high": ev_high,
         "eval_success_rate": ev.success_rate() if ev.complete else math.nan,
         "eval_seeds_with_success": ev.seeds_with_success() if ev.complete else "",
+        "eval_seeds_solved": solved,
+        "eval_seeds_solved_ci_low": solved_low, "eval_seeds_solved_ci_high": solved_high,
+        "eval_solves_text": ev.solves_text() if ev.complete else "",
+        "eval_which_solve": ev.which_solve_text() if ev.complete else "",
         "per_seed": per_seed_text(runs, ev),
-    }
+    }, ev
 
 
 def _eval_cells(s: dict) -> list[str]:
     if s["eval_status"] != "protocol":
-        return [f"**{s['eval_status']}**", "**not evaluated**"]
+        return [f"**{s['eval_status']}**", "**not evaluated**", "**not evaluated**"]
     rate = s["eval_success_rate"]
-    success = ("n/a" if math.isnan(rate) else
-               f"{100 * rate:.0f}% ({s['eval_seeds_with_success']} of {s['seeds']} seeds)")
+    success = "n/a" if math.isnan(rate) else f"{100 * rate:.0f}%"
     return [f"{fmt(s['eval_iqm'], 2)} [{fmt(s['eval_ci_low'], 2)}, {fmt(s['eval_ci_high'], 2)}]",
-            success]
+            success, s["eval_solves_text"]]
 
 
 def fmt(x, digits: int = 1) -> str:
@@ -98,10 +105,10 @@ def table3(results, out_dir) -> tuple[Path, Path]:
     """Table 3: the published reward ranges beside this code's, per env and algorithm."""
     runs = load_all_runs(results)
     pub = published()
-    rows, body = [], []
+    rows, body, evals = [], [], {}
     for (env_id, preset), rs in runs.items():
         p = pub[env_id][ALGORITHMS[preset][1]]
-        s = run_stats(rs)
+        s, evals[(env_id, preset)] = run_stats(rs)
         pr = p["reward_range"]
         rows.append({"env": env_id, "algorithm": rs.label, "preset": preset,
                      "published_reward_low": pr[0], "published_reward_high": pr[1],
@@ -116,7 +123,7 @@ def table3(results, out_dir) -> tuple[Path, Path]:
                      f"{fmt(s['final100_ci_high'], 2)}]",
                      f"{fmt(s['final100_per_step_iqm'], 3)} [{fmt(s['final100_per_step_ci_low'], 3)}, "
                      f"{fmt(s['final100_per_step_ci_high'], 3)}]",
-                     *_eval_cells(s), s["per_seed"]])
+                     *_eval_cells(s)])
     md = ("# Table 3: average episode reward, published and rerun\n\n"
           f"Regenerated from `{results}` by `make table3`. Published ranges are the paper's "
           "Table 3. Ranges of this code are over every episode of every seed; the last column "
@@ -126,13 +133,20 @@ def table3(results, out_dir) -> tuple[Path, Path]:
           "steps. Evaluation is the protocol of `python -m reproduce evaluate RUN_DIR` (30 "
           "noiseless episodes of 500 steps per seed, start states fixed per env): the IQM over "
           "seeds of each seed's mean evaluation return, and the share of successful episodes "
-          "(MountainCar: goal reached; 2DRobot: tip within tolerance at the last step). Per "
-          "seed: `s<seed>: final-100 mean / evaluation mean`.\n\n")
+          "(MountainCar: goal reached; 2DRobot: tip within tolerance at the last step). A "
+          "seed solves when at least half of its 30 protocol episodes succeed; k of n counts "
+          "those seeds, with the 95% Wilson interval of the share.\n\n")
     md += _md_table(["env", "algorithm", "published reward", "rerun reward (min to max)",
                      "rerun reward (p5 to p95)", "rerun running avg 100", "episodes", "seeds",
                      "final-100 IQM [95% CI]", "final-100 per-step IQM [95% CI]",
                      "evaluation return IQM [95% CI]", "evaluation success",
-                     "per seed: final-100 / evaluation"], body)
+                     "solves (k of n) [95% CI]"], body)
+    md += ("\nEvery seed: `final-100 mean / evaluation mean`, the evaluation in bold where the "
+           "seed solves.\n")
+    for env_id in ENVS:
+        sets = [ev for (e, _), ev in evals.items() if e == env_id]
+        if sets:
+            md += f"\n{pub[env_id]['name']}:\n\n" + _md_table(*per_seed_table(sets))
     return _write(rows, Path(out_dir), "table3", md)
 
 
