@@ -56,10 +56,10 @@ compare: venv
 	$(VENV)/bin/reproduce compare --results $(RESULTS) $(if $(filter results,$(RESULTS)),--readme README.md)
 
 # 2DRobot: what blocks learning -- joint limits, tanh saturation and success of the stored
-# RobotArm-v0 actors under the evaluation protocol (a few minutes: it runs the actors).
+# RobotArm-v0 actors under the evaluation protocol (minutes: it runs 100 actors, 2 at a time).
 .PHONY: diagnose
 diagnose: venv
-	$(PY) -m reproduce.artefacts.diagnose --results $(RESULTS)
+	$(PY) -m reproduce.artefacts.diagnose --results $(RESULTS) --workers 2
 
 # The stored-results pipeline: every run and search behind results/, then the artefacts.
 # Finished runs are kept (a stopped rerun resumes); rerun-quick is the same pipeline on a

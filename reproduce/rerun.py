@@ -240,8 +240,8 @@ def rerun(root, quick: bool = False, workers: int | None = None, stages=("runs",
                   str(figures_dir / "robotarm_scaled.gif"), "--out", str(Path(tmp) / "eval.csv"),
                   "--force", "--quiet"], "robotarm_scaled.gif", log)
         # 2DRobot: what blocks learning (runs the stored RobotArm-v0 actors: a few minutes)
-        _run([sys.executable, "-m", "reproduce.artefacts.diagnose", "--results", str(root)],
-             "diagnosis_robotarm", log)
+        _run([sys.executable, "-m", "reproduce.artefacts.diagnose", "--results", str(root),
+              "--workers", str(workers)], "diagnosis_robotarm", log)
     wall = time.perf_counter() - started
     print(f"rerun finished in {wall / 60:.1f} min", file=log, flush=True)
     return wall

@@ -4,7 +4,8 @@ episodes of PROTOCOL_TIME_STEPS steps from the env's fixed episode seeds, gym en
 often a joint sits at its limit, how saturated the actor's tanh is, and how often the
 tip ends within tolerance; written to results/tables/diagnosis_robotarm.md (and .csv).
 
-    python -m reproduce.artefacts.diagnose [--results results] [--out DIR]   (make diagnose)
+    python -m reproduce.artefacts.diagnose [--results results] [--out DIR] [--workers N]
+                                                                           (make diagnose)
 
 The episodes are those of `reproduce evaluate RUN_DIR` (the same env construction, seeds,
 actor call and length); where a run holds a protocol eval.csv, the returns measured here
@@ -20,6 +21,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
+from reproduce import argtypes
 
 ENV_ID = "RobotArm-v0"
 # unscaled (the paper's observation) and the scale_obs deviation, Table 1 and Table 4 values,
@@ -175,29 +178,49 @@ def _pool(rows: list[dict]) -> dict:
     return out
 
 
-def diagnose(results="results", out_dir=None, presets=PRESETS, log=sys.stderr) -> Path:
-    """Diagnose every stored run of `presets` on RobotArm-v0; write the table; return its path."""
+def _diagnose_in_folder(job: tuple[str, Path]) -> dict:
+    """diagnose_run of one (preset folder, run dir), named by its folder: a run trained from
+    a --config file records no preset."""
+    preset, run_dir = job
+    r = diagnose_run(run_dir)
+    r.pop("_returns")
+    r["preset"] = preset
+    return r
+
+
+def diagnose(results="results", out_dir=None, presets=PRESETS, log=sys.stderr, workers: int = 1) -> Path:
+    """Diagnose every stored run of `presets` on RobotArm-v0, `workers` runs at a time (each
+    run's numbers are the same whatever the count); write the table; return its path."""
     results = Path(results)
     out_dir = Path(out_dir) if out_dir else results / "tables"
-    rows, pooled = [], []
+    jobs = []
     for preset in presets:
         base = results / "runs" / ENV_ID / preset
         dirs = sorted((d for d in base.glob("seed*") if (d / "actor.weights.h5").is_file()),
                       key=lambda d: int(d.name[4:]) if d.name[4:].isdigit() else 1 << 30)
-        found = []
-        for d in dirs:
-            r = diagnose_run(d)
-            r.pop("_returns")
-            r["preset"] = preset  # its folder: a run trained from a --config file records none
+        jobs += [(preset, d) for d in dirs]
+    if not jobs:
+        raise ValueError(f"no stored {ENV_ID} runs of {', '.join(presets)} under {results / 'runs'}")
+    if workers > 1:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+        done = pool.map(_diagnose_in_folder, jobs)
+    else:
+        pool, done = None, map(_diagnose_in_folder, jobs)
+    rows = []
+    try:
+        for (_, d), r in zip(jobs, done):
             print(f"diagnosed {d}: success {r['success_rate']:.2f}, joint at limit "
                   f"{r['joint_at_limit_frac']:.2f}, saturated {r['saturated_action_frac']:.2f}",
                   file=log, flush=True)
-            found.append(r)
-        if found:
-            rows += found
-            pooled.append(_pool(found))
-    if not rows:
-        raise ValueError(f"no stored {ENV_ID} runs of {', '.join(presets)} under {results / 'runs'}")
+            rows.append(r)
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+    pooled = [_pool([r for r in rows if r["preset"] == preset]) for preset in presets
+              if any(r["preset"] == preset for r in rows)]
     out_dir.mkdir(parents=True, exist_ok=True)
     with open(out_dir / "diagnosis_robotarm.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=COLUMNS)
@@ -215,9 +238,11 @@ def main(argv=None) -> int:
     parser.add_argument("--out", default=None, metavar="DIR", help="default DIR/tables")
     parser.add_argument("--preset", action="append", metavar="NAME",
                         help=f"repeatable; default {', '.join(PRESETS)}")
+    parser.add_argument("--workers", type=argtypes.count, default=1, metavar="N",
+                        help="runs diagnosed at a time, each in its own process (default 1)")
     args = parser.parse_args(argv)
     try:
-        path = diagnose(args.results, args.out, tuple(args.preset or PRESETS))
+        path = diagnose(args.results, args.out, tuple(args.preset or PRESETS), workers=args.workers)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
