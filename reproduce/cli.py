@@ -102,6 +102,9 @@ def build_parser() -> Parser:
                     help="parallel runs (default: the CPU count)")
     rr.add_argument("--stages", default="runs,search,ddpg-gwo,evaluate,artefacts", metavar="LIST",
                     help="comma-separated subset of runs,search,ddpg-gwo,evaluate,artefacts")
+    rr.add_argument("--estimate", action="store_true",
+                    help="print what the pipeline would take from an empty tree, from the wall "
+                         "times the tree records, and run nothing")
 
     ver = sub.add_parser("verify", help="re-execute a stored run's first episodes, or one wolf of a "
                                         "stored search, and compare")
@@ -219,6 +222,13 @@ def cmd_rerun(args, argv) -> int:
         raise ConfigError(f"unknown stage {bad[0] if bad else '(none)'!r}; valid: {', '.join(valid)}")
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
+    if args.estimate:
+        from reproduce.rerun import FULL, QUICK, estimate_text
+
+        if not os.path.isdir(args.results):
+            raise ConfigError(f"results tree not found: {args.results}")
+        print(estimate_text(args.results, QUICK if args.quick else FULL, args.workers or 2))
+        return 0
     rerun(args.results, quick=args.quick, workers=args.workers, stages=stages)
     return 0
 

@@ -198,6 +198,82 @@ def run_evaluations(jobs, workers: int, log) -> None:
         list(pool.map(lambda j: _run(j[0], j[1], log), jobs))
 
 
+def _run_wall(run_dir: Path) -> float | None:
+    """A completed run's recorded wall time (run.json's wall_s), else None."""
+    try:
+        manifest = json.loads((run_dir / RUN_JSON).read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    wall = manifest.get("wall_s")
+    return float(wall) if manifest.get("status") == "completed" and wall is not None else None
+
+
+def in_order_makespan(costs, workers: int) -> float:
+    """Wall time of jobs handed out in list order, each to the worker that frees up first
+    (what run_parallel's thread pool does)."""
+    import heapq
+
+    free = [0.0] * max(1, min(int(workers), len(costs) or 1))
+    for cost in costs:
+        heapq.heappush(free, heapq.heappop(free) + cost)
+    return max(free)
+
+
+def estimate(root, plan: Plan = FULL, workers: int = 2) -> list[dict]:
+    """What `rerun` of `plan` would take from an empty tree, from the wall times the tree
+    `root` records: per stage, its jobs, how many of them have a recorded time, their summed
+    wall time, and the stage's wall time on `workers` (training runs handed out in the
+    pipeline's order; the small searches one after the other, as their sessions ran). The
+    evaluations and artefacts record no wall time, so they are left out."""
+    root = Path(root)
+
+    def runs(presets, envs, by_preset_first=False):
+        pairs = ([(e, p) for p in presets for e in envs] if by_preset_first
+                 else [(e, p) for e in envs for p in presets])
+        return [root / "runs" / e / p / f"seed{s}" for e, p in pairs for s in plan.seeds]
+
+    stages = []
+    for name, dirs in (("runs", runs(PAPER_PRESETS, ENVS) + runs(SCALED_PRESETS, SCALED_ENVS)),
+                       ("ddpg-gwo", runs(tuple(SEARCHED_PRESETS), ENVS, by_preset_first=True))):
+        walls = [w for w in map(_run_wall, dirs) if w is not None]
+        stages.append({"stage": name, "jobs": len(dirs), "timed": len(walls), "sum_s": sum(walls),
+                       "wall_s": in_order_makespan(walls, workers)})
+    from reproduce.search.searchdir import session_seconds
+
+    searches = []
+    for env_id in ENVS:
+        for method in ("gwo", "random"):
+            try:
+                manifest = json.loads((root / "search" / env_id / SMALL_SEARCHES[method] / "search.json").read_text())
+            except (OSError, json.JSONDecodeError):
+                continue
+            if manifest.get("status") == "completed":
+                searches.append(sum(session_seconds(x) for x in manifest.get("sessions", [])))
+    stages.insert(1, {"stage": "search", "jobs": 2 * len(ENVS), "timed": len(searches),
+                      "sum_s": sum(searches), "wall_s": sum(searches)})
+    return stages
+
+
+def estimate_text(root, plan: Plan = FULL, workers: int = 2) -> str:
+    """estimate() as the lines `reproduce rerun --estimate` prints."""
+    rows = estimate(root, plan, workers)
+    lines = [f"rerun from an empty tree, from the wall times recorded in {root} ({workers} workers):"]
+    for r in rows:
+        if r["stage"] == "search":
+            lines.append(f"  {r['stage']:<9} {r['jobs']:>4} small searches ({r['timed']} timed): "
+                         f"{r['wall_s'] / 3600:.2f} h, one after the other, as their sessions ran")
+            continue
+        lines.append(f"  {r['stage']:<9} {r['jobs']:>4} training runs ({r['timed']} timed): "
+                     f"{r['sum_s'] / 3600:.2f} h of run wall time, {r['wall_s'] / 3600:.2f} h on "
+                     f"{workers} worker{'s' if workers != 1 else ''}")
+    total = sum(r["wall_s"] for r in rows)
+    missing = sum(r["jobs"] - r["timed"] for r in rows)
+    lines.append(f"  total     {total / 3600:.2f} h, not counting the evaluate and artefacts stages "
+                 "(eval.json records no wall time)"
+                 + (f"; {missing} job(s) have no recorded time and are left out" if missing else ""))
+    return "\n".join(lines)
+
+
 def rerun(root, quick: bool = False, workers: int | None = None, stages=("runs", "search",
           "ddpg-gwo", "evaluate", "artefacts"), log=sys.stdout) -> float:
     """Run the pipeline into `root`; return its wall time in seconds."""

@@ -486,3 +486,23 @@ def test_verdicts_give_both_training_budgets_and_our_search_meets_the_papers_val
     write_search(root / "search" / car / "gwo-paper", [[1, 5, 2], [3, 9, 4]],
                  steps_by_iteration=[[100, 2000, 300], [40, 5, 60000]])
     assert "took the search 62,445 env steps in 6 evaluations on MountainCarContinuous" in compare(root)
+
+
+def test_every_stored_preset_has_seeds_0_to_19_each_completed_and_evaluated_under_the_protocol():
+    """The verdicts rest on 20 training seeds per stored preset (SPEC section 7, 2026-12-18):
+    seed0..seed19 of the rerun's presets on their envs, each completed, each with a protocol
+    eval.csv of its current actor weights; and nothing else in results/runs."""
+    from reproduce.config import RESULTS_DIR
+    from reproduce.rerun import FULL, PAPER_PRESETS, SCALED_ENVS, SCALED_PRESETS, _completed, _evaluated
+
+    expected = {(env_id, preset) for env_id in ("RobotArm-v0", "MountainCarContinuous-v0")
+                for preset in (*PAPER_PRESETS, "ddpg-gwo", "ddpg-gwo-small")}
+    expected |= {(env_id, preset) for env_id in SCALED_ENVS for preset in SCALED_PRESETS}
+    stored = {(d.parent.name, d.name) for d in (RESULTS_DIR / "runs").glob("*/*") if d.is_dir()}
+    assert stored == expected and len(expected) == 10
+    assert FULL.seeds == tuple(range(20))
+    for env_id, preset in sorted(expected):
+        base = RESULTS_DIR / "runs" / env_id / preset
+        assert sorted(d.name for d in base.iterdir()) == sorted(f"seed{k}" for k in range(20)), base
+        for k in range(20):
+            assert _completed(base / f"seed{k}") and _evaluated(base / f"seed{k}"), base / f"seed{k}"

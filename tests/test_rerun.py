@@ -62,3 +62,39 @@ def test_ddpg_gwo_config_uses_the_best_wolfs_own_length(tmp_path):
     with pytest.raises(ConfigError, match=r"search.json names best wolf iteration 5, wolf 0, but the "
                                           r"best of wolves.csv is iteration 1, wolf 2"):
         ddpg_gwo_config(tmp_path, "RobotArm-v0", FULL, "ddpg-gwo-small")
+
+
+def test_in_order_makespan_hands_jobs_to_the_first_free_worker():
+    from reproduce.rerun import in_order_makespan
+
+    # workers: [5], [3, 4] -> 7; in list order, not costliest first (LPT would give 6)
+    assert in_order_makespan([3, 5, 4], 2) == 7
+    assert in_order_makespan([3, 5, 4], 1) == 12 and in_order_makespan([], 2) == 0
+
+
+def test_estimate_sums_the_recorded_wall_times_per_stage(tmp_path, capsys):
+    from reproduce.cli import main
+    from reproduce.rerun import estimate
+
+    for (env_id, preset, seed), wall in {("RobotArm-v0", "ddpg", 0): 100.0, ("RobotArm-v0", "ddpg", 1): 60.0,
+                                         ("RobotArm-v0", "ddpg-gwo", 0): 30.0}.items():
+        d = tmp_path / "runs" / env_id / preset / f"seed{seed}"
+        d.mkdir(parents=True)
+        (d / "run.json").write_text(json.dumps({"status": "completed", "wall_s": wall}))
+    interrupted = tmp_path / "runs" / "RobotArm-v0" / "ddpg" / "seed2"
+    interrupted.mkdir()
+    (interrupted / "run.json").write_text(json.dumps({"status": "interrupted", "wall_s": 5.0}))
+    search = tmp_path / "search" / "RobotArm-v0" / "gwo-small"
+    search.mkdir(parents=True)
+    (search / "search.json").write_text(json.dumps({"status": "completed", "sessions": [
+        {"start_time": "2026-12-13T21:00:00+00:00", "end_time": "2026-12-13T21:10:00+00:00"},
+        {"start_time": "2026-12-13T22:00:00+00:00", "end_time": "2026-12-13T22:05:00+00:00"}]}))
+    rows = {r["stage"]: r for r in estimate(tmp_path, QUICK, workers=2)}
+    assert (rows["runs"]["timed"], rows["runs"]["sum_s"], rows["runs"]["wall_s"]) == (2, 160.0, 100.0)
+    assert rows["runs"]["jobs"] == (2 * 2 + 2) * len(QUICK.seeds)  # 2 paper presets x 2 envs, 2 scaled
+    assert (rows["ddpg-gwo"]["timed"], rows["ddpg-gwo"]["wall_s"]) == (1, 30.0)
+    assert (rows["search"]["timed"], rows["search"]["wall_s"]) == (1, 900.0)
+    assert main(["rerun", "--results", str(tmp_path), "--quick", "--estimate", "--workers", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "total     0.29 h" in out and "20 job(s) have no recorded time" in out  # 1030 s
+    assert not (tmp_path / "tables").exists()  # runs nothing

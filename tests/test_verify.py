@@ -119,7 +119,8 @@ def test_verify_on_another_cpu_type_allows_float32_rounding_in_episode_0_only(sh
 STORED_RUNS = Path(__file__).resolve().parent.parent / "results" / "runs"
 
 
-@pytest.mark.parametrize("run", ["RobotArm-v0/ddpg/seed0", "MountainCarContinuous-v0/ddpg-gwo-paper/seed2"])
+@pytest.mark.parametrize("run", ["RobotArm-v0/ddpg/seed0", "MountainCarContinuous-v0/ddpg-gwo-paper/seed2",
+                                 "RobotArm-v0/ddpg-gwo/seed12"])  # the last: a seed of the 20-seed rerun
 def test_verify_passes_on_stored_runs(run, capsys):
     """Stored runs re-execute identically on the CPU type that made them and within float32
     rounding elsewhere (the runs stored before CPU records count as elsewhere)."""
