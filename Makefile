@@ -61,6 +61,12 @@ compare: venv
 diagnose: venv
 	$(PY) -m reproduce.artefacts.diagnose --results $(RESULTS) --workers 2
 
+# Which seeds of 2DRobot's ddpg-gwo learn, and what they started from (initial actor, first
+# action, first reset draws): results/tables/seeds_RobotArm-v0_ddpg-gwo.md (about a minute).
+.PHONY: seeds
+seeds: venv
+	$(PY) -m reproduce.artefacts.seed_study --results $(RESULTS) --env RobotArm-v0 --preset ddpg-gwo
+
 # The stored-results pipeline: every run and search behind results/, then the artefacts.
 # Finished runs are kept (a stopped rerun resumes); rerun-quick is the same pipeline on a
 # tiny budget into a scratch directory.
