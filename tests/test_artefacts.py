@@ -506,3 +506,14 @@ def test_every_stored_preset_has_seeds_0_to_19_each_completed_and_evaluated_unde
         assert sorted(d.name for d in base.iterdir()) == sorted(f"seed{k}" for k in range(20)), base
         for k in range(20):
             assert _completed(base / f"seed{k}") and _evaluated(base / f"seed{k}"), base / f"seed{k}"
+
+
+def test_seed_labels_keep_the_extremes_and_never_overlap():
+    from reproduce.artefacts.figures import labelled_seeds
+
+    # median 2.505: 10 and 0 are the extremes; 0.01 sits within the gap of 0; 5 is clear
+    assert labelled_seeds([0.0, 0.01, 5.0, 10.0], gap=1.0) == [0, 2, 3]
+    values = np.random.default_rng(5).normal(0, 1, 20)
+    kept = labelled_seeds(values, gap=0.3)
+    assert int(np.argmax(values)) in kept and int(np.argmin(values)) in kept
+    assert all(abs(values[i] - values[j]) >= 0.3 for i in kept for j in kept if i < j)

@@ -64,14 +64,28 @@ def draw_runs(ax, runs, colour, raw: bool = True, seed_labels: bool = True) -> l
         (line,) = ax.plot(x, curve, color=colour, lw=0.8, alpha=0.7, gid=f"seed{seed}",
                           label=f"{runs.label}: running avg 100, each seed" if k == 0 else None)
         lines.append(line)
-        if seed_labels:
-            ax.annotate(f"s{seed}", (x[-1], curve[-1]), xytext=(3, 0), textcoords="offset points",
-                        fontsize=7, color=colour, va="center")
     ax.plot(x, np.median(avg, axis=0), color=colour, lw=2.4, gid="median",
             label=f"{runs.label}: median of {n} seed{'s' if n > 1 else ''}")
     ax.relim()
     ax.autoscale_view()  # every curve inside the y-range (nothing set by hand clips one)
+    if seed_labels:
+        low, high = ax.get_ylim()
+        for k in labelled_seeds(avg[:, -1], 0.035 * (high - low)):
+            ax.annotate(f"s{runs.seeds[k]}", (x[-1], avg[k, -1]), xytext=(3, 0), textcoords="offset points",
+                        fontsize=7, color=colour, va="center")
     return lines
+
+
+def labelled_seeds(values, gap: float) -> list[int]:
+    """Indices of the line ends to label: the extremes first (farthest from the median),
+    each kept only where no kept label lies within `gap`, so labels never overlap; the
+    per-seed tables name every seed."""
+    values = np.asarray(values, dtype=float)
+    kept: list[int] = []
+    for i in np.argsort(-np.abs(values - np.median(values)), kind="stable"):
+        if all(abs(values[i] - values[j]) >= gap for j in kept):
+            kept.append(int(i))
+    return sorted(kept)
 
 
 def draw_profiles(ax, env_id: str, runs: dict) -> int:
