@@ -51,9 +51,10 @@ table4: venv
 	$(VENV)/bin/reproduce table4 --results $(RESULTS)
 figures: venv
 	$(VENV)/bin/reproduce figures --results $(RESULTS)
-# For the stored tree it also refreshes README's quoted parts of compare.md (reproduce/artefacts/readme.py).
+# For the stored tree it also refreshes the parts of compare.md that README and
+# docs/REPRODUCTION.md quote (reproduce/artefacts/readme.py).
 compare: venv
-	$(VENV)/bin/reproduce compare --results $(RESULTS) $(if $(filter results,$(RESULTS)),--readme README.md)
+	$(VENV)/bin/reproduce compare --results $(RESULTS) $(if $(filter results,$(RESULTS)),--readme README.md --readme docs/REPRODUCTION.md)
 
 # 2DRobot: what blocks learning -- joint limits, tanh saturation and success of the stored
 # RobotArm-v0 actors under the evaluation protocol (minutes: it runs 100 actors, 2 at a time).

@@ -80,9 +80,10 @@ def build_parser() -> Parser:
         art.add_argument("--out", metavar="PATH",
                          help="where to write (default: DIR/tables, figures/ for figures)")
         if name == "compare":
-            art.add_argument("--readme", metavar="FILE",
-                             help="also refresh FILE's '<!-- compare.md: ... -->' excerpts "
-                                  "from the comparison (make compare passes README.md)")
+            art.add_argument("--readme", metavar="FILE", action="append",
+                             help="also refresh FILE's '<!-- compare.md: ... -->' excerpts from "
+                                  "the comparison; repeatable (make compare passes README.md and "
+                                  "docs/REPRODUCTION.md)")
 
     bench = sub.add_parser("bench", help="steps/s of the keras.io-style loop, gym and graph engines")
     bench.add_argument("--repeats", type=int, default=3, metavar="N", help="repetitions (default 3)")
@@ -193,10 +194,10 @@ def cmd_artefact(args, argv) -> int:
         print(md, end="")
         print(f"\nwrote {out}")
         if args.readme:
-            from reproduce.artefacts.readme import refresh
+            from reproduce.artefacts.readme import refresh_all
 
-            changed = refresh(args.readme, md)
-            print(f"{'refreshed' if changed else 'unchanged'}: {args.readme}'s excerpts of {out}")
+            for path, changed in refresh_all(args.readme, md):
+                print(f"{'refreshed' if changed else 'unchanged'}: {path}'s excerpts of {out}")
     else:
         from reproduce.artefacts import tables
 

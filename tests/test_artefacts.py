@@ -446,9 +446,24 @@ def test_stored_readme_quotes_the_stored_compare_md_exactly():
     repo = Path(__file__).resolve().parents[1]
     quoted = excerpts((repo / "README.md").read_text())
     parts = sections((repo / "results" / "tables" / "compare.md").read_text())
-    assert [name for name, _ in quoted][:2] == ["table", "## Does DDPG-GWO beat DDPG in this rerun?"]
+    assert [name for name, _ in quoted] == ["## Summary"]
     for name, content in quoted:
         assert content == parts[name], f"README's excerpt '{name}' is stale: run make compare"
+
+
+def test_readmes_results_fit_in_one_screen_before_the_links():
+    """README's Results section: the summary table (at most 12 rows), then at most 5 short
+    bullets, then the links, within about one screen (45 lines)."""
+    repo = Path(__file__).resolve().parents[1]
+    text = (repo / "README.md").read_text()
+    section = text.split("\n## Results\n", 1)[1].split("\n## ", 1)[0]
+    before_links = section.split("\nMore: ", 1)[0].strip("\n").splitlines()
+    assert len(before_links) <= 45, len(before_links)
+    rows = [ln for ln in before_links if ln.startswith("| ") and not ln.startswith("| env")]
+    bullets = [ln for ln in before_links if ln.startswith("- ")]
+    assert 1 <= len(rows) <= 12 and 1 <= len(bullets) <= 5
+    assert all(len(b.split()) <= 80 for b in bullets)
+    assert "results/tables/compare.md" in section and "![" not in "\n".join(before_links)
 
 
 def test_verdicts_give_both_training_budgets_and_our_search_meets_the_papers_values(tmp_path):
@@ -517,3 +532,41 @@ def test_seed_labels_keep_the_extremes_and_never_overlap():
     kept = labelled_seeds(values, gap=0.3)
     assert int(np.argmax(values)) in kept and int(np.argmin(values)) in kept
     assert all(abs(values[i] - values[j]) >= 0.3 for i in kept for j in kept if i < j)
+
+
+def test_claims_table_reads_each_published_range_against_the_final_100_iqm(tmp_path):
+    rng = np.random.default_rng(6)
+    car, arm = "MountainCarContinuous-v0", "RobotArm-v0"
+    for env_id, preset, level in ((car, "ddpg", 30.0), (car, "ddpg-gwo-paper", 50.0), (arm, "ddpg", -200.0),
+                                  (arm, "ddpg-gwo-paper", -50.0)):
+        for seed in range(3):
+            d = tmp_path / "runs" / env_id / preset / f"seed{seed}"
+            write_run(d, level + rng.normal(0, 1, 120))
+            if env_id == car:
+                write_eval(d, level + rng.normal(0, 1, 30), success=[level > 40] * 30)
+    text = compare(tmp_path)
+    claims = {ln.split(" | ")[0][2:]: ln.split(" | ")[1:] for ln in
+              text.split("## Claims checked")[1].split("\n## ")[0].splitlines() if ln.startswith("| ") and "---" not in ln}
+    assert claims["MountainCarContinuous: DDPG's training reward lies in -15 to 15 (Table 1's values)"][0] == \
+        "not reproduced (above the range)"
+    assert claims["MountainCarContinuous: DDPG-GWO's training reward lies in 20 to 80 (Table 4's values)"][0] == \
+        "reproduced"
+    assert claims["2DRobot: DDPG's training reward lies in -150 to 50 (Table 1's values)"][0] == \
+        "not reproduced (below the range)"
+    beats = claims["MountainCarContinuous: DDPG-GWO beats DDPG (Table 4's values against Table 1's)"]
+    assert beats[0] == "yes" and beats[1].endswith("solves 3 of 3 vs 0 of 3")
+    assert claims["2DRobot: DDPG-GWO beats DDPG (Table 4's values against Table 1's)"][0] == "not evaluated"
+    evidence = claims["MountainCarContinuous: DDPG-GWO's training reward lies in 20 to 80 (Table 4's values)"][1]
+    assert evidence.startswith("final-100 IQM 49.9") and "over 3 seeds; 100% of training episodes inside" in evidence
+
+
+def test_reproduction_notes_open_with_the_stored_claims_table():
+    from reproduce.artefacts.readme import excerpts, sections
+
+    repo = Path(__file__).resolve().parents[1]
+    notes = (repo / "docs" / "REPRODUCTION.md").read_text()
+    assert notes.split("\n## ")[1].startswith("Claims checked\n")  # the first section
+    parts = sections((repo / "results" / "tables" / "compare.md").read_text())
+    quoted = excerpts(notes)
+    assert [name for name, _ in quoted] == ["## Claims checked"]
+    assert quoted[0][1] == parts["## Claims checked"], "docs/REPRODUCTION.md's claims table is stale: make compare"

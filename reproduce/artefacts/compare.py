@@ -249,6 +249,65 @@ def summary_table(rows) -> str:
                       "training env steps per seed (A vs B)"], body)
 
 
+CLAIMS_HEADING = "Claims checked"
+
+
+def _range_claim(pub, env_id: str, runs, preset: str, how: str) -> list[str] | None:
+    """One reward-range claim (Table 3): is the preset's final-100 IQM inside the published
+    range? With the share of its training episodes inside."""
+    rs = runs.get((env_id, preset))
+    if rs is None:
+        return None
+    p = pub[env_id][ALGORITHMS[preset][1]]
+    lo, hi = p["reward_range"]
+    finals = rs.final_means()
+    centre = iqm(finals)
+    where = "inside" if lo <= centre <= hi else ("below" if centre < lo else "above")
+    returns = np.concatenate(rs.returns)
+    inside = 100 * float(np.mean((returns >= lo) & (returns <= hi)))
+    answer = "reproduced" if where == "inside" else f"not reproduced ({where} the range)"
+    return [f"{pub[env_id]['name']}: {p['algorithm']}'s training reward lies in {lo} to {hi} ({how})",
+            answer, f"final-100 IQM {_ci_text(finals)} over {len(rs.seeds)} seeds; {inside:.0f}% of "
+            "training episodes inside the range", "`results/tables/table3.md`"]
+
+
+def _beats_claim(env_name: str, row, claim: str) -> list[str]:
+    a, b, poi = row["a"], row["b"], row["poi"]
+    if poi is None:
+        return [f"{env_name}: {claim}", "not evaluated", row["missing"], "`results/tables/compare.md`"]
+    return [f"{env_name}: {claim}", poi_verdict(poi).split(" (")[0],
+            f"P(improvement) {poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}] on evaluation return; solves "
+            f"{a.solves_text(interval=False)} vs {b.solves_text(interval=False)}", "`results/tables/compare.md`"]
+
+
+def claims_table(results, runs: dict, rows: list[dict], pub) -> str:
+    """The paper's claims, each with this rerun's answer and the number it rests on: the
+    published reward ranges (Table 3) of the paper's own presets, 'DDPG-GWO beats DDPG' with
+    Table 4's values, and 'tuning with GWO beats DDPG' with our paper-scale search's best
+    wolf (one search seed; what that search cost beside it)."""
+    body = []
+    by_pair = {(r["a"].runs.env_id, r["a"].runs.preset, r["b"].runs.preset): r for r in rows}
+    for env_id in ENVS:
+        name = pub[env_id]["name"]
+        for preset, how in (("ddpg", "Table 1's values"), ("ddpg-gwo-paper", "Table 4's values"),
+                            ("ddpg-gwo-paper-scaled", "Table 4's values, scaled observation: a deviation")):
+            line = _range_claim(pub, env_id, runs, preset, how)
+            if line:
+                body.append(line)
+        row = by_pair.get((env_id, "ddpg-gwo-paper", "ddpg"))
+        if row:
+            body.append(_beats_claim(name, row, "DDPG-GWO beats DDPG (Table 4's values against Table 1's)"))
+        row = by_pair.get((env_id, "ddpg-gwo", "ddpg"))
+        if row:
+            log = load_search(results, env_id, PAPER_SEARCH)
+            claim = _beats_claim(name, row, "tuning DDPG with GWO beats Table 1's DDPG (our paper-scale "
+                                 "search's best wolf, one search seed)")
+            if log is not None and log.env_steps is not None:
+                claim[2] += f"; the search took {log.env_steps:,} env steps"
+            body.append(claim)
+    return _md_table(["claim (paper)", "this rerun", "evidence", "file"], body)
+
+
 def compare(results, out_path=None) -> str:
     """The comparison as Markdown; written to `out_path` if given."""
     runs = load_all_runs(results)
@@ -289,6 +348,12 @@ def compare(results, out_path=None) -> str:
            "CI; the verdict is yes when that CI lies above 0.5, no when it lies below, and "
            f"unclear otherwise. {PRESET_KEY}\n\n")
     md += (summary_table(rows) if rows else "- not enough stored runs to compare\n")
+    md += f"\n## {CLAIMS_HEADING}\n\n"
+    md += ("A reward-range claim is reproduced when the final-100 IQM (over seeds, of each "
+           "seed's mean training return over its last 100 episodes) lies inside the published "
+           "range (Table 3); a 'beats' claim takes the verdict on evaluation return "
+           "above.\n\n")
+    md += claims_table(results, runs, rows, pub)
     md += "\n## Every preset\n\n"
     md += ("Published ranges are the paper's Table 3 (for 2DRobot the abstract's ranges are "
            "given in brackets); the training columns are the paper's quantity, the training "

@@ -10,7 +10,9 @@ of its sections. Each quoted part sits between two markers that name its source,
 (with a blank line inside each marker, so that Markdown ends a table before the closing
 one), and `refresh` rewrites what lies between them from a compare.md text, leaving the rest of
 README (its own prose around the excerpt) as it is. `reproduce compare --readme README.md`
-calls it after writing compare.md, so the numbers in README are never typed by hand."""
+calls it after writing compare.md, so the numbers in README are never typed by hand; the
+same markers let docs/REPRODUCTION.md quote compare.md's claims table (`--readme` is
+repeatable)."""
 
 from __future__ import annotations
 
@@ -80,15 +82,27 @@ def refreshed(readme: str, compare_md: str) -> str:
     return "\n".join(out) + ("\n" if readme.endswith("\n") else "")
 
 
-def refresh(readme_path, compare_md: str) -> bool:
-    """Rewrite README's excerpt blocks from `compare_md`; True if the file changed."""
-    path = Path(readme_path)
+def _refreshed_file(path: Path, compare_md: str) -> tuple[str, str]:
+    """(current text, refreshed text) of a file with excerpt markers; one-line errors."""
     if not path.is_file():
         raise ConfigError(f"README not found: {path}")
     text = path.read_text()
     if not excerpts(text):
         raise ConfigError(f"{path} has no '<!-- compare.md: ... -->' excerpt markers")
-    new = refreshed(text, compare_md)
-    if new != text:
-        path.write_text(new)
-    return new != text
+    return text, refreshed(text, compare_md)
+
+
+def refresh(readme_path, compare_md: str) -> bool:
+    """Rewrite README's excerpt blocks from `compare_md`; True if the file changed."""
+    return refresh_all([readme_path], compare_md)[0][1]
+
+
+def refresh_all(paths, compare_md: str) -> list[tuple[Path, bool]]:
+    """Refresh the excerpt blocks of every file in `paths` (README.md, docs/REPRODUCTION.md)
+    from `compare_md`: all are checked before any is written, so a bad one changes none.
+    Returns (path, changed) for each."""
+    plans = [(Path(p), *_refreshed_file(Path(p), compare_md)) for p in paths]
+    for path, old, new in plans:
+        if new != old:
+            path.write_text(new)
+    return [(path, new != old) for path, old, new in plans]
