@@ -45,6 +45,7 @@ import numpy as np
 
 from agents.engines import ENGINES, resolve_engine
 from optimizer.gwo import GWO, RandomSearch
+from optimizer.tpe import TPESearch
 from reproduce import argtypes
 from reproduce.config import SCHEMA, ConfigError, to_toml
 from reproduce.run.manifest import (
@@ -64,11 +65,13 @@ from reproduce.search.searchdir import (
     INVALID_CONFIG_STATUS,
     SEARCH_JSON,
     STATE_JSON,
+    TPE_JOURNAL,
     WOLVES_CSV,
     best_row,
     check_rows,
     drop_unfinished_line,
     fmt_value,
+    is_failed,
     load_optimizer,
     read_rows,
     row_line,
@@ -76,6 +79,7 @@ from reproduce.search.searchdir import (
 )
 from reproduce.search.wolf import (
     FAULTS,
+    PRUNED_STATUS,
     THREAD_ENV,
     WORST_FITNESS,
     base_config,
@@ -85,9 +89,9 @@ from reproduce.search.wolf import (
     wolf_seed,
 )
 
-METHODS = {"gwo": "GWO", "random": "RandomSearch"}
+METHODS = {"gwo": "GWO", "random": "RandomSearch", "tpe": "TPESearch"}
 DEFAULTS = {"wolves": 20, "iterations": 100, "seed": 0, "method": "gwo",
-            "max_episodes": None, "max_time_steps": None}
+            "max_episodes": None, "max_time_steps": None, "budget_env_steps": None}
 FAULTS_VAR = "REPRODUCE_SEARCH_FAULTS"
 
 #: Wolves a worker process trains before it is replaced by a fresh one: TensorFlow keeps
@@ -119,7 +123,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--backend", choices=("local", "ray"), default="local",
                    help="local process pool (default) or Ray tasks")
     p.add_argument("--address", metavar="ADDR", help="Ray cluster to join, e.g. HOST:6379")
-    p.add_argument("--method", choices=tuple(METHODS), help="gwo (default) or random")
+    p.add_argument("--method", choices=tuple(METHODS),
+                   help="gwo (default), random, or tpe (Optuna's multivariate TPE with a median "
+                        "pruner, a batch of --wolves trials per iteration)")
+    p.add_argument("--budget-env-steps", type=argtypes.count, metavar="N",
+                   help="stop before an iteration (batch) once the env steps of the evaluations "
+                        "of all earlier iterations reach N (default: no such budget)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="fix a config key of every wolf, as in `reproduce train`, e.g. --set "
+                        "env_options.scale_obs=true (not a key the space searches)")
     p.add_argument("--engine", choices=ENGINES,
                    help="how each wolf trains, as in `reproduce train`: graph (whole episodes "
                         "per XLA call on the env's TF twin; the default where a twin exists) "
@@ -166,6 +178,7 @@ def _settings(args, stored: dict | None) -> tuple[dict, Any]:
         settings = {k: (DEFAULTS[k] if v is None else v) for k, v in given.items()
                     if k != "env_id"}
         settings["env_id"] = args.env
+        settings["sets"] = list(args.set)
         settings["engine"] = resolve_engine(args.env, args.engine)
         space = _load_space(args.space)
         settings["space_file"] = str(args.space) if args.space else "optimizer/space.toml"
@@ -173,7 +186,13 @@ def _settings(args, stored: dict | None) -> tuple[dict, Any]:
         return settings, space
     settings = dict(stored)
     settings.setdefault("engine", "gym")  # searches from before --engine trained with gym
+    settings.setdefault("budget_env_steps", None)  # searches from before --budget-env-steps
+    settings.setdefault("sets", [])  # and before --set
     given["engine"] = args.engine
+    if args.set and list(args.set) != settings["sets"]:
+        stored_sets = " ".join(f"--set {t}" for t in settings["sets"]) or "none"
+        raise ConfigError(f"--set {' '.join(args.set)} differs from the search being resumed "
+                          f"({stored_sets}); leave it out or start a new --out")
     for key, value in given.items():
         if value is not None and value != settings.get(key):
             flag = "--env" if key == "env_id" else "--" + key.replace("_", "-")
@@ -184,6 +203,27 @@ def _settings(args, stored: dict | None) -> tuple[dict, Any]:
         raise ConfigError(f"--space {args.space} differs from the space of the search being "
                           "resumed (stored in search.json); leave it out or start a new --out")
     return settings, space
+
+
+def apply_sets(base: dict, source: str | None, sets: list[str], space) -> tuple[dict, str | None]:
+    """(the base config with every ``--set KEY=VALUE`` applied, its source described).
+    A key the space searches is refused: the wolves' decoded values would override it."""
+    from reproduce.config import ENV_OPTIONS, parse_override
+
+    if not sets:
+        return base, source
+    raw = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
+    for text in sets:
+        key, value = parse_override(text)
+        if key in space.names:
+            raise ConfigError(f"--set {text}: {key} is searched (it is in the search space); "
+                              "fix it by removing it from a copy of the space (--space)")
+        if key.startswith(ENV_OPTIONS + "."):
+            raw.setdefault(ENV_OPTIONS, {})[key.split(".", 1)[1]] = value
+        else:
+            raw[key] = value
+    described = " ".join(f"--set {t}" for t in sets)
+    return raw, f"{source} with {described}" if source else described
 
 
 def parse_faults(text: str | None, out: Path) -> dict:
@@ -239,7 +279,12 @@ def budget(settings: dict, space, base: dict) -> dict:
             f" ({'capped by ' + ', '.join(caps) if caps else 'uncapped'}): at most "
             f"{n * per_max:,} env steps, about {n * per_mean:,.0f} for wolves spread "
             "uniformly over the space")
-    return {"wolves": wolves, "iterations": iterations, "evaluations": n,
+    limit = settings.get("budget_env_steps")
+    if limit is not None:
+        text += (f"; and no iteration starts once the iterations before it spent "
+                 f"{limit:,} env steps (--budget-env-steps)")
+    extra = {} if limit is None else {"budget_env_steps": limit}
+    return {**extra, "wolves": wolves, "iterations": iterations, "evaluations": n,
             "max_episodes": settings["max_episodes"], "max_time_steps": settings["max_time_steps"],
             "episodes_per_wolf": [e_lo, e_hi], "time_steps_per_episode": [t_lo, t_hi],
             "env_steps_per_wolf_max": per_max, "env_steps_per_wolf_mean": per_mean,
@@ -300,6 +345,8 @@ def _prepare(out: Path, resume: bool) -> dict | None:
         manifest["settings"]["space"], manifest["base_config"]["values"]
     except (json.JSONDecodeError, KeyError, TypeError):
         raise ConfigError(f"{out / SEARCH_JSON} is not a search manifest; cannot resume") from None
+    if manifest["settings"].get("method") == "tpe" and not (out / TPE_JOURNAL).is_file():
+        raise ConfigError(f"{out} is not a resumable TPE search directory: it has no {TPE_JOURNAL}")
     return manifest
 
 
@@ -330,6 +377,7 @@ def run_search(args, argv) -> int:
     env_id = settings["env_id"]
     if stored is None:
         base, base_source = base_config(env_id)
+        base, base_source = apply_sets(base, base_source, settings["sets"], space)
         if args.resume and not args.quiet:
             print(f"note: nothing to resume in {out}; starting a new search", file=sys.stderr)
     else:  # the base the search started with, even if the preset changed since
@@ -373,11 +421,17 @@ def _open(out, stored, settings, space, base, base_source, plan, argv):
         opt = load_optimizer(out, settings, space)
         rows, cut = read_rows(out / WOLVES_CSV, columns)
         check_rows(rows, opt, space, out / WOLVES_CSV)
+        if settings["method"] == "tpe":
+            _open_study(opt, out, create=False)
         return manifest, opt, rows, cut
     out.mkdir(parents=True, exist_ok=True)
-    cls = GWO if settings["method"] == "gwo" else RandomSearch
-    opt = cls(space.lower, space.upper, wolves=settings["wolves"],
-              iterations=settings["iterations"], seed=settings["seed"], maximize=True)
+    if settings["method"] == "tpe":
+        opt = TPESearch(space.dims, settings["wolves"], settings["iterations"], settings["seed"])
+        _open_study(opt, out, create=True)
+    else:
+        cls = GWO if settings["method"] == "gwo" else RandomSearch
+        opt = cls(space.lower, space.upper, wolves=settings["wolves"],
+                  iterations=settings["iterations"], seed=settings["seed"], maximize=True)
     manifest = base_manifest(list(argv))
     manifest.update({"kind": "search", "status": "starting", "settings": settings,
                      "base_config": {"source": base_source, "values": base},
@@ -393,9 +447,47 @@ def _open(out, stored, settings, space, base, base_source, plan, argv):
     return manifest, opt, {}, None
 
 
-def _check_unfinished_iteration(out, opt, space, rows) -> None:
+def _open_study(opt, out: Path, create: bool) -> None:
+    """Attach a TPE search's Optuna study (SEARCH_DIR/TPE_JOURNAL); notes on stderr."""
+    try:
+        notes = opt.open(out / TPE_JOURNAL, create=create)
+    except ValueError as exc:
+        raise ConfigError(f"cannot open the TPE study: {' '.join(str(exc).split())}") from None
+    for note in notes:
+        print(note, file=sys.stderr)
+
+
+def peek(opt) -> np.ndarray:
+    """The current iteration's positions, without asking a TPE study for new trials (a
+    batch not yet asked is estimated from uniform draws): for ETAs."""
+    return opt.pending_positions() if hasattr(opt, "pending_positions") else opt.ask()
+
+
+def budget_spent(rows: dict, iteration: int) -> int:
+    """Env steps of the evaluations of the iterations before `iteration`."""
+    return sum(r["env_steps"] for (it, _), r in rows.items() if it < iteration)
+
+
+def budget_reached(settings: dict, rows: dict, iteration: int) -> bool:
+    """Whether --budget-env-steps stops the search before `iteration`: the evaluations of
+    all earlier iterations (complete, so in generation order) spent at least N env steps."""
+    limit = settings.get("budget_env_steps")
+    return limit is not None and budget_spent(rows, iteration) >= limit
+
+
+def search_done(opt, settings: dict, rows: dict) -> bool:
+    """Every iteration done, or the env-step budget reached."""
+    return opt.done or budget_reached(settings, rows, opt.iteration)
+
+
+def _check_unfinished_iteration(out, opt, space, rows, settings) -> None:
     """Rows of the iteration in progress must be this search's wolves."""
-    if opt.done:
+    if search_done(opt, settings, rows):
+        return
+    if getattr(opt, "asked", True) is False:  # a TPE batch not yet asked has no rows
+        if any(it == opt.iteration for it, _ in rows):
+            raise ConfigError(f"{out / WOLVES_CSV} has rows of iteration {opt.iteration}, which "
+                              f"{STATE_JSON} has not asked yet; cannot resume")
         return
     for w, hp in enumerate(space.decode_population(opt.ask())):
         row = rows.get((opt.iteration, w))
@@ -408,7 +500,8 @@ class _Iteration:
     """One iteration's wolves: the reused rows, the config errors, and the tasks to run,
     costliest first (so the last wolves before the barrier are the short ones)."""
 
-    def __init__(self, t, decoded, rows, settings, base, caps, faults, eta) -> None:
+    def __init__(self, t, decoded, rows, settings, base, caps, faults, eta,
+                 pruning: dict | None = None) -> None:
         self.t = t
         self.fitness = np.full(settings["wolves"], np.nan)
         self.invalid: list[dict] = []
@@ -429,7 +522,7 @@ class _Iteration:
                 self.invalid.append(row)
                 continue
             tasks.append({"env_id": settings["env_id"], "engine": settings["engine"], "config": cfg,
-                          "seed": seed, "fault": faults.get((t, w))})
+                          "seed": seed, "fault": faults.get((t, w)), **(pruning or {})})
             meta.append(row)
             work.append(eta.work(hp))
         order = lpt_order([eta.cost(x) for x in work])
@@ -471,7 +564,8 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
     columns = wolf_columns(space)
     env_id = settings["env_id"]
     manifest, opt, rows, cut = _open(out, stored, settings, space, base, base_source, plan, argv)
-    _check_unfinished_iteration(out, opt, space, rows)
+    _check_unfinished_iteration(out, opt, space, rows, settings)
+    tpe = settings["method"] == "tpe"
     manifest.setdefault("iterations", [])
     session = {"start_time": now(), "command": command_line(list(argv)), "git": git_info(),
                "machine": machine(), **backend.describe(), "evaluations_run": 0,
@@ -497,9 +591,13 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
     status = "running"
     try:
         with _sigterm_interrupts(), open(out / WOLVES_CSV, "a") as fh:
-            while not opt.done:
-                it = _Iteration(opt.iteration, space.decode_population(opt.ask()), rows, settings,
-                                base, caps, faults, eta)
+            while not search_done(opt, settings, rows):
+                positions, pruning = opt.ask(), None
+                if tpe:  # the batch's trials now exist: record them before any wolf trains
+                    write_json_atomic(out / STATE_JSON, opt.state_dict())
+                    pruning = {"reports": opt.reports, "thresholds": opt.thresholds()}
+                it = _Iteration(opt.iteration, space.decode_population(positions), rows,
+                                settings, base, caps, faults, eta, pruning)
                 for row in it.invalid:
                     _append(fh, columns, row, rows, space.names)
                     eta.record(it.t, 0.0)
@@ -507,6 +605,8 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
                 for i, outcome in backend.map_unordered(evaluate_wolf, it.tasks):
                     res = it.record(i, outcome)
                     row = it.meta[i]
+                    if tpe and res.get("reports"):  # to its trial, before its row is final
+                        opt.report(row["wolf"], res["reports"])
                     _append(fh, columns, row, rows, space.names)
                     session["evaluations_run"] += 1
                     eta.add(it.work[i], row["env_steps"], row["wall_s"], res.get("setup_s"), it.t)
@@ -520,7 +620,10 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
                 if it.tasks:
                     manifest["iterations"].append(_utilisation(
                         it.t, it.busy_s, time.perf_counter() - started, concurrency, len(it.tasks)))
-                opt.tell(it.fitness)
+                if tpe:
+                    opt.tell(it.fitness, [rows[(it.t, w)]["status"] for w in range(opt.wolves)])
+                else:
+                    opt.tell(it.fitness)
                 write_json_atomic(out / STATE_JSON, opt.state_dict())
                 _write_best(out, rows, opt, space, base, caps, env_id, settings)
                 update_manifest("running")
@@ -536,10 +639,11 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
 def _announce(out, plan, rows, total, eta, opt, space, settings, concurrency, backend_name) -> None:
     """The budget line and the first ETA, on stderr."""
     left = total - len(rows)
-    pending = [] if opt.done else [
-        eta.work(hp) for w, hp in enumerate(space.decode_population(opt.ask()))
+    done = search_done(opt, settings, rows)
+    pending = [] if done else [
+        eta.work(hp) for w, hp in enumerate(space.decode_population(peek(opt)))
         if (opt.iteration, w) not in rows]
-    iterations_left = max(settings["iterations"] - opt.iteration - 1, 0) if not opt.done else 0
+    iterations_left = max(settings["iterations"] - opt.iteration - 1, 0) if not done else 0
     seconds = eta.remaining(pending, iterations_left, fresh=True)
     print(f"search budget: {plan['text']}", file=sys.stderr)
     if rows:
@@ -561,8 +665,10 @@ def _finish(status, rows, total, out, env_id, quiet) -> int:
         print(f"error: every evaluation failed; see {out / WOLVES_CSV}", file=sys.stderr)
         return 1
     if not quiet:
-        failed = sum(1 for r in rows.values() if r["status"] != "ok")
-        print(f"{env_id}: {len(rows)} evaluations ({failed} failed), best fitness "
+        failed = sum(1 for r in rows.values() if is_failed(r))
+        pruned = sum(1 for r in rows.values() if r["status"] == PRUNED_STATUS)
+        print(f"{env_id}: {len(rows)} evaluations ({failed} failed"
+              + (f", {pruned} pruned" if pruned else "") + "), best fitness "
               f"{best['fitness']:.3f} (iteration {best['iteration']}, wolf {best['wolf']}, "
               f"seed {best['seed']}) -> {out / BEST_TOML}")
     return 0
@@ -574,11 +680,20 @@ def _update_manifest(out, manifest, session, opt, rows, status: str) -> None:
     manifest.update({
         "status": status, "iterations_done": opt.iteration,
         "evaluations_done": len(rows),
-        "evaluations_failed": sum(1 for r in rows.values() if r["status"] != "ok"),
+        "evaluations_failed": sum(1 for r in rows.values() if is_failed(r)),
         "env_steps_done": sum(r["env_steps"] for r in rows.values()),
         "best": None if best is None else {
             "iteration": best["iteration"], "wolf": best["wolf"], "seed": best["seed"],
             "fitness": best["fitness"], "config": BEST_TOML}})
+    settings = manifest["settings"]
+    if settings.get("method") == "tpe":
+        manifest["evaluations_pruned"] = sum(1 for r in rows.values()
+                                             if r["status"] == PRUNED_STATUS)
+    if settings.get("budget_env_steps") is not None:
+        manifest["budget_env_steps"] = {
+            "limit": settings["budget_env_steps"],
+            "spent_before_current_iteration": budget_spent(rows, opt.iteration),
+            "reached": budget_reached(settings, rows, opt.iteration)}
     session.update({"status": status, "end_time": now()})
     write_json_atomic(out / SEARCH_JSON, manifest)
 

@@ -8,6 +8,7 @@ resume and by `reproduce verify` and `reproduce status`).
 | state.json | the optimizer's state (RNG included), after every completed iteration |
 | best.toml | the best wolf so far as a config for `reproduce train --config` |
 | search.json | the manifest: settings, the budget, progress, one entry per session |
+| optuna.journal | a TPE search's Optuna study (optimizer.tpe) |
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ from reproduce.config import ConfigError
 
 WOLVES_CSV, STATE_JSON, BEST_TOML, SEARCH_JSON = ("wolves.csv", "state.json", "best.toml",
                                                   "search.json")
+#: A TPE search's Optuna study (a JournalStorage file, appended and fsynced per write).
+TPE_JOURNAL = "optuna.journal"
 #: What an evaluation used and scored, after its hyperparameters, in wolves.csv.
 USED_COLUMNS = ("episodes_used", "time_steps_used", "env_steps", "fitness", "status", "wall_s")
 # The status of a row whose wolf was never trained (its config is invalid), followed by the error.
@@ -35,6 +38,11 @@ def was_trained(row: dict) -> bool:
     """Whether a wolves.csv row is an evaluation (a config error's row gets no training and
     is not counted in a session's `evaluations_run`)."""
     return not row["status"].startswith(INVALID_CONFIG_STATUS)
+
+
+def is_failed(row: dict) -> bool:
+    """Whether a wolves.csv row is a failed evaluation (a pruned TPE wolf is not one)."""
+    return row["status"].startswith("failed")
 
 
 def wolf_columns(space) -> list[str]:
@@ -112,8 +120,11 @@ def best_row(rows: dict):
 
 
 def load_optimizer(out: Path, settings: dict, space):
-    """The optimizer restored from state.json, checked against search.json's settings."""
-    cls = GWO if settings["method"] == "gwo" else RandomSearch
+    """The optimizer restored from state.json, checked against search.json's settings (a
+    TPE search without its Optuna study: the driver attaches it to continue the search)."""
+    from optimizer.tpe import TPESearch
+
+    cls = {"gwo": GWO, "random": RandomSearch, "tpe": TPESearch}.get(settings["method"], RandomSearch)
     try:
         state = json.loads((out / STATE_JSON).read_text())
         opt = cls.from_state(state)

@@ -75,15 +75,16 @@ def _unrecorded_work(sessions: list, rows: dict) -> list[str]:
 def search_status(search_dir, workers: int | None = None) -> list[str]:
     """The status lines of the search in `search_dir`; ConfigError if it is not one."""
     from reproduce.search.cost import SearchEta, fmt_duration
-    from reproduce.search.driver import WORKER_MAX_TASKS
-    from reproduce.search.searchdir import SEARCH_JSON, best_row
+    from reproduce.search.driver import WORKER_MAX_TASKS, budget_spent, peek, search_done
+    from reproduce.search.searchdir import SEARCH_JSON, best_row, is_failed
     from reproduce.search.wolf import env_dims
 
     out = Path(search_dir)
     manifest, settings, space, base, rows, opt = read_search(out)
     caps = (settings["max_episodes"], settings["max_time_steps"])
     total = settings["wolves"] * settings["iterations"]
-    failed = sum(1 for r in rows.values() if r["status"] != "ok")
+    failed = sum(1 for r in rows.values() if is_failed(r))
+    pruned = sum(1 for r in rows.values() if r["status"] == "pruned")
     steps = sum(r["env_steps"] for r in rows.values())
     sessions = manifest.get("sessions", [])
     if workers is None:
@@ -95,10 +96,20 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
              f"{settings['iterations']} iterations, {cap_text}, seed {settings['seed']}, "
              f"{settings['engine']} engine",
              f"  evaluations: {len(rows)} of {total} ({100 * len(rows) / total:.1f}%), {failed} "
-             f"failed; iterations done: {opt.iteration} of {settings['iterations']}",
+             f"failed" + (f", {pruned} pruned" if pruned else "")
+             + f"; iterations done: {opt.iteration} of {settings['iterations']}",
              f"  env steps: {steps:,}"]
+    limit = settings.get("budget_env_steps")
+    if limit is not None:  # --budget-env-steps (searches from before it have none)
+        spent = budget_spent(rows, opt.iteration)
+        lines.append(f"  env-step budget: {limit:,} (--budget-env-steps); the iterations done "
+                     f"spent {spent:,}: " + ("reached, no iteration starts" if spent >= limit
+                                             else f"{limit - spent:,} left"))
+    if settings.get("sets"):
+        lines.append("  fixed: " + " ".join(f"--set {t}" for t in settings["sets"]))
+    done = search_done(opt, settings, rows)
     best = best_row(rows)
-    lines.append(f"  best{'' if opt.done else ' so far'}: " + (
+    lines.append(f"  best{'' if done else ' so far'}: " + (
         f"fitness {best['fitness']:.3f} (iteration {best['iteration']}, wolf {best['wolf']}, "
         f"seed {best['seed']})" if best else "no finished wolf yet"))
     lines.append(f"  sessions: {len(sessions)}, {fmt_duration(sum(map(session_seconds, sessions)))} "
@@ -111,14 +122,14 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
                      + (" (as of its last completed iteration)" if session.get("status") == "running" else "")
                      + _cpu(session))
     lines.extend(_unrecorded_work(sessions, rows))
-    if opt.done:
+    if done:
         return lines
     dims = env_dims(settings["env_id"], space, base, caps)
     eta = SearchEta(space, base, caps, *dims, settings["engine"], workers, settings["wolves"],
                     WORKER_MAX_TASKS)
     for row in rows.values():
         eta.add_row(row)
-    pending = [eta.work(hp) for w, hp in enumerate(space.decode_population(opt.ask()))
+    pending = [eta.work(hp) for w, hp in enumerate(space.decode_population(peek(opt)))
                if (opt.iteration, w) not in rows]
     seconds = eta.remaining(pending, settings["iterations"] - opt.iteration - 1, fresh=True)
     lines.append(f"  ETA: about {fmt_duration(seconds)} for the {total - len(rows)} evaluations left "

@@ -16,6 +16,7 @@ from reproduce.config import ConfigError
 from reproduce.run.manifest import cpu, describe_cpu
 from reproduce.run.verify import FLOAT32_RTOL, cpu_context, relative_difference
 from reproduce.search.searchdir import was_trained
+from reproduce.search.wolf import PRUNED_STATUS
 
 
 def wolf_cpus(manifest: dict, rows: dict) -> dict:
@@ -100,6 +101,8 @@ def verify_wolf(search_dir, which: str = "random", log=None,
         return False, f"{where}: seed {row['seed']} is not the search's seed for it{tail}"
     cfg = wolf_config({n: parse_value(row[n]) for n in space.names}, base,
                       settings["max_episodes"], settings["max_time_steps"])
+    if row["status"] == PRUNED_STATUS:  # a pruned TPE wolf: the episodes it trained before
+        cfg["episodes"] = row["episodes_used"]  # it stopped give its fitness so far
     engine = settings.get("engine", "gym")  # searches from before --engine trained with gym
     if log is not None:
         how = f" ({drawn})" if drawn else ""

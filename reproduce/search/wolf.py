@@ -6,7 +6,10 @@ the search's budget and validated (:func:`wolf_config`); then :func:`evaluate_wo
 trains DDPG with the task's engine, built by ``agents.engines.make_engine`` -- the code
 of ``reproduce train --engine graph|gym`` -- and returns the fitness, the mean episode
 return over the whole training (docs/REPRODUCTION.md section 4), and the seconds its set-up took
-(building the agent and, for the graph engine, compiling its XLA program).
+(building the agent and, for the graph engine, compiling its XLA program). A TPE
+wolf also reports its fitness so far every 10% of its episodes and stops training when
+the median pruner's rule, applied to thresholds the driver computed from earlier
+batches (``optimizer.tpe``), prunes it.
 
 A training that raises, or whose losses turn NaN/inf (``TrainingDiverged``), or whose
 mean return is not finite, is a failed evaluation: ``status`` is ``"failed: <reason>"``
@@ -36,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from agents import TF_ENV_DEFAULTS
+from optimizer.tpe import pruned_at, report_episodes
 from reproduce.config import ConfigError, load_preset, preset_names, validate
 
 #: Environment of every search worker, applied before TensorFlow loads: one thread
@@ -52,6 +56,9 @@ THREAD_ENV = {
 }
 
 BASE_PRESET = "ddpg"
+#: The status of a TPE wolf the median pruner stopped (wolves.csv); its fitness is its
+#: running mean return when it stopped. Never the best wolf.
+PRUNED_STATUS = "pruned"
 FAULTS = ("raise", "nan", "die", "die-once")
 WORST_FITNESS = -math.inf
 
@@ -148,10 +155,14 @@ def evaluate_wolf(task: Mapping[str, Any]) -> dict:
 
     ``task``: ``env_id``, ``engine`` ("graph" or "gym", see ``agents.engines.resolve_engine``),
     ``config`` (validated, from :func:`wolf_config`), ``seed``, optional ``fault`` (test
-    hook). Returns a dict with ``status`` ("ok" or "failed: ..."), ``fitness`` (mean
-    episode return, -inf when failed), ``episodes`` (completed), ``env_steps`` (total),
-    ``wall_s`` (everything) and ``setup_s`` (of that, the time before the first episode:
-    building the engine and compiling it).
+    hook), and for a TPE wolf ``reports`` (how many intermediate reports, one every
+    1/reports of its episodes; optuna's steps 1..reports) and ``thresholds`` (the median
+    pruner's threshold per step, ``optimizer.tpe.median_thresholds``; None: never pruned).
+    Returns a dict with ``status`` ("ok", "pruned" or "failed: ..."), ``fitness`` (mean
+    episode return, of the episodes trained when pruned, -inf when failed), ``episodes``
+    (completed), ``env_steps`` (total), ``wall_s`` (everything), ``setup_s`` (of that, the
+    time before the first episode: building the engine and compiling it) and, with
+    ``reports``, ``reports``: the fitness so far at each step reached.
     """
     import keras
 
@@ -159,7 +170,10 @@ def evaluate_wolf(task: Mapping[str, Any]) -> dict:
 
     started = time.perf_counter()
     cfg, seed, fault = task["config"], int(task["seed"]), task.get("fault")
+    reports, thresholds = task.get("reports"), task.get("thresholds")
     episodes, steps, total, setup_s = 0, 0, 0.0, math.nan
+    values: list[float] = []
+    pruned = False
     status = "ok"
     engine = None
     try:
@@ -170,20 +184,56 @@ def evaluate_wolf(task: Mapping[str, Any]) -> dict:
             _poison_critic(engine)
         engine.compile()  # as reproduce.run.train_run does before training
         setup_s = time.perf_counter() - started
-        for result in engine.train(cfg["episodes"]):
-            episodes += 1
-            steps += result.steps
-            total += float(result.ret)
+        if reports is None:
+            for result in engine.train(cfg["episodes"]):
+                episodes += 1
+                steps += result.steps
+                total += float(result.ret)
+        else:  # a TPE wolf: reports its fitness so far, and stops where it is pruned
+            stops = report_episodes(cfg["episodes"], int(reports))
+            for result in _train_to_stops(engine, cfg["episodes"], stops):
+                episodes += 1
+                steps += result.steps
+                total += float(result.ret)
+                while len(values) < len(stops) and stops[len(values)] == episodes:
+                    values.append(total / episodes)
+                    if pruned_at(values, thresholds) is not None:
+                        break
+                if pruned_at(values, thresholds) is not None:
+                    pruned = True
+                    break
         fitness = total / episodes if episodes else math.nan
         if not math.isfinite(fitness):
             status = f"failed: non-finite mean return ({fitness})"
+        elif pruned:
+            status = PRUNED_STATUS
     except Exception as exc:  # recorded as a failed wolf; the search goes on
         status = "failed: " + " ".join(f"{type(exc).__name__}: {exc}".split())
     finally:
         if engine is not None:
             engine.close()
-    if status != "ok":
+    if status.startswith("failed"):
         fitness = WORST_FITNESS
-    return {"status": status, "fitness": float(fitness), "episodes": episodes,
-            "env_steps": steps, "wall_s": time.perf_counter() - started,
-            "setup_s": setup_s}
+    out = {"status": status, "fitness": float(fitness), "episodes": episodes,
+           "env_steps": steps, "wall_s": time.perf_counter() - started,
+           "setup_s": setup_s}
+    if reports is not None:
+        out["reports"] = values
+    return out
+
+
+def _train_to_stops(engine, episodes: int, stops: list[int]):
+    """The engine's episode results, one by one, never training an episode past the next
+    stop before the caller has taken the stop's result: the gym engine's generator trains
+    lazily, one episode per step; the graph engine trains several episodes per XLA call,
+    so it is called once per stretch between stops (its results do not depend on where
+    the calls are cut; tests/test_graph_engine.py)."""
+    trainer = getattr(engine, "trainer", None)
+    if trainer is None:
+        yield from engine.train(episodes)
+        return
+    done = 0
+    for stop in sorted(set(stops) | {episodes}):
+        if stop > done:
+            yield from trainer.train(stop, start_episode=done)
+            done = stop
