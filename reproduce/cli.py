@@ -122,7 +122,8 @@ def build_parser() -> Parser:
     from reproduce.search.driver import add_arguments as add_search_arguments
 
     add_search_arguments(sub.add_parser(
-        "search", help="GWO hyperparameter search: one DDPG training per wolf (docs/SEARCH.md)"))
+        "search", help="hyperparameter search (GWO, random or TPE): one DDPG training per wolf "
+                  "(docs/SEARCH.md)"))
     return parser
 
 

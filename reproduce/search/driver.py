@@ -1,7 +1,9 @@
-"""`python -m reproduce search`: a GWO (or random) hyperparameter search into a search directory.
+"""`python -m reproduce search`: a GWO (random, or TPE) hyperparameter search into a search directory.
 
 This module's one job is driving a search: it checks the arguments, asks the optimizer
-(``optimizer.gwo``) for a pack of positions, decodes them (``optimizer.space``), has a
+(``optimizer.gwo``; for ``--method tpe`` ``optimizer.tpe``, a batch of Optuna trials,
+with the median pruner's thresholds from earlier batches that each wolf applies to its own
+reports) for a pack of positions, decodes them (``optimizer.space``), has a
 backend (``reproduce.search.backends``) evaluate each wolf with ``reproduce.search.wolf.evaluate_wolf``
 on the search's engine (``--engine graph|gym``, resolved per env as for ``reproduce
 train``) and records everything in SEARCH_DIR (its schema and readers:
@@ -15,6 +17,10 @@ train``) and records everything in SEARCH_DIR (its schema and readers:
 * ``best.toml``   -- the best wolf so far as a config for ``reproduce train --config``;
 * ``search.json`` -- the manifest: settings (the engine included), the budget stated
   plainly, progress and one entry per session (start or resume).
+
+``--budget-env-steps N`` ends the search before the first iteration whose predecessors
+spent N env steps (:func:`budget_reached`); ``--set KEY=VALUE`` fixes config keys of the
+base config (:func:`apply_sets`), stored with it in search.json.
 
 ``--resume`` rebuilds the optimizer from state.json and reuses every row of
 wolves.csv, so a search killed at any moment redoes only the evaluations it had not

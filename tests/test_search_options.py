@@ -1,0 +1,191 @@
+"""Tests of `reproduce search --budget-env-steps N` (every method stops at the first
+iteration boundary where the iterations before it spent N env steps) and `--set KEY=VALUE`
+(a fixed config key in search.json, every wolf's config, best.toml and `verify`), and of the
+bad input around them and `--method tpe`: one `error:` line, exit 2, nothing stored touched.
+
+The searches are tiny RobotArm-v0 ones on the gym engine: fixed-length episodes, so each
+wolf of 2 episodes of at most 25 steps trains exactly 50 env steps, and an iteration of 2
+wolves 100.
+"""
+
+import csv
+import json
+import re
+from pathlib import Path
+
+import pytest
+
+from reproduce.cli import main
+from reproduce.config import load_config_file, validate
+
+ENV = "RobotArm-v0"
+TINY = ["--wolves", "2", "--max-episodes", "2", "--max-time-steps", "25", "--seed", "5",
+        "--engine", "gym", "--workers", "2"]
+
+
+def search(out, *extra):
+    return main(["search", "--env", ENV, *TINY, "--out", str(out), "--quiet", *extra])
+
+
+def read_rows(out):
+    with open(Path(out) / "wolves.csv", newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def read_json(path):
+    return json.loads(Path(path).read_text())
+
+
+def snapshot(out):
+    return {p.name: p.read_bytes() for p in Path(out).iterdir()}
+
+
+# ------------------------------------------------------------------ --budget-env-steps
+
+
+@pytest.mark.parametrize("method,limit,iterations_run", [("gwo", 250, 3), ("random", 200, 2)])
+def test_budget_stops_at_the_first_iteration_boundary_that_reached_it(tmp_path, capsys, method,
+                                                                       limit, iterations_run):
+    """5 iterations of 100 env steps each: with N = 250 iterations 0-2 run (200 < 250 before
+    iteration 2, 300 >= 250 before iteration 3); with N = 200, exactly reached after two
+    iterations, iterations 0-1. The budget is in search.json and in `status`, and resuming
+    the stopped search trains nothing."""
+    out = tmp_path / "s"
+    assert search(out, "--method", method, "--iterations", "5", "--budget-env-steps",
+                  str(limit)) == 0
+    rows = read_rows(out)
+    assert sorted((int(r["iteration"]), int(r["wolf"])) for r in rows) == [
+        (i, w) for i in range(iterations_run) for w in range(2)]
+    assert all(int(r["env_steps"]) == 50 for r in rows)
+    spent = 100 * iterations_run
+    assert spent - 100 < limit <= spent  # the rule: the last iteration started under N
+    m = read_json(out / "search.json")
+    assert m["status"] == "completed" and m["iterations_done"] == iterations_run
+    assert m["settings"]["budget_env_steps"] == limit and m["budget"]["budget_env_steps"] == limit
+    assert f"once the iterations before it spent {limit:,} env steps" in m["budget"]["text"]
+    assert m["budget_env_steps"] == {"limit": limit, "spent_before_current_iteration": spent,
+                                     "reached": True}
+    assert read_json(out / "state.json")["iteration"] == iterations_run
+    capsys.readouterr()
+    assert main(["status", str(out)]) == 0
+    status = capsys.readouterr().out
+    assert f"env-step budget: {limit:,} (--budget-env-steps); the iterations done spent " \
+           f"{spent:,}: reached, no iteration starts" in status
+    assert "ETA" not in status and "best: fitness" in status
+    before = {k: v for k, v in snapshot(out).items() if k != "search.json"}
+    assert search(out, "--method", method, "--resume") == 0
+    assert {k: v for k, v in snapshot(out).items() if k != "search.json"} == before
+    assert read_json(out / "search.json")["sessions"][1]["evaluations_run"] == 0
+
+
+def test_a_search_without_budget_records_none_and_old_manifests_still_read(tmp_path, capsys):
+    """No --budget-env-steps: settings say None, the budget dict and status gain nothing."""
+    out = tmp_path / "s"
+    assert search(out, "--iterations", "1") == 0
+    m = read_json(out / "search.json")
+    assert m["settings"]["budget_env_steps"] is None and "budget_env_steps" not in m["budget"]
+    assert "budget_env_steps" not in m and m["settings"]["sets"] == []
+    # a manifest from before these options (no such settings keys) reads and resumes
+    for key in ("budget_env_steps", "sets"):
+        del m["settings"][key]
+    (out / "search.json").write_text(json.dumps(m))
+    capsys.readouterr()
+    assert main(["status", str(out)]) == 0
+    assert "env-step budget" not in capsys.readouterr().out
+    assert search(out, "--resume") == 0
+
+
+# ------------------------------------------------------------------ --set
+
+
+@pytest.fixture(scope="module")
+def scaled(tmp_path_factory):
+    """The same tiny GWO search (1 iteration) without and with --set env_options.scale_obs=true."""
+    root = tmp_path_factory.mktemp("set")
+    plain, fixed = root / "plain", root / "scaled"
+    assert search(plain, "--iterations", "1") == 0
+    assert search(fixed, "--iterations", "1", "--set", "env_options.scale_obs=true") == 0
+    return plain, fixed
+
+
+def test_set_fixes_a_key_of_every_wolf_best_toml_and_verify(scaled, capsys):
+    plain, fixed = scaled
+    m = read_json(fixed / "search.json")
+    assert m["settings"]["sets"] == ["env_options.scale_obs=true"]
+    assert m["base_config"]["values"]["env_options"] == {"score_limit": "none", "scale_obs": True}
+    assert m["base_config"]["source"] == "preset 'ddpg' with --set env_options.scale_obs=true"
+    cfg = validate(load_config_file(fixed / "best.toml"))
+    assert cfg["env_options"] == {"score_limit": None, "scale_obs": True}
+    # the same wolves (hyperparameters, seeds), trained on the scaled observation: other returns
+    hyper = [c for c in read_rows(plain)[0] if c not in ("episodes_used", "time_steps_used",
+                                                         "env_steps", "fitness", "status",
+                                                         "wall_s")]
+    a = {(r["iteration"], r["wolf"]): r for r in read_rows(plain)}
+    b = {(r["iteration"], r["wolf"]): r for r in read_rows(fixed)}
+    assert a.keys() == b.keys()
+    for key in a:
+        assert [a[key][c] for c in hyper] == [b[key][c] for c in hyper]
+        assert a[key]["fitness"] != b[key]["fitness"]
+    capsys.readouterr()
+    assert main(["verify", str(fixed), "--wolf", "random"]) == 0  # re-trained with scale_obs
+    assert "identical to wolves.csv" in capsys.readouterr().out
+    assert main(["status", str(fixed)]) == 0
+    assert "  fixed: --set env_options.scale_obs=true" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------ bad input
+
+
+BAD = [
+    (["--method", "tpe", "--budget-env-steps", "0"], r"--budget-env-steps: must be an integer >= 1"),
+    (["--budget-env-steps", "lots"], r"--budget-env-steps: must be an integer >= 1, got 'lots'"),
+    (["--method", "tpe", "--set", "no_such_key=1"], r"unknown config key 'no_such_key' in --set"),
+    (["--set", "gamma=0.9"], r"--set gamma=0.9: gamma is searched"),
+    (["--set", "scale_obs"], r"--set 'scale_obs' must look like key=value"),
+    (["--set", "batch_size=1000000"], r"batch_size is searched"),
+    (["--set", "ou_theta=-1"], r"ou_theta = -1.0 .*out of range"),
+    (["--set", "env_options.no_such_option=1"], r"has no env option 'no_such_option'"),
+]
+
+
+@pytest.mark.parametrize("extra,message", BAD, ids=[b[1][:30] for b in BAD])
+def test_bad_options_exit_2_with_one_line_and_write_nothing(tmp_path, capsys, extra, message):
+    out = tmp_path / "never"
+    rc = main(["search", "--env", ENV, *extra, "--out", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and err.startswith("error: "), err
+    assert re.search(message, err), err
+    assert not out.exists()
+
+
+def test_resume_with_another_method_budget_or_set_touches_nothing(scaled, tmp_path, capsys):
+    """A GWO directory resumed as TPE (and a TPE one as GWO), or with another budget or
+    --set: one line, exit 2, every stored file byte for byte as before."""
+    _, gwo_dir = scaled
+    tpe_dir = tmp_path / "tpe"
+    assert search(tpe_dir, "--method", "tpe", "--iterations", "1") == 0
+    cases = [
+        (gwo_dir, ["--method", "tpe"], r"--method tpe differs from the search being resumed \(gwo\)"),
+        (tpe_dir, ["--method", "gwo"], r"--method gwo differs from the search being resumed \(tpe\)"),
+        (tpe_dir, ["--method", "random"], r"--method random differs"),
+        (gwo_dir, ["--budget-env-steps", "100"],
+         r"--budget-env-steps 100 differs from the search being resumed \(None\)"),
+        (gwo_dir, ["--set", "env_options.scale_obs=false"],
+         r"--set env_options.scale_obs=false differs from the search being resumed "
+         r"\(--set env_options.scale_obs=true\)"),
+        (tpe_dir, ["--method", "tpe", "--budget-env-steps", "0"], r"--budget-env-steps: must be"),
+    ]
+    for out, extra, message in cases:
+        before = snapshot(out)
+        rc = main(["search", "--env", ENV, "--out", str(out), "--resume", *extra])
+        err = capsys.readouterr().err
+        assert rc == 2 and len(err.strip().splitlines()) == 1 and err.startswith("error: "), err
+        assert re.search(message, err), err
+        assert snapshot(out) == before
+    # a TPE directory without its study cannot be resumed
+    (tpe_dir / "optuna.journal").rename(tmp_path / "moved.journal")
+    before = snapshot(tpe_dir)
+    rc = main(["search", "--env", ENV, "--out", str(tpe_dir), "--resume"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "is not a resumable TPE search directory: it has no optuna.journal" in err
+    assert snapshot(tpe_dir) == before
