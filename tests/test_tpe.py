@@ -314,3 +314,50 @@ def test_verify_and_status_read_a_tpe_search(reference, capsys):
     assert f"env-step budget: 650 (--budget-env-steps); the iterations done spent {spent:,}: " \
            "reached, no iteration starts" in out
     assert "ETA" not in out
+
+
+@pytest.mark.parametrize("engine", ["gym", "graph"])
+def test_a_pruned_wolf_trains_exactly_to_its_stop_with_either_engine(engine):
+    """A wolf of 6 episodes reports after episodes 1, 2, 2, 3, 3, 4, 5, 5, 6, 6; a threshold
+    no return reaches at step 3 prunes it after episode 2: it trains 2 episodes (the graph
+    engine trains up to 4 per XLA call, so it must cut its calls at the stops), and its
+    fitness and env steps are those of the same wolf trained for 2 episodes. Reports that
+    prune nothing leave the wolf's training exactly as without them."""
+    from reproduce.search.wolf import base_config, evaluate_wolf, wolf_config
+
+    env_id = "RobotArm-v0"
+    hp = {"episodes": 6, "time_steps": 20, "batch_size": 8, "memory_size": 1000,
+          "actor_layers": [8, 8], "critic_layers": [8, 8]}
+    cfg = wolf_config(hp, base_config(env_id)[0])
+    task = {"env_id": env_id, "engine": engine, "config": cfg, "seed": 11}
+    thresholds = [None, None, math.inf] + [None] * (REPORTS - 3)
+    pruned = evaluate_wolf({**task, "reports": REPORTS, "thresholds": thresholds})
+    short = evaluate_wolf({**task, "config": {**cfg, "episodes": 2}})
+    assert pruned["status"] == "pruned" and pruned["episodes"] == 2
+    assert (pruned["fitness"], pruned["env_steps"]) == (short["fitness"], short["env_steps"]) \
+        and short["env_steps"] == 40
+    assert len(pruned["reports"]) == 3 and pruned["reports"][-1] == pruned["fitness"]
+    judged = evaluate_wolf({**task, "reports": REPORTS, "thresholds": [None] * REPORTS})
+    plain = evaluate_wolf(task)
+    assert judged["status"] == plain["status"] == "ok" and judged["episodes"] == 6
+    assert (judged["fitness"], judged["env_steps"]) == (plain["fitness"], plain["env_steps"])
+    assert len(judged["reports"]) == REPORTS and judged["reports"][-1] == plain["fitness"]
+
+
+def test_the_graph_engine_trains_no_episode_past_a_stop():
+    """Its XLA calls run up to 4 episodes each; cut at the stops, a wolf taken to its second
+    episode has trained exactly 2 (the env steps it reports are the ones it used)."""
+    from agents.engines import make_engine
+    from reproduce.search.wolf import _train_to_stops, base_config, wolf_config
+
+    cfg = wolf_config({"episodes": 6, "time_steps": 20, "batch_size": 8, "memory_size": 1000,
+                       "actor_layers": [8, 8], "critic_layers": [8, 8]},
+                      base_config("RobotArm-v0")[0])
+    engine = make_engine("graph", "RobotArm-v0", cfg, 11)
+    engine.compile()
+    assert engine.trainer.episodes_per_call > 2
+    results = _train_to_stops(engine, 6, report_episodes(6))
+    taken = [next(results), next(results)]
+    assert engine.trainer.episode == 2 and sum(r.steps for r in taken) == 40
+    rest = list(results)
+    assert len(rest) == 4 and engine.trainer.episode == 6
