@@ -26,6 +26,9 @@ dimension, named ``x00``, ``x01``, ...), which the caller decodes with
   restored, trials asked but never recorded in the state (a kill during an ask) are
   marked FAIL so that they cannot steer the sampler, and the batch is asked again.
 
+The random states are those of the sampler's two NumPy RandomStates (TPE's own and its
+start-up RandomSampler's), reached through attributes private to Optuna 5.0.0, which is why
+requirements.txt pins that version exactly; so are the storage calls that store a report.
 Optuna is imported lazily: reading a state (``reproduce status``) does not need it.
 """
 
