@@ -547,8 +547,9 @@ def test_claims_table_reads_each_published_range_against_the_final_100_iqm(tmp_p
             if env_id == car:
                 write_eval(d, level + rng.normal(0, 1, 30), success=[level > 40] * 30)
     text = compare(tmp_path)
-    claims = {ln.split(" | ")[0][2:]: ln.split(" | ")[1:] for ln in
-              text.split("## Claims checked")[1].split("\n## ")[0].splitlines() if ln.startswith("| ") and "---" not in ln}
+    section = text.split("## Claims checked")[1].split("\n## ")[0]
+    claims = {ln.split(" | ")[0][2:]: ln.split(" | ")[1:] for ln in section.splitlines()
+              if ln.startswith("| ") and "---" not in ln}
     assert claims["MountainCarContinuous: DDPG's training reward lies in -15 to 15 (Table 1's values)"][0] == \
         "not reproduced (above the range)"
     assert claims["MountainCarContinuous: DDPG-GWO's training reward lies in 20 to 80 (Table 4's values)"][0] == \
@@ -572,3 +573,18 @@ def test_reproduction_notes_open_with_the_stored_claims_table():
     quoted = excerpts(notes)
     assert [name for name, _ in quoted] == ["## Claims checked"]
     assert quoted[0][1] == parts["## Claims checked"], "docs/REPRODUCTION.md's claims table is stale: make compare"
+
+
+def test_a_pruned_wolf_is_never_the_best_of_a_stored_search(tmp_path):
+    """A TPE wolf stopped by the pruner (status `pruned`) keeps its fitness so far in
+    wolves.csv but is never the best wolf, the best so far, or the best within a budget."""
+    d = tmp_path / "search" / "RobotArm-v0" / "tpe-s0"
+    d.mkdir(parents=True)
+    (d / "wolves.csv").write_text("iteration,wolf,fitness,status,env_steps\n0,0,1.0,ok,10\n0,1,50.0,pruned,4\n"
+                                  "1,0,3.0,ok,10\n1,1,-inf,failed: NaN,10\n")
+    (d / "search.json").write_text(json.dumps({"status": "completed", "settings": {"seed": 0}}))
+    log = load_search(tmp_path, "RobotArm-v0", "tpe-s0")
+    assert log.best_index() == 2 and log.best_per_iteration().tolist() == [1.0, 3.0]
+    steps, best = log.spending()
+    assert steps.tolist() == [10, 14, 24, 34] and best.tolist() == [1.0, 1.0, 3.0, 3.0]
+    assert log.best_within(14) == (1.0, 2)

@@ -14,7 +14,7 @@ import numpy as np
 
 from envs.make import PAPER_ENVS
 from reproduce.config import ConfigError, validate
-from reproduce.search.searchdir import session_seconds
+from reproduce.search.searchdir import PRUNED_STATUS, session_seconds
 
 ENVS = PAPER_ENVS  # the paper's envs, defined once in envs/make.py
 # preset -> (label, key of the published numbers it is compared with)
@@ -188,6 +188,14 @@ class SearchLog:
         except ValueError:
             return None
 
+    def candidate_fitness(self) -> np.ndarray:
+        """Each row's fitness as a candidate for the best wolf: -inf for a failed wolf (no
+        finite fitness) and for a pruned TPE wolf (status `pruned`: its fitness so far
+        covers only part of its training, so it can never be the best)."""
+        pruned = np.array([r.get("status") == PRUNED_STATUS for r in self.rows], dtype=bool)
+        ok = np.isfinite(self.fitness) & ~pruned if len(self.rows) else np.isfinite(self.fitness)
+        return np.where(ok, self.fitness, -np.inf)
+
     def _generation_order(self, rows) -> list[int]:
         """`rows` (indices) in (iteration, wolf) order: the order the search generates them."""
         return sorted(rows, key=lambda i: (self.iterations[i], int(self.rows[i]["wolf"])))
@@ -200,8 +208,7 @@ class SearchLog:
         if steps is None:
             return None
         order = self._generation_order(range(len(self.rows)))
-        fitness = np.where(np.isfinite(self.fitness), self.fitness, -np.inf)[order]
-        return np.cumsum(steps[order]), np.maximum.accumulate(fitness)
+        return np.cumsum(steps[order]), np.maximum.accumulate(self.candidate_fitness()[order])
 
     def best_within(self, env_steps: float) -> tuple[float, int] | None:
         """(best fitness, number of evaluations) of the evaluations, in (iteration, wolf)
@@ -214,8 +221,9 @@ class SearchLog:
 
     def best_index(self) -> int | None:
         """The row of the best finished wolf, as the search driver picks it: the highest
-        finite fitness, the first in (iteration, wolf) order; None before any finished."""
-        ok = np.flatnonzero(np.isfinite(self.fitness))
+        finite fitness of a wolf not pruned, the first in (iteration, wolf) order; None
+        before any finished."""
+        ok = np.flatnonzero(np.isfinite(self.candidate_fitness()))
         if not ok.size:
             return None
         return int(max(self._generation_order(ok), key=lambda i: self.fitness[i]))  # first of equals
@@ -223,9 +231,8 @@ class SearchLog:
     def best_per_iteration(self) -> np.ndarray:
         """Best fitness found so far after each iteration."""
         its = np.unique(self.iterations)
-        best = [np.max(np.where(np.isfinite(self.fitness[self.iterations <= i]),
-                                self.fitness[self.iterations <= i], -np.inf)) for i in its]
-        return np.array(best)
+        fitness = self.candidate_fitness()
+        return np.array([np.max(fitness[self.iterations <= i]) for i in its])
 
     def best_config(self) -> dict | None:
         path = self.path / "best.toml"

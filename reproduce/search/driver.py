@@ -69,6 +69,7 @@ from reproduce.search.cost import SearchEta, fmt_duration, lpt_order
 from reproduce.search.searchdir import (
     BEST_TOML,
     INVALID_CONFIG_STATUS,
+    PRUNED_STATUS,
     SEARCH_JSON,
     STATE_JSON,
     TPE_JOURNAL,
@@ -85,7 +86,6 @@ from reproduce.search.searchdir import (
 )
 from reproduce.search.wolf import (
     FAULTS,
-    PRUNED_STATUS,
     THREAD_ENV,
     WORST_FITNESS,
     base_config,

@@ -32,6 +32,9 @@ TPE_JOURNAL = "optuna.journal"
 USED_COLUMNS = ("episodes_used", "time_steps_used", "env_steps", "fitness", "status", "wall_s")
 # The status of a row whose wolf was never trained (its config is invalid), followed by the error.
 INVALID_CONFIG_STATUS = "failed: ConfigError"
+# The status of a TPE wolf that the median pruner stopped (reproduce.search.wolf); its
+# fitness is its running mean return when it stopped, and it is never the best wolf.
+PRUNED_STATUS = "pruned"
 
 
 def was_trained(row: dict) -> bool:

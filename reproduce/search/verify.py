@@ -15,8 +15,7 @@ from pathlib import Path
 from reproduce.config import ConfigError
 from reproduce.run.manifest import cpu, describe_cpu
 from reproduce.run.verify import FLOAT32_RTOL, cpu_context, relative_difference
-from reproduce.search.searchdir import was_trained
-from reproduce.search.wolf import PRUNED_STATUS
+from reproduce.search.searchdir import PRUNED_STATUS, was_trained
 
 
 def wolf_cpus(manifest: dict, rows: dict) -> dict:

@@ -41,6 +41,7 @@ import numpy as np
 from agents import TF_ENV_DEFAULTS
 from optimizer.tpe import pruned_at, report_episodes
 from reproduce.config import ConfigError, load_preset, preset_names, validate
+from reproduce.search.searchdir import PRUNED_STATUS
 
 #: Environment of every search worker, applied before TensorFlow loads: one thread
 #: each for TF's intra- and inter-op pools (and for BLAS/OpenMP), so that parallel
@@ -56,9 +57,6 @@ THREAD_ENV = {
 }
 
 BASE_PRESET = "ddpg"
-#: The status of a TPE wolf the median pruner stopped (wolves.csv); its fitness is its
-#: running mean return when it stopped. Never the best wolf.
-PRUNED_STATUS = "pruned"
 FAULTS = ("raise", "nan", "die", "die-once")
 WORST_FITNESS = -math.inf
 
