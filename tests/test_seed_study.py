@@ -67,3 +67,23 @@ def test_a_seeds_starting_actor_is_the_one_its_gym_run_starts_from(tmp_path):
     assert row["seed"] == 3 and row["episodes"] == 2 and row["successes"] is None
     x, y = row["first_target"]
     assert -100 <= x <= 200 and 0 <= y <= 200 and 0 <= row["first_distance"] <= 300
+
+
+def test_an_unfinished_run_is_refused_with_one_line(tmp_path, capsys):
+    import json
+    import shutil
+
+    from reproduce.config import resolve
+    from reproduce.run.train import train_run
+
+    cfg = resolve("RobotArm-v0", preset="ddpg", sets=["batch_size=8"], episodes=1, time_steps=10)
+    run = tmp_path / "runs" / "RobotArm-v0" / "ddpg" / "seed0"
+    train_run("RobotArm-v0", cfg, 0, run, preset="ddpg", quiet=True, engine="gym")
+    manifest = json.loads((run / "run.json").read_text())
+    (run / "run.json").write_text(json.dumps({**manifest, "status": "running"}))
+    assert seed_study.main(["--results", str(tmp_path), "--preset", "ddpg", "--out", str(tmp_path / "t")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: ") and "is not a completed run (status 'running')" in err[0]
+    shutil.rmtree(tmp_path / "runs")
+    assert seed_study.main(["--results", str(tmp_path), "--preset", "ddpg"]) == 2
+    assert "no stored runs of ddpg on RobotArm-v0" in capsys.readouterr().err

@@ -63,10 +63,13 @@ def study_seed(run_dir: Path, obs: np.ndarray | None = None) -> dict:
     """The outcome and starting features of one stored run."""
     from agents.graph_engine import GraphTrainer
     from reproduce.artefacts.evals import read_eval
-    from reproduce.artefacts.results import read_episodes
+    from reproduce.artefacts.results import ResultsError, read_episodes
     from reproduce.run.evaluate import load_run
 
     manifest, cfg = load_run(run_dir)
+    if manifest.get("status") != "completed" or not (run_dir / "actor.weights.h5").is_file():
+        raise ResultsError(f"{run_dir} is not a completed run (status {manifest.get('status')!r}): "
+                           "study a tree whose runs have finished")
     env_id, seed = manifest["env_id"], int(manifest["seed"])
     if obs is None:
         obs = _observations(env_id, cfg)
