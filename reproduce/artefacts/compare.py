@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reproduce.artefacts.evals import EVAL_COMMAND, load_evals, per_seed_table, per_step_final_means
+from reproduce.artefacts.evals import EVAL_COMMAND, load_evals, per_seed_section, per_step_final_means
 from reproduce.artefacts.results import (
     ALGORITHMS,
     ENVS,
@@ -198,6 +198,11 @@ PRESET_KEY = ("`ddpg`: Table 1's DDPG; `ddpg-gwo-paper`: Table 4's published DDP
               "from the paper).")
 
 
+def _poi_text(poi) -> str:
+    """P(improvement) and its 95% CI: "0.72 [0.54, 0.88]"."""
+    return f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]"
+
+
 def _solves_cell(ev) -> str:
     return ev.solves_text() if ev.complete else "**not evaluated**"
 
@@ -226,7 +231,7 @@ def _verdict_line(row) -> str:
     if row["poi"] is None:
         return head + f"no verdict, {row['missing']}"
     poi = row["poi"]
-    return (head + f"{poi_verdict(poi)}; P(improvement) {poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]; "
+    return (head + f"{poi_verdict(poi)}; P(improvement) {_poi_text(poi)}; "
             f"evaluation return IQM {_ci_text(a.scores())} vs {_ci_text(b.scores())}; solves "
             f"{a.solves_text(interval=False)} ({a.which_solve_text()}) vs "
             f"{b.solves_text(interval=False)} ({b.which_solve_text()}); trained on "
@@ -241,7 +246,7 @@ def summary_table(rows) -> str:
         a, b, poi = row["a"], row["b"], row["poi"]
         answer = "not evaluated" if poi is None else poi_verdict(poi).split(" (")[0]
         body.append([row["env"], f"`{a.runs.preset}` over `{b.runs.preset}`", answer,
-                     "n/a" if poi is None else f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]",
+                     "n/a" if poi is None else _poi_text(poi),
                      _solves_cell(a), _solves_cell(b),
                      f"{a.runs.env_steps_text()} vs {b.runs.env_steps_text()}"])
     return _md_table(["env", "comparison (A over B)", "verdict", "P(improvement) [95% CI]",
@@ -276,7 +281,7 @@ def _beats_claim(env_name: str, row, claim: str) -> list[str]:
     if poi is None:
         return [f"{env_name}: {claim}", "not evaluated", row["missing"], "`results/tables/compare.md`"]
     return [f"{env_name}: {claim}", poi_verdict(poi).split(" (")[0],
-            f"P(improvement) {poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}] on evaluation return; solves "
+            f"P(improvement) {_poi_text(poi)} on evaluation return; solves "
             f"{a.solves_text(interval=False)} vs {b.solves_text(interval=False)}", "`results/tables/compare.md`"]
 
 
@@ -377,10 +382,7 @@ def compare(results, out_path=None) -> str:
     md += "\n## Every seed\n\n"
     md += ("Each cell is `final-100 mean / evaluation mean` of one training seed; the "
            "evaluation is in bold where the seed solves.\n")
-    for env_id in ENVS:
-        sets = [ev for (e, _), ev in evals.items() if e == env_id]
-        if sets:
-            md += f"\n{pub[env_id]['name']}:\n\n" + _md_table(*per_seed_table(sets))
+    md += per_seed_section(evals, pub)
     md += "\n## Does DDPG-GWO beat DDPG in this rerun?\n\n"
     md += (f"Metric: {PROTOCOL_TEXT}. P(improvement) is the probability that a seed of the "
            "first algorithm scores higher than a seed of the second (ties count half), with "

@@ -211,3 +211,17 @@ def per_seed_table(sets: list[EvalSet]) -> tuple[list[str], list[list[str]]]:
     header = ["seed"] + [ev.runs.label for ev in sets]
     body = [[str(s)] + [c.get(s, "-") for c in cells] for s in seeds]
     return header, body
+
+
+def per_seed_section(evals: dict, pub: dict) -> str:
+    """The per-seed tables of a results tree, one per env of ENVS that has runs, each under
+    the env's published name; `evals` maps (env, preset) to its EvalSet."""
+    from reproduce.artefacts.results import ENVS
+    from reproduce.artefacts.tables import _md_table
+
+    md = ""
+    for env_id in ENVS:
+        sets = [ev for (e, _), ev in evals.items() if e == env_id]
+        if sets:
+            md += f"\n{pub[env_id]['name']}:\n\n" + _md_table(*per_seed_table(sets))
+    return md

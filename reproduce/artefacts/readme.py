@@ -8,7 +8,7 @@ of its sections. Each quoted part sits between two markers that name its source,
     <!-- /compare.md -->
 
 (with a blank line inside each marker, so that Markdown ends a table before the closing
-one), and `refresh` rewrites what lies between them from a compare.md text, leaving the rest of
+one), and `refresh_all` rewrites what lies between them from a compare.md text, leaving the rest of
 README (its own prose around the excerpt) as it is. `reproduce compare --readme README.md`
 calls it after writing compare.md, so the numbers in README are never typed by hand; the
 same markers let docs/REPRODUCTION.md quote compare.md's claims table (`--readme` is
@@ -90,11 +90,6 @@ def _refreshed_file(path: Path, compare_md: str) -> tuple[str, str]:
     if not excerpts(text):
         raise ConfigError(f"{path} has no '<!-- compare.md: ... -->' excerpt markers")
     return text, refreshed(text, compare_md)
-
-
-def refresh(readme_path, compare_md: str) -> bool:
-    """Rewrite README's excerpt blocks from `compare_md`; True if the file changed."""
-    return refresh_all([readme_path], compare_md)[0][1]
 
 
 def refresh_all(paths, compare_md: str) -> list[tuple[Path, bool]]:

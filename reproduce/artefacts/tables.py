@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reproduce.artefacts.evals import load_evals, per_seed_table, per_seed_text, per_step_final_means
+from reproduce.artefacts.evals import load_evals, per_seed_section, per_seed_text, per_step_final_means
 from reproduce.artefacts.results import ALGORITHMS, ENVS, RunSet, load_all_runs, load_runs, load_search, published
 from reproduce.artefacts.stats import wilson_interval
 from reproduce.config import PAPER_SEARCH, SEARCHED_PRESETS, SMALL_SEARCHES
@@ -143,10 +143,7 @@ def table3(results, out_dir) -> tuple[Path, Path]:
                      "solves (k of n) [95% CI]"], body)
     md += ("\nEvery seed: `final-100 mean / evaluation mean`, the evaluation in bold where the "
            "seed solves.\n")
-    for env_id in ENVS:
-        sets = [ev for (e, _), ev in evals.items() if e == env_id]
-        if sets:
-            md += f"\n{pub[env_id]['name']}:\n\n" + _md_table(*per_seed_table(sets))
+    md += per_seed_section(evals, pub)
     return _write(rows, Path(out_dir), "table3", md)
 
 
