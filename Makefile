@@ -13,7 +13,7 @@ SEARCH_DEMO_DIR ?= runs/search-demo
 # The main job: the paper's tables and figures and the comparison, from the stored CSVs.
 all: artefacts
 
-artefacts: table3 table4 figures compare
+artefacts: table3 table4 figures compare tuners
 
 venv: $(VENV)/.installed
 
@@ -55,6 +55,12 @@ figures: venv
 # docs/REPRODUCTION.md quote (reproduce/artefacts/readme.py).
 compare: venv
 	$(VENV)/bin/reproduce compare --results $(RESULTS) $(if $(filter results,$(RESULTS)),--readme README.md --readme docs/REPRODUCTION.md)
+
+# The tuner benchmark (GWO against random search and TPE at equal env steps):
+# results/tables/tuners.md from the stored benchmark searches and their held-out runs.
+.PHONY: tuners
+tuners: venv
+	$(PY) -m reproduce.artefacts.tuners --results $(RESULTS) --if-stored
 
 # 2DRobot: what blocks learning -- joint limits, tanh saturation and success of the stored
 # RobotArm-v0 actors under the evaluation protocol (minutes: it runs 100 actors, 2 at a time).

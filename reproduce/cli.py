@@ -102,7 +102,9 @@ def build_parser() -> Parser:
     rr.add_argument("--workers", type=int, default=None, metavar="N",
                     help="parallel runs (default: the CPU count)")
     rr.add_argument("--stages", default="runs,search,ddpg-gwo,evaluate,artefacts", metavar="LIST",
-                    help="comma-separated subset of runs,search,ddpg-gwo,evaluate,artefacts")
+                    help="comma-separated subset of runs,search,ddpg-gwo,tuners,tuner-runs,"
+                         "evaluate,artefacts (default: all but the tuner benchmark's tuners and "
+                         "tuner-runs, about 16 hours)")
     rr.add_argument("--estimate", action="store_true",
                     help="print what the pipeline would take from an empty tree, from the wall "
                          "times the tree records, and run nothing")
@@ -218,7 +220,8 @@ def cmd_rerun(args, argv) -> int:
     from reproduce.rerun import rerun
 
     stages = tuple(s.strip() for s in args.stages.split(",") if s.strip())
-    valid = ("runs", "search", "ddpg-gwo", "evaluate", "artefacts")
+    from reproduce.rerun import STAGES as valid
+
     bad = [s for s in stages if s not in valid]
     if bad or not stages:
         raise ConfigError(f"unknown stage {bad[0] if bad else '(none)'!r}; valid: {', '.join(valid)}")

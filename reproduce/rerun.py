@@ -7,7 +7,11 @@ The paper-scale search (results/search/<env>/gwo-paper, 20 x 100 uncapped, 17-18
 env on the 2-core machine) is not one of its stages: it runs with its own command
 (docs/REPRODUCTION.md, "The paper-scale search"). Once it has completed in the tree, the
 ddpg-gwo stage trains its best wolf (`ddpg-gwo`), as it trains the small-budget search's
-(`ddpg-gwo-small`)."""
+(`ddpg-gwo-small`).
+
+The tuner benchmark (reproduce.search.benchmark: 18 searches of 20 M env steps, about 16
+hours) is not a default stage either: `--stages tuners` runs its searches (resumable) and
+`--stages tuner-runs` trains each completed search's best config on the held-out seeds."""
 
 from __future__ import annotations
 
@@ -24,6 +28,9 @@ from pathlib import Path
 from reproduce.artefacts.results import ENVS, ResultsError, load_search
 from reproduce.config import SEARCHED_CONFIG, SEARCHED_PRESETS, SMALL_SEARCHES, ConfigError, to_toml, validate
 from reproduce.run.rundir import RUN_JSON
+
+STAGES = ("runs", "search", "ddpg-gwo", "tuners", "tuner-runs", "evaluate", "artefacts")
+DEFAULT_STAGES = ("runs", "search", "ddpg-gwo", "evaluate", "artefacts")  # not the benchmark
 
 PAPER_PRESETS = ("ddpg", "ddpg-gwo-paper")
 # A documented deviation, RobotArm-v0 only: the paper presets with scaled observations
@@ -98,14 +105,14 @@ def train_jobs(root: Path, plan: Plan, presets, config_for=None,
     return jobs
 
 
-def run_parallel(jobs, workers: int, log) -> None:
+def run_parallel(jobs, workers: int, log, what: str = "training run(s)") -> None:
     total = len(jobs)
     if not total:
         return
-    print(f"{total} training run(s) to do, {workers} at a time", file=log, flush=True)
+    print(f"{total} {what} to do, {workers} at a time", file=log, flush=True)
     with ThreadPoolExecutor(max_workers=workers) as pool:
         for k, _ in enumerate(pool.map(lambda j: _run(j[0], j[1], log), jobs), 1):
-            print(f"       {k}/{total} runs finished", file=log, flush=True)
+            print(f"       {k}/{total} finished", file=log, flush=True)
 
 
 def search_jobs(root: Path, plan: Plan, workers: int) -> list[tuple[list[str], str]]:
@@ -182,10 +189,13 @@ def _evaluated(run_dir: Path) -> bool:
 
 def eval_jobs(root: Path) -> list[tuple[list[str], str, Path]]:
     """`reproduce evaluate` (the protocol) for every completed run of the tree that lacks it."""
+    from reproduce.search.benchmark import TUNERS_DIR
+
     jobs = []
-    for out in sorted((root / "runs").glob("*/*/seed*")):
+    runs = root / "runs"
+    for out in sorted([*runs.glob("*/*/seed*"), *runs.glob(f"*/{TUNERS_DIR}/*/seed*")]):
         if _completed(out) and not _evaluated(out):
-            label = f"evaluate {out.parent.parent.name} {out.parent.name} {out.name}"
+            label = f"evaluate {out.relative_to(runs)}"
             jobs.append(([*_python(), "evaluate", str(out), "--force", "--quiet"], label, out))
     return jobs
 
@@ -274,8 +284,37 @@ def estimate_text(root, plan: Plan = FULL, workers: int = 2) -> str:
     return "\n".join(lines)
 
 
-def rerun(root, quick: bool = False, workers: int | None = None, stages=("runs", "search",
-          "ddpg-gwo", "evaluate", "artefacts"), log=sys.stdout) -> float:
+def tuner_search_jobs(root: Path, plan) -> list[tuple[list[str], str]]:
+    """The benchmark's searches not yet completed, each with one worker (the pipeline runs
+    `--workers` of them at once: no iteration barrier leaves a core idle)."""
+    from reproduce.search import benchmark
+
+    return [(benchmark.search_command(s, plan, root, workers=1),
+             f"search {s.env_id} {benchmark.TUNERS_DIR}/{s.name}")
+            for s in benchmark.searches(plan) if not benchmark.completed(s, root)]
+
+
+def tuner_run_jobs(root: Path, plan, log) -> list[tuple[list[str], str, Path]]:
+    """Held-out training runs of every completed benchmark search's best config."""
+    from reproduce.search import benchmark
+
+    jobs = []
+    for s in benchmark.searches(plan):
+        if not benchmark.completed(s, root):
+            print(f"skip   held-out runs of {s.env_id} {s.key}: its search has not completed",
+                  file=log, flush=True)
+            continue
+        benchmark.best_at_budget(s, plan, root)
+        for seed in plan.held_out_seeds:
+            out = s.runs_dir(root) / f"seed{seed}"
+            if not _completed(out):
+                jobs.append((benchmark.held_out_command(s, seed, root),
+                             f"train {s.env_id} {s.key} seed {seed}", out))
+    return jobs
+
+
+def rerun(root, quick: bool = False, workers: int | None = None, stages=DEFAULT_STAGES,
+          log=sys.stdout) -> float:
     """Run the pipeline into `root`; return its wall time in seconds."""
     root = Path(root)
     plan = QUICK if quick else FULL
@@ -298,6 +337,14 @@ def rerun(root, quick: bool = False, workers: int | None = None, stages=("runs",
             configs = {env_id: ddpg_gwo_config(root, env_id, plan, preset) for env_id in envs}
             jobs += train_jobs(root, plan, (preset,), config_for=configs.__getitem__, envs=envs)
         run_parallel(jobs, workers, log)
+    if "tuners" in stages or "tuner-runs" in stages:
+        from reproduce.search import benchmark
+
+        tuners = benchmark.QUICK if quick else benchmark.FULL
+    if "tuners" in stages:
+        run_parallel(tuner_search_jobs(root, tuners), workers, log, what="search(es)")
+    if "tuner-runs" in stages:
+        run_parallel(tuner_run_jobs(root, tuners, log), workers, log)
     if "evaluate" in stages:  # the protocol's eval.csv of every run, behind the verdicts
         run_evaluations(eval_jobs(root), workers, log)
     if "artefacts" in stages:
@@ -305,6 +352,8 @@ def rerun(root, quick: bool = False, workers: int | None = None, stages=("runs",
         for command in ("table3", "table4", "compare"):
             _run([*_python(), command, "--results", str(root)], command, log)
         _run([*_python(), "figures", "--results", str(root), "--out", str(figures_dir)], "figures", log)
+        _run([sys.executable, "-m", "reproduce.artefacts.tuners", "--results", str(root),
+              "--if-stored"], "tuners", log)
         arm = root / "runs" / "RobotArm-v0" / "ddpg-gwo-paper" / f"seed{plan.seeds[0]}"
         with tempfile.TemporaryDirectory() as tmp:  # the GIF's 2 episodes are not the protocol's eval.csv
             _run([*_python(), "evaluate", str(arm), "--episodes", "2", "--gif",

@@ -504,18 +504,30 @@ def test_verdicts_give_both_training_budgets_and_our_search_meets_the_papers_val
 
 
 def test_every_stored_run_is_completed_and_evaluated_under_the_protocol():
-    """The rerun's 10 presets, and no other folder, under results/runs; each holds seeds
-    0-4 at least, and every stored seed (20 per preset once the 20-seed rerun of SPEC
-    section 7, 2026-12-18, has finished; it resumes) is completed, with a protocol eval.csv
-    of its current actor weights: no partial or unevaluated run is stored."""
+    """The rerun's 10 presets, and no other folder but the tuner benchmark's, under
+    results/runs; each holds seeds 0-4 at least, and every stored seed (20 per preset once
+    the 20-seed rerun of SPEC section 7, 2026-12-18, has finished; it resumes) is completed,
+    with a protocol eval.csv of its current actor weights: no partial or unevaluated run is
+    stored. The benchmark's held-out runs are runs of one of its completed searches, with
+    held-out seeds only, and as complete."""
     from reproduce.config import RESULTS_DIR
     from reproduce.rerun import FULL, PAPER_PRESETS, SCALED_ENVS, SCALED_PRESETS, _completed, _evaluated
+    from reproduce.search import benchmark
 
     expected = {(env_id, preset) for env_id in ("RobotArm-v0", "MountainCarContinuous-v0")
                 for preset in (*PAPER_PRESETS, "ddpg-gwo", "ddpg-gwo-small")}
     expected |= {(env_id, preset) for env_id in SCALED_ENVS for preset in SCALED_PRESETS}
     stored = {(d.parent.name, d.name) for d in (RESULTS_DIR / "runs").glob("*/*") if d.is_dir()}
-    assert stored == expected and len(expected) == 10
+    assert stored - {(e, benchmark.TUNERS_DIR) for e in benchmark.ENV_SETS} == expected
+    assert len(expected) == 10
+    planned = {(s.env_id, s.name): s for s in benchmark.searches(benchmark.FULL)}
+    for d in (RESULTS_DIR / "runs").glob(f"*/{benchmark.TUNERS_DIR}/*"):
+        s = planned.get((d.parent.parent.name, d.name))
+        assert s is not None and benchmark.completed(s, RESULTS_DIR), d
+        seeds = {int(r.name[4:]) for r in d.iterdir()}
+        assert seeds <= set(benchmark.FULL.held_out_seeds), d
+        for k in seeds:
+            assert _completed(d / f"seed{k}") and _evaluated(d / f"seed{k}"), d / f"seed{k}"
     assert FULL.seeds == tuple(range(20))
     for env_id, preset in sorted(expected):
         base = RESULTS_DIR / "runs" / env_id / preset

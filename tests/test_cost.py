@@ -100,6 +100,21 @@ def test_search_eta_before_and_after_measurements():
     assert eta.cost(w) == pytest.approx(50.0)
 
 
+def test_iterations_to_budget_from_the_planned_steps_and_the_measured_fraction():
+    space = SearchSpace.load()
+    base = base_config("MountainCarContinuous-v0")[0]
+    # capped at 2 episodes x 20 steps, every wolf plans 40 env steps: 3 wolves, 120 per iteration
+    eta = SearchEta(space, base, (2, 20), 2, 1, "graph", 1, 3, None)
+    assert eta.env_steps_per_iteration() == pytest.approx(120.0)
+    assert eta.iterations_to_budget(1000) == 9      # ceil(1000 / 120)
+    assert eta.iterations_to_budget(120) == 1 and eta.iterations_to_budget(121) == 2
+    # a measured wolf that trained half its planned steps (its episodes ended early)
+    eta.add((40, 1e6), 20, 5.0, 1.0)
+    assert eta.model.steps_ratio == pytest.approx(0.5)
+    assert eta.env_steps_per_iteration() == pytest.approx(60.0)
+    assert eta.iterations_to_budget(1000) == 17     # ceil(1000 / 60)
+
+
 def test_search_eta_costs_the_iterations_not_yet_asked_like_the_last_completed_ones():
     space = SearchSpace.load()
     base = base_config("MountainCarContinuous-v0")[0]
@@ -138,6 +153,24 @@ def test_estimate_prints_an_eta_and_writes_nothing(tmp_path):
     eta = [ln for ln in done.stdout.splitlines() if ln.startswith("ETA: ")]
     assert len(eta) == 1 and re.match(r"ETA: (\d+d )?\d+:\d\d:\d\d for 12 evaluations", eta[0])
     assert "GFLOP/s per worker" in done.stdout and "env steps/s" in done.stdout
+    assert "budget:" not in done.stdout
+    assert not out.exists()
+
+
+def test_estimate_with_a_budget_says_which_iteration_reaches_it(tmp_path):
+    out = tmp_path / "search"
+    # every wolf plans 2 x 20 = 40 env steps; 3 wolves; MountainCar's episodes of 20 steps
+    # never reach the goal, so the sample trains all of them: 120 per iteration, 1000 is
+    # reached in iteration ceil(1000 / 120) = 9, and the ETA covers 9 of the 50 iterations
+    done = run_cli("search", "--env", "MountainCarContinuous-v0", "--estimate", "2", "--workers", "1",
+                   "--wolves", "3", "--iterations", "50", "--max-episodes", "2", "--max-time-steps", "20",
+                   "--budget-env-steps", "1000", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    line = [ln for ln in done.stdout.splitlines() if ln.startswith("budget: ")]
+    assert len(line) == 1 and "about 120 env steps per iteration" in line[0], done.stdout
+    assert "first 9 iterations are expected to reach --budget-env-steps 1,000" in line[0]
+    assert "--iterations 9" in line[0]
+    assert re.search(r"ETA: \S+ for 27 evaluations \(3 wolves x 9 iterations", done.stdout)
     assert not out.exists()
 
 

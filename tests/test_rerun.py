@@ -98,3 +98,15 @@ def test_estimate_sums_the_recorded_wall_times_per_stage(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "total     0.29 h" in out and "20 job(s) have no recorded time" in out  # 1030 s
     assert not (tmp_path / "tables").exists()  # runs nothing
+
+
+def test_the_tuner_benchmark_is_a_stage_of_its_own_and_a_bad_stage_is_one_line(tmp_path, capsys):
+    from reproduce.cli import main
+    from reproduce.rerun import DEFAULT_STAGES, STAGES
+
+    assert "tuners" in STAGES and "tuner-runs" in STAGES
+    assert "tuners" not in DEFAULT_STAGES and "tuner-runs" not in DEFAULT_STAGES  # 16 hours
+    assert main(["rerun", "--results", str(tmp_path), "--stages", "runs,tuner"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("error: unknown stage 'tuner'") and "tuner-runs" in err[0]
+    assert not any(tmp_path.iterdir())

@@ -254,6 +254,29 @@ def summary_table(rows) -> str:
                       "training env steps per seed (A vs B)"], body)
 
 
+TUNERS_HEADING = "Which tuner? GWO against random search and TPE at equal env steps"
+
+
+def tuner_section(results, pub) -> str:
+    """The tuner benchmark's verdicts (reproduce/artefacts/tuners.py), or that none is stored."""
+    from reproduce.artefacts import tuners
+    from reproduce.search.benchmark import FULL
+
+    bench = tuners.load_benchmark(results, FULL)
+    if not tuners.any_stored(bench):
+        return ("No tuner benchmark is stored in this tree (`reproduce rerun --stages "
+                "tuners,tuner-runs,evaluate`; about 16 hours on 2 cores).\n")
+    done = sum(r.completed for rs in bench.values() for r in rs)
+    total = sum(len(rs) for rs in bench.values())
+    return (f"GWO, random search and TPE with median pruning, each with packs of {FULL.wolves} "
+            f"wolves, {FULL.budget_env_steps:,} env steps per search, search seeds "
+            f"{', '.join(map(str, FULL.search_seeds))}; each search's best config at the budget "
+            f"is retested on held-out seeds {FULL.held_out_seeds[0]}-{FULL.held_out_seeds[-1]}. "
+            f"{done} of {total} searches completed. Every method and search: "
+            "`tables/tuners.md` (`make tuners`).\n\n"
+            + "\n".join(tuners.poi_lines(bench, pub, FULL)) + "\n\n" + tuners.caveat(FULL) + "\n")
+
+
 CLAIMS_HEADING = "Claims checked"
 
 
@@ -401,6 +424,7 @@ def compare(results, out_path=None) -> str:
            "search's total; of the larger one, the evaluations that fit in it, counted in "
            "(iteration, wolf) order, the order the search generates them).\n\n")
     md += "\n".join(search_lines(results, pub)) + "\n"
+    md += f"\n## {TUNERS_HEADING}\n\n" + tuner_section(results, pub)
     if out_path is not None:
         Path(out_path).parent.mkdir(parents=True, exist_ok=True)
         Path(out_path).write_text(md)

@@ -117,8 +117,9 @@ def draw_profiles(ax, env_id: str, runs: dict) -> int:
 
 
 def figures(results, out_dir) -> list[Path]:
-    """Write fig4.png .. fig8.png, eval_profiles.png, fig_scaled.png (with scaled runs) and
-    the search figures of the stored searches (search_figures.py)."""
+    """Write fig4.png .. fig8.png, eval_profiles.png, fig_scaled.png (with scaled runs), the
+    search figures of the stored searches (search_figures.py) and, with a stored tuner
+    benchmark, tuners.png (tuners.py)."""
     plt = _pyplot()
     runs = load_all_runs(results)
     pub = published()
@@ -183,9 +184,10 @@ def figures(results, out_dir) -> list[Path]:
         hyperparameter_figure,
         small_search_figure,
     )
+    from reproduce.artefacts.tuners import tuners_figure
 
     names = {e: pub[e]["name"] for e in ENVS}
-    for make in (small_search_figure, convergence_figure, hyperparameter_figure):
+    for make in (small_search_figure, convergence_figure, hyperparameter_figure, tuners_figure):
         path = make(results, out_dir, plt, names)
         if path is not None:
             written.append(path)

@@ -219,6 +219,19 @@ class SearchLog:
         n = int(np.searchsorted(spent[0], env_steps, side="right"))
         return (float(spent[1][n - 1]) if n else -math.inf), n
 
+    def best_index_within(self, env_steps: float) -> int | None:
+        """The row of the best wolf among the evaluations, in (iteration, wolf) order, that
+        fit in the first `env_steps` env steps (as best_within reads them; the first of
+        equals); None if none of them finished, or without recorded env steps."""
+        steps = self._row_steps()
+        if steps is None:
+            return None
+        order = self._generation_order(range(len(self.rows)))
+        n = int(np.searchsorted(np.cumsum(steps[order]), env_steps, side="right"))
+        fitness = self.candidate_fitness()
+        ok = [i for i in order[:n] if np.isfinite(fitness[i])]
+        return max(ok, key=lambda i: fitness[i]) if ok else None
+
     def best_index(self) -> int | None:
         """The row of the best finished wolf, as the search driver picks it: the highest
         finite fitness of a wolf not pruned, the first in (iteration, wolf) order; None

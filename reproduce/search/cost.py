@@ -298,6 +298,20 @@ class SearchEta:
                   f"the iterations not yet asked as {FUTURE_PACKS} packs drawn from the space")
         return f"{self.model.describe()}; {future}"
 
+    def env_steps_per_iteration(self) -> float:
+        """Expected env steps of one iteration of wolves drawn from the space: the mean
+        planned steps of the FUTURE_PACKS packs, times the fraction of planned steps the
+        measured wolves trained (MountainCar's episodes end at the goal), times the pack."""
+        planned = float(np.mean([w[0] for w in self.future])) if self.future else 0.0
+        return self.model.steps_ratio * planned * self.wolves
+
+    def iterations_to_budget(self, limit: int) -> int | None:
+        """The fewest iterations of wolves drawn from the space whose expected env steps
+        reach `limit` (what `--budget-env-steps` stops at); None if an iteration is
+        expected to train no steps."""
+        per = self.env_steps_per_iteration()
+        return max(1, math.ceil(limit / per)) if per > 0 else None
+
     def remaining(self, pending: Sequence[tuple[int, float]], iterations_left: int,
                   fresh: bool = False) -> float:
         """Wall seconds for the current iteration's `pending` wolves, then

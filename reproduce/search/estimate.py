@@ -107,8 +107,12 @@ def run_estimate(k: int, settings: dict, space, base: dict, backend, dims: tuple
         print("error: every sample wolf failed; no estimate", file=sys.stderr)
         return 1
     model = eta.model
-    n = settings["wolves"] * settings["iterations"]
-    seconds, busy = paper_eta(eta, settings)
+    limit = settings.get("budget_env_steps")
+    needed = eta.iterations_to_budget(limit) if limit is not None else None
+    runs = settings if needed is None else {**settings,
+                                            "iterations": min(settings["iterations"], needed)}
+    n = runs["wolves"] * runs["iterations"]
+    seconds, busy = paper_eta(eta, runs)
     caps_s = ", ".join(f"--{key.replace('_', '-')} {settings[key]}"
                        for key in ("max_episodes", "max_time_steps") if settings[key] is not None)
     print(f"measured: {len(eta.samples)} sample wolves ({done['failed']} failed) trained "
@@ -117,8 +121,18 @@ def run_estimate(k: int, settings: dict, space, base: dict, backend, dims: tuple
           f"{done['flop'] / done['train_s'] / 1e9:.1f} GFLOP/s per worker while training, "
           f"{model.setup_s:.1f} s set-up per wolf")
     print(f"model: {model.describe()}")
-    print(f"ETA: {_fmt(seconds)} for {n} evaluations ({settings['wolves']} wolves x "
-          f"{settings['iterations']} iterations, {caps_s or 'uncapped'}) with {workers} "
+    if limit is not None:
+        per = eta.env_steps_per_iteration()
+        print(f"budget: about {per:,.0f} env steps per iteration ({settings['wolves']} wolves "
+              f"drawn from the space, {model.steps_ratio:.0%} of their planned steps trained as "
+              f"measured), so the first {needed} iterations are expected to reach "
+              f"--budget-env-steps {limit:,}"
+              + ("; --iterations " + str(settings["iterations"]) + " ends the search before that"
+                 if settings["iterations"] < needed else
+                 f"; GWO's schedule (a from 2 to 0 over --iterations) ends with the budget for "
+                 f"--iterations {needed}"))
+    print(f"ETA: {_fmt(seconds)} for {n} evaluations ({runs['wolves']} wolves x "
+          f"{runs['iterations']} iterations, {caps_s or 'uncapped'}) with {workers} "
           f"{backend.name} worker(s) and the {settings['engine']} engine; workers busy "
           f"{busy:.0%} across the iteration barrier (wolves drawn from the space, "
           f"{FUTURE_PACKS} packs)")

@@ -1,0 +1,320 @@
+"""Which tuner finds a DDPG config that generalises, for the fewest env steps? The tuner
+benchmark's artefacts (reproduce.search.benchmark: GWO, random search and TPE, 3 search
+seeds each, at an equal env-step budget N; each search's best config at N retrained on
+held-out seeds):
+
+* ``results/tables/tuners.md``: per env and method, the best fitness at N, the held-out
+  evaluation (IQM with its CI over 3 search seeds x 5 held-out seeds, and the seeds that
+  solve), the evaluations and pruned wolves within N and the env steps to a first wolf of
+  fitness >= THRESHOLDS; then every search and every held-out run; then the verdicts;
+* ``figures/tuners.png``: best fitness so far against env steps, a line per search seed,
+  a colour per method (drawn by `reproduce figures`);
+* the verdict lines that compare.md quotes (:func:`verdict_lines`).
+
+Every search is read at exactly N env steps: its evaluations in generation order
+((iteration, wolf)) that fit in N, as compare.md reads the small searches. A search that
+has not completed, or a held-out run without its protocol evaluation, is marked as such.
+
+    python -m reproduce.artefacts.tuners [--results results] [--out DIR] [--if-stored]
+                                                      (make tuners; DIR/tuners.md)
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from reproduce.artefacts.evals import EvalSet, load_evals
+from reproduce.artefacts.results import ResultsError, SearchLog, load_runs, load_search, published
+from reproduce.artefacts.stats import iqm, probability_of_improvement, stratified_bootstrap_ci, wilson_interval
+from reproduce.search.benchmark import FULL, TunerPlan, TunerSearch, searches
+from reproduce.search.searchdir import PRUNED_STATUS
+
+# The fitness a wolf must reach to count as "found": about half the best fitness of the
+# paper-scale GWO search on the env (MountainCar 91.6; 2DRobot 299.4 with the paper's
+# observation), i.e. a wolf whose training learned for most of its episodes. Stated before
+# the benchmark ran.
+THRESHOLDS = {"MountainCarContinuous-v0": 50.0, "RobotArm-v0": 150.0}
+METHOD_NAMES = {"gwo": "GWO", "random": "random search", "tpe": "TPE (median pruning)"}
+COLOURS = {"gwo": "tab:red", "random": "tab:grey", "tpe": "tab:blue"}
+ENV_NOTES = {"RobotArm-v0": " (scaled observation)"}
+
+
+@dataclass
+class TunerResult:
+    """One search of the benchmark, read at the budget, and its held-out runs."""
+
+    search: TunerSearch
+    log: SearchLog | None          # None: not started
+    held_out: EvalSet | None       # None: no held-out runs stored
+
+    @property
+    def completed(self) -> bool:
+        return self.log is not None and self.log.completed
+
+    def state(self, budget: int) -> str:
+        """"completed", or what is missing, with its env steps so far."""
+        if self.log is None:
+            return "not run"
+        if self.completed:
+            return "completed"
+        return f"running: {self.log.env_steps or 0:,} of {budget:,} env steps"
+
+    def best_at(self, budget: int) -> tuple[float, int]:
+        """(best fitness, evaluations) within the first `budget` env steps."""
+        got = self.log.best_within(budget) if self.log is not None else None
+        return got if got is not None else (float("nan"), 0)
+
+    def pruned_within(self, budget: int) -> int:
+        if self.log is None:
+            return 0
+        spent = self.log.spending()
+        if spent is None:
+            return 0
+        n = int(np.searchsorted(spent[0], budget, side="right"))
+        order = self.log._generation_order(range(len(self.log.rows)))
+        return sum(self.log.rows[i].get("status") == PRUNED_STATUS for i in order[:n])
+
+    def steps_to(self, threshold: float, budget: int) -> float | None:
+        """Env steps spent when a wolf first reached `threshold` within the budget; None if
+        none did."""
+        spent = self.log.spending() if self.log is not None else None
+        if spent is None:
+            return None
+        hit = np.flatnonzero((spent[1] >= threshold) & (spent[0] <= budget))
+        return float(spent[0][hit[0]]) if hit.size else None
+
+
+def load_benchmark(results, plan: TunerPlan = FULL) -> dict[tuple[str, str], list[TunerResult]]:
+    """(env, method) -> the plan's searches in seed order, as stored (missing ones as None)."""
+    found: dict[tuple[str, str], list[TunerResult]] = {}
+    for s in searches(plan):
+        log = load_search(results, s.env_id, s.key)
+        runs = load_runs(results, s.env_id, s.key)
+        held = load_evals(runs) if runs is not None else None
+        found.setdefault((s.env_id, s.method), []).append(TunerResult(s, log, held))
+    return found
+
+
+def any_stored(bench: dict) -> bool:
+    return any(r.log is not None for rs in bench.values() for r in rs)
+
+
+def held_out_scores(results_: list[TunerResult]) -> tuple[np.ndarray, list[str]]:
+    """The per-run evaluation scores of the method's held-out runs that are evaluated under
+    the protocol, and what is missing (named)."""
+    scores, missing = [], []
+    for r in results_:
+        if r.held_out is None:
+            missing.append(f"{r.search.name}: no held-out runs")
+        elif not r.held_out.complete:
+            missing.append(f"{r.search.name}: {r.held_out.status()}")
+        else:
+            scores.extend(r.held_out.scores())
+    return np.array(scores, dtype=float), missing
+
+
+def _solves(results_: list[TunerResult], plan: TunerPlan) -> tuple[int, int]:
+    k = sum(len(r.held_out.solved_seeds()) for r in results_ if r.held_out is not None and r.held_out.complete)
+    n = sum(len(r.held_out.evals) for r in results_ if r.held_out is not None and r.held_out.complete)
+    return k, n
+
+
+def _per_seed(values, digits: int = 1) -> str:
+    return " / ".join("n/a" if v is None or not np.isfinite(v) else f"{v:.{digits}f}" for v in values)
+
+
+def _steps_text(v) -> str:
+    return "not reached" if v is None else f"{v / 1e6:.1f} M"
+
+
+def method_row(env_id: str, method: str, results_: list[TunerResult], plan: TunerPlan) -> list[str]:
+    n = plan.budget_env_steps
+    bests = [r.best_at(n) for r in results_]
+    scores, missing = held_out_scores(results_)
+    expected = len(results_) * len(plan.held_out_seeds)
+    if len(scores) == expected and expected:
+        lo, hi = stratified_bootstrap_ci(scores)
+        held = f"{iqm(scores):.1f} [{lo:.1f}, {hi:.1f}]" if expected > 1 else f"{iqm(scores):.1f}"
+        k, total = _solves(results_, plan)
+        low, high = wilson_interval(k, total)
+        solves = f"{k} of {total} [{100 * low:.0f}%, {100 * high:.0f}%]"
+    else:
+        held = f"**not evaluated** ({len(scores)} of {expected} runs)"
+        solves = "n/a"
+    states = {r.state(n) for r in results_}
+    done = "completed" if states == {"completed"} else "; ".join(
+        f"s{r.search.seed}: {r.state(n)}" for r in results_ if r.state(n) != "completed")
+    return [METHOD_NAMES[method], done, _per_seed([b[0] for b in bests]), held, solves,
+            " / ".join(f"{b[1]} ({r.pruned_within(n)})" for b, r in zip(bests, results_)),
+            " / ".join(_steps_text(r.steps_to(THRESHOLDS[env_id], n)) for r in results_)]
+
+
+def _md_table(header, body) -> str:
+    from reproduce.artefacts.tables import _md_table as table
+
+    return table(header, body)
+
+
+def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
+    """"GWO against random" and "GWO against TPE" per env, on the held-out evaluations."""
+    from reproduce.artefacts.compare import poi_verdict
+
+    lines = []
+    for env_id in plan.envs:
+        name = pub[env_id]["name"] + ENV_NOTES.get(env_id, "")
+        gwo, gwo_missing = held_out_scores(bench.get((env_id, "gwo"), []))
+        for other in ("random", "tpe"):
+            head = f"- {name}, GWO against {METHOD_NAMES[other]}, on held-out evaluation return: "
+            theirs, their_missing = held_out_scores(bench.get((env_id, other), []))
+            missing = gwo_missing + their_missing
+            if missing or not len(gwo) or not len(theirs):
+                lines.append(head + "no verdict yet (" + "; ".join(missing or ["nothing stored"]) + ")")
+                continue
+            poi = probability_of_improvement(gwo, theirs)
+            kg, ng = _solves(bench[(env_id, "gwo")], plan)
+            ko, no = _solves(bench[(env_id, other)], plan)
+            lines.append(head + f"{poi_verdict(poi)}; P(improvement) {poi[0]:.2f} [{poi[1]:.2f}, "
+                         f"{poi[2]:.2f}]; IQM {iqm(gwo):.1f} vs {iqm(theirs):.1f}; solves {kg} of {ng} "
+                         f"vs {ko} of {no} held-out runs")
+    return lines
+
+
+def caveat(plan: TunerPlan = FULL) -> str:
+    """What 3 search seeds can and cannot say."""
+    k = len(plan.search_seeds)
+    from math import comb
+
+    return (f"The held-out runs of a method are {k} configs x {len(plan.held_out_seeds)} seeds: "
+            f"the {k * len(plan.held_out_seeds)} runs are not independent draws of the method, so "
+            "the P(improvement) interval, which resamples runs, is too narrow for the question "
+            f"\"is this method the better tuner\". At the level of search seeds, {k} against {k}: "
+            f"if both methods were equally good, one method's {k} configs would all rank above the "
+            f"other's by chance with probability 1/{comb(2 * k, k)}, so {k} search seeds can show "
+            "a large, consistent difference and cannot show a small one.")
+
+
+def tuners_markdown(results, plan: TunerPlan = FULL) -> str:
+    pub = published()
+    bench = load_benchmark(results, plan)
+    n = plan.budget_env_steps
+    md = ["# Which tuner? GWO against random search and TPE at equal env steps", "",
+          f"Generated by `python -m reproduce.artefacts.tuners` (`make tuners`) from "
+          f"`{Path(results) / 'search'}/<env>/tuners/` and `{Path(results) / 'runs'}/<env>/tuners/`. "
+          f"Each method tunes the space of `optimizer/space.toml` with packs (batches) of "
+          f"{plan.wolves} wolves for N = {n:,} env steps (`--budget-env-steps`), uncapped, from "
+          f"search seeds {', '.join(map(str, plan.search_seeds))}; every search is read at exactly "
+          "N env steps (its evaluations in (iteration, wolf) order that fit in N). Each "
+          "search's best wolf at N is trained again with held-out seeds "
+          f"{plan.held_out_seeds[0]}-{plan.held_out_seeds[-1]} (no search used them) and evaluated "
+          "with the protocol (30 noiseless episodes of 500 steps from fixed start states); a "
+          "seed solves when at least half of its episodes succeed. Thresholds for \"env steps "
+          "to fitness\": " + ", ".join(f"{pub[e]['name']} {THRESHOLDS[e]:g}" for e in plan.envs)
+          + " (about half the paper-scale GWO search's best fitness). Per-seed values are "
+          "s" + " / s".join(map(str, plan.search_seeds)) + "."]
+    header = ["method", "searches", "best fitness at N", "held-out evaluation IQM [95% CI]",
+              "held-out solves (k of n) [95% CI]", "evaluations within N (pruned)",
+              "env steps to fitness >= threshold"]
+    for env_id in plan.envs:
+        md += ["", f"## {pub[env_id]['name']}{ENV_NOTES.get(env_id, '')}", ""]
+        md.append(_md_table(header, [method_row(env_id, m, bench.get((env_id, m), []), plan)
+                                     for m in plan.methods]))
+        rows = []
+        for m in plan.methods:
+            for r in bench.get((env_id, m), []):
+                best, _ = r.best_at(n)
+                k = r.log.best_index_within(n) if r.log is not None else None
+                where = "-" if k is None else f"{r.log.rows[k]['iteration']}:{r.log.rows[k]['wolf']}"
+                if r.held_out is None:
+                    held = "not trained"
+                else:
+                    solved = set(r.held_out.solved_seeds())
+                    held = ", ".join(
+                        f"s{seed}: " + ("not evaluated" if not np.isfinite(v) else
+                                        (f"**{v:.1f}**" if seed in solved else f"{v:.1f}"))
+                        for seed, v in zip(r.held_out.runs.seeds, r.held_out.scores()))
+                total = r.log.env_steps if r.log is not None else None
+                rows.append([f"`{r.search.key}`", r.state(n),
+                             "-" if total is None else f"{total:,}", f"{best:.1f}" if np.isfinite(best) else "n/a",
+                             where, held])
+        md += ["", "Every search and its held-out runs (evaluation return per held-out seed; "
+               "bold: the seed solves):", ""]
+        md.append(_md_table(["search", "state", "env steps (all)", "best fitness at N",
+                             "best wolf at N (iteration:wolf)", "held-out evaluation per seed"], rows))
+    md += ["", "## Verdicts", ""] + poi_lines(bench, pub, plan) + ["", caveat(plan), ""]
+    return "\n".join(md)
+
+
+def write_tuners(results, out_dir=None, plan: TunerPlan = FULL) -> Path:
+    bench = load_benchmark(results, plan)
+    if not any_stored(bench):
+        raise ResultsError(f"no tuner benchmark search under {Path(results) / 'search'}/<env>/tuners/ "
+                           "(run: reproduce rerun --stages tuners)")
+    out_dir = Path(out_dir) if out_dir is not None else Path(results) / "tables"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / "tuners.md"
+    path.write_text(tuners_markdown(results, plan))
+    return path
+
+
+def tuners_figure(results, out_dir: Path, plt, names: dict, plan: TunerPlan = FULL) -> Path | None:
+    """tuners.png; None when no benchmark search is stored."""
+    from reproduce.artefacts.figures import save_figure
+
+    bench = load_benchmark(results, plan)
+    if not any_stored(bench):
+        return None
+    n = plan.budget_env_steps
+    fig, axes = plt.subplots(1, len(plan.envs), figsize=(6.5 * len(plan.envs), 4.6), squeeze=False)
+    for ax, env_id in zip(axes[0], plan.envs):
+        for m in plan.methods:
+            for j, r in enumerate(bench.get((env_id, m), [])):
+                spent = r.log.spending() if r.log is not None else None
+                if spent is None or not len(spent[0]):
+                    continue
+                ok = np.isfinite(spent[1])
+                ax.step(spent[0][ok] / 1e6, spent[1][ok], where="post", color=COLOURS[m], lw=1.1,
+                        alpha=0.85, label=METHOD_NAMES[m] if j == 0 else None)
+                end = spent[0][ok][-1] / 1e6 if ok.any() else None
+                if end is not None:
+                    ax.annotate(f"s{r.search.seed}" + ("" if r.completed else " (running)"),
+                                (end, spent[1][ok][-1]), fontsize=7, color=COLOURS[m],
+                                xytext=(2, 0), textcoords="offset points")
+        ax.axvline(n / 1e6, color="k", lw=0.8, ls="--")
+        ax.axhline(THRESHOLDS[env_id], color="k", lw=0.5, ls=":")
+        ax.set(title=names[env_id] + ENV_NOTES.get(env_id, ""), xlabel="env steps spent (millions)",
+               ylabel="best fitness so far")
+        ax.grid(alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8, loc="lower right")
+    return save_figure(fig, plt, Path(out_dir) / "tuners.png",
+                       f"Tuners at equal env steps: best fitness so far, one line per search seed "
+                       f"(dashed: the budget, {n:,} env steps; dotted: the threshold)")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m reproduce.artefacts.tuners",
+                                     description=__doc__.split("\n\n")[0])
+    parser.add_argument("--results", default="results", metavar="DIR")
+    parser.add_argument("--out", default=None, metavar="DIR", help="default DIR/tables")
+    parser.add_argument("--if-stored", action="store_true",
+                        help="a tree without a tuner benchmark is not an error: write nothing")
+    args = parser.parse_args(argv)
+    if args.if_stored and not any_stored(load_benchmark(args.results)):
+        print(f"no tuner benchmark in {args.results}: tuners.md not written")
+        return 0
+    try:
+        path = write_tuners(args.results, args.out)
+    except ResultsError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,164 @@
+"""The tuner benchmark's plan (reproduce/search/benchmark.py): its 18 searches and their
+commands, the best config at exactly the budget, and a tiny benchmark end to end through
+`reproduce rerun --stages tuners,tuner-runs,evaluate`."""
+
+import csv
+import json
+import sys
+import tomllib
+from dataclasses import replace
+
+import pytest
+
+from reproduce.config import ConfigError
+from reproduce.search import benchmark
+from reproduce.search.benchmark import FULL, QUICK, TunerSearch
+from reproduce.search.searchdir import fmt_value
+
+
+def _flag(cmd, flag):
+    return [cmd[i + 1] for i, x in enumerate(cmd) if x == flag]
+
+
+def test_full_plan_is_three_methods_two_envs_three_seeds_seed_by_seed(tmp_path):
+    plan = benchmark.searches(FULL)
+    assert len(plan) == 18 and len({(s.env_id, s.name) for s in plan}) == 18
+    assert [s.seed for s in plan] == [0] * 6 + [1] * 6 + [2] * 6
+    assert {s.method for s in plan} == {"gwo", "random", "tpe"}
+    s = TunerSearch("RobotArm-v0", "tpe", 2)
+    assert s.search_dir(tmp_path) == tmp_path / "search" / "RobotArm-v0" / "tuners" / "tpe-s2"
+    assert s.runs_dir(tmp_path) == tmp_path / "runs" / "RobotArm-v0" / "tuners" / "tpe-s2"
+    assert FULL.held_out_seeds == (100, 101, 102, 103, 104)
+    assert not set(FULL.held_out_seeds) & set(FULL.search_seeds)
+
+
+def test_search_commands_share_budget_pack_and_space_and_fix_the_scaled_observation(tmp_path):
+    cmds = {(s.env_id, s.method): benchmark.search_command(s, FULL, tmp_path)
+            for s in benchmark.searches(FULL) if s.seed == 1}
+    for (env_id, method), cmd in cmds.items():
+        assert _flag(cmd, "--budget-env-steps") == ["20000000"] and _flag(cmd, "--wolves") == ["10"]
+        assert _flag(cmd, "--method") == [method] and _flag(cmd, "--seed") == ["1"]
+        assert _flag(cmd, "--workers") == ["1"] and "--resume" in cmd
+        assert "--max-episodes" not in cmd and "--max-time-steps" not in cmd and "--space" not in cmd
+        expected = ["env_options.scale_obs=true"] if env_id == "RobotArm-v0" else []
+        assert _flag(cmd, "--set") == expected
+    for env_id in benchmark.ENV_SETS:  # GWO's schedule is sized to the budget; the others are bounded by it
+        assert 5 <= int(_flag(cmds[(env_id, "gwo")], "--iterations")[0]) <= 40
+        assert int(_flag(cmds[(env_id, "tpe")], "--iterations")[0]) >= 100
+    no_gwo = replace(FULL, iterations={**FULL.iterations, ("gwo", "RobotArm-v0"): 0})
+    with pytest.raises(ValueError, match="no --iterations chosen for gwo on RobotArm-v0"):
+        benchmark.search_command(TunerSearch("RobotArm-v0", "gwo", 0), no_gwo, tmp_path)
+
+
+def _search(tmp_path, rows, budget):
+    """A fake completed search of 2 wolves per iteration with the given (env steps, fitness,
+    status) rows in generation order."""
+    from optimizer.space import SearchSpace
+    from reproduce.search.wolf import base_config
+
+    space = SearchSpace.load()
+    s = TunerSearch("MountainCarContinuous-v0", "tpe", 0)
+    out = s.search_dir(tmp_path)
+    out.mkdir(parents=True)
+    base = base_config(s.env_id)[0]
+    settings = {"space": space.to_dict(), "max_episodes": None, "max_time_steps": None}
+    (out / "search.json").write_text(json.dumps({"status": "completed", "settings": settings,
+                                                 "base_config": {"values": base}}))
+    hp = space.decode_population([[0.5] * space.dims])[0]
+    with open(out / "wolves.csv", "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["iteration", "wolf", *space.names, "fitness", "status", "env_steps"])
+        for k, (steps, fitness, status) in enumerate(rows):
+            w.writerow([k // 2, k % 2, *(fmt_value(hp[n]) for n in space.names), fitness, status, steps])
+    return s, replace(QUICK, budget_env_steps=budget)
+
+
+def test_the_held_out_config_is_the_best_wolf_within_the_budget_not_past_it(tmp_path):
+    # generation order: 100 steps each; a budget of 300 reads the first 3 evaluations only:
+    # the pruned 9.0 never counts, the 7.0 of the 4th (past the budget) is not read
+    s, plan = _search(tmp_path, [(100, 1.0, "ok"), (100, 9.0, "pruned"), (100, 3.0, "ok"),
+                                 (100, 7.0, "ok")], budget=300)
+    cfg = tomllib.loads(benchmark.best_at_budget(s, plan, tmp_path).read_text())
+    header = (s.search_dir(tmp_path) / benchmark.BEST_AT_BUDGET).read_text().splitlines()[0]
+    assert "iteration 1, wolf 0, fitness 3.0" in header
+    assert cfg["episodes"] >= 100 and cfg["noise_type"] == "ou"
+    wider = replace(plan, budget_env_steps=400)
+    benchmark.best_at_budget(s, wider, tmp_path)
+    assert "iteration 1, wolf 1, fitness 7.0" in (s.search_dir(tmp_path) / benchmark.BEST_AT_BUDGET).read_text()
+    nothing = replace(plan, budget_env_steps=50)
+    with pytest.raises(ConfigError, match="holds no finished wolf within 50 env steps"):
+        benchmark.best_at_budget(s, nothing, tmp_path)
+
+
+def test_a_tiny_benchmark_end_to_end(tmp_path):
+    """2DRobot's three tiny searches (gym engine, 3 wolves of at most 2 x 40 steps, budget
+    300 env steps) through the pipeline: each completed at its budget, with the scaled
+    observation in every wolf's config, then its best config retrained on held-out seed 100
+    with that option, and evaluated with the protocol."""
+    from reproduce import rerun as pipeline
+
+    plan = replace(QUICK, envs=("RobotArm-v0",))
+    log = open(tmp_path / "log.txt", "w")
+    root = tmp_path / "results"
+    try:
+        pipeline.run_parallel(pipeline.tuner_search_jobs(root, plan), 2, log, what="search(es)")
+        pipeline.run_parallel(pipeline.tuner_run_jobs(root, plan, log), 2, log)
+        pipeline.run_evaluations(pipeline.eval_jobs(root), 2, log)
+    finally:
+        log.close()
+    for s in benchmark.searches(plan):
+        manifest = json.loads((s.search_dir(root) / "search.json").read_text())
+        assert manifest["status"] == "completed" and manifest["settings"]["method"] == s.method
+        assert manifest["settings"]["budget_env_steps"] == 300
+        assert manifest["budget_env_steps"]["reached"] is True
+        assert manifest["env_steps_done"] >= 300 and manifest["evaluations_failed"] == 0
+        assert manifest["base_config"]["values"]["env_options"]["scale_obs"] is True
+        run = s.runs_dir(root) / "seed100"
+        run_json = json.loads((run / "run.json").read_text())
+        assert run_json["status"] == "completed" and run_json["seed"] == 100
+        assert tomllib.loads((run / "config.toml").read_text())["env_options"]["scale_obs"] is True
+        assert (run / "eval.csv").is_file() and json.loads((run / "eval.json").read_text())["is_protocol"]
+    assert pipeline.tuner_search_jobs(root, plan) == []        # all completed: nothing to redo
+    assert pipeline.tuner_run_jobs(root, plan, sys.stderr) == []
+    # the artefacts read each search at exactly the budget: recomputed here from wolves.csv
+    from reproduce.artefacts.tuners import tuners_markdown
+
+    md = tuners_markdown(root, plan)
+    for s in benchmark.searches(plan):
+        with open(s.search_dir(root) / "wolves.csv", newline="") as fh:
+            rows = sorted(csv.DictReader(fh), key=lambda r: (int(r["iteration"]), int(r["wolf"])))
+        spent, best, where = 0, float("-inf"), None
+        for r in rows:
+            spent += int(r["env_steps"])
+            if spent > plan.budget_env_steps:
+                break
+            if r["status"] == "ok" and float(r["fitness"]) > best:
+                best, where = float(r["fitness"]), f"{r['iteration']}:{r['wolf']}"
+        line = next(ln for ln in md.splitlines() if ln.startswith(f"| `{s.key}` |"))
+        assert f"| {best:.1f} | {where} |" in line, line
+        header = (s.search_dir(root) / benchmark.BEST_AT_BUDGET).read_text().splitlines()[0]
+        assert f"iteration {where.replace(':', ', wolf ')}," in header
+
+
+def test_the_artefacts_read_each_search_at_exactly_the_budget(tmp_path):
+    from reproduce.artefacts import tuners
+
+    # generation order, 100 env steps each: 1.0, a pruned 60.0 (never a best), 55.0, 70.0
+    s, plan = _search(tmp_path, [(100, 1.0, "ok"), (100, 60.0, "pruned"), (100, 55.0, "ok"),
+                                 (100, 70.0, "ok")], budget=300)
+    plan = replace(plan, envs=(s.env_id,), methods=("tpe",))
+    (r,) = tuners.load_benchmark(tmp_path, plan)[(s.env_id, "tpe")]
+    assert r.completed and r.held_out is None
+    assert r.best_at(300) == (55.0, 3) and r.best_at(400) == (70.0, 4) and r.best_at(50)[1] == 0
+    assert r.pruned_within(300) == 1 and r.pruned_within(100) == 0
+    assert tuners.THRESHOLDS[s.env_id] == 50.0
+    assert r.steps_to(50.0, 300) == 300.0     # the 55.0, after 300 env steps; not the pruned 60.0
+    assert r.steps_to(50.0, 250) is None and r.steps_to(80.0, 400) is None
+    md = tuners.tuners_markdown(tmp_path, plan)
+    row = next(ln for ln in md.splitlines() if ln.startswith("| TPE"))
+    assert "| completed | 55.0 | **not evaluated** (0 of 1 runs) |" in row and "| 3 (1) | 0.0 M |" in row
+    assert "| `tuners/tpe-s0` | completed | 400 | 55.0 | 1:0 | not trained |" in md
+    assert "no verdict yet" in md
+    manifest = s.search_dir(tmp_path) / "search.json"
+    manifest.write_text(manifest.read_text().replace('"completed"', '"running"'))
+    assert "running: 400 of 300 env steps" in tuners.tuners_markdown(tmp_path, plan)
