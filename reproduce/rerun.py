@@ -61,6 +61,12 @@ QUICK = Plan(seeds=(0, 1), episodes=4, time_steps=50, wolves=4, iterations=2, ma
              max_time_steps=40)
 
 
+def _say(log, line: str) -> None:
+    """One line to the log in one write, so that the lines of parallel jobs never interleave."""
+    log.write(line + "\n")
+    log.flush()
+
+
 def _python() -> list[str]:
     return [sys.executable, "-m", "reproduce"]
 
@@ -74,13 +80,13 @@ def _completed(run_dir: Path) -> bool:
 
 def _run(cmd: list[str], label: str, log) -> float:
     start = time.perf_counter()
-    print(f"start  {label}", file=log, flush=True)
+    _say(log, f"start  {label}")
     done = subprocess.run(cmd, capture_output=True, text=True)
     wall = time.perf_counter() - start
     if done.returncode != 0:
         tail = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
         raise ConfigError(f"{label} failed (exit {done.returncode}): {tail}")
-    print(f"done   {label} in {wall:.0f} s", file=log, flush=True)
+    _say(log, f"done   {label} in {wall:.0f} s")
     return wall
 
 
@@ -109,10 +115,10 @@ def run_parallel(jobs, workers: int, log, what: str = "training run(s)") -> None
     total = len(jobs)
     if not total:
         return
-    print(f"{total} {what} to do, {workers} at a time", file=log, flush=True)
+    _say(log, f"{total} {what} to do, {workers} at a time")
     with ThreadPoolExecutor(max_workers=workers) as pool:
         for k, _ in enumerate(pool.map(lambda j: _run(j[0], j[1], log), jobs), 1):
-            print(f"       {k}/{total} finished", file=log, flush=True)
+            _say(log, f"       {k}/{total} finished")
 
 
 def search_jobs(root: Path, plan: Plan, workers: int) -> list[tuple[list[str], str]]:
@@ -203,7 +209,7 @@ def eval_jobs(root: Path) -> list[tuple[list[str], str, Path]]:
 def run_evaluations(jobs, workers: int, log) -> None:
     if not jobs:
         return
-    print(f"{len(jobs)} evaluation(s) to do, {workers} at a time", file=log, flush=True)
+    _say(log, f"{len(jobs)} evaluation(s) to do, {workers} at a time")
     with ThreadPoolExecutor(max_workers=workers) as pool:
         list(pool.map(lambda j: _run(j[0], j[1], log), jobs))
 
@@ -301,8 +307,7 @@ def tuner_run_jobs(root: Path, plan, log) -> list[tuple[list[str], str, Path]]:
     jobs = []
     for s in benchmark.searches(plan):
         if not benchmark.completed(s, root):
-            print(f"skip   held-out runs of {s.env_id} {s.key}: its search has not completed",
-                  file=log, flush=True)
+            _say(log, f"skip   held-out runs of {s.env_id} {s.key}: its search has not completed")
             continue
         benchmark.best_at_budget(s, plan, root)
         for seed in plan.held_out_seeds:
@@ -320,7 +325,7 @@ def rerun(root, quick: bool = False, workers: int | None = None, stages=DEFAULT_
     plan = QUICK if quick else FULL
     workers = workers or os.cpu_count() or 1
     started = time.perf_counter()
-    print(f"rerun into {root} ({'quick' if quick else 'full'} plan: {plan})", file=log, flush=True)
+    _say(log, f"rerun into {root}, stages {','.join(stages)} ({'quick' if quick else 'full'} plan: {plan})")
     if "runs" in stages:
         run_parallel(train_jobs(root, plan, PAPER_PRESETS)
                      + train_jobs(root, plan, SCALED_PRESETS, envs=SCALED_ENVS), workers, log)
@@ -332,8 +337,7 @@ def rerun(root, quick: bool = False, workers: int | None = None, stages=DEFAULT_
         for preset, search in SEARCHED_PRESETS.items():
             envs = [e for e in ENVS if completed_search(root, e, search)]
             for env_id in sorted(set(ENVS) - set(envs)):
-                print(f"skip   {preset} on {env_id}: no completed {search} search in {root}",
-                      file=log, flush=True)
+                _say(log, f"skip   {preset} on {env_id}: no completed {search} search in {root}")
             configs = {env_id: ddpg_gwo_config(root, env_id, plan, preset) for env_id in envs}
             jobs += train_jobs(root, plan, (preset,), config_for=configs.__getitem__, envs=envs)
         run_parallel(jobs, workers, log)
@@ -368,5 +372,5 @@ def rerun(root, quick: bool = False, workers: int | None = None, stages=DEFAULT_
         _run([sys.executable, "-m", "reproduce.artefacts.diagnose", "--results", str(root),
               "--workers", str(workers)], "diagnosis_robotarm", log)
     wall = time.perf_counter() - started
-    print(f"rerun finished in {wall / 60:.1f} min", file=log, flush=True)
+    _say(log, f"rerun finished in {wall / 60:.1f} min")
     return wall

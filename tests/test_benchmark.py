@@ -159,6 +159,7 @@ def test_the_artefacts_read_each_search_at_exactly_the_budget(tmp_path):
     assert "| completed | 55.0 | **not evaluated** (0 of 1 runs) |" in row and "| 3 (1) | 0.0 M |" in row
     assert "| `tuners/tpe-s0` | completed | 400 | 55.0 | 1:0 | not trained |" in md
     assert "no verdict yet" in md
+    assert r.state(500) == "completed below the budget: 400 env steps (its --iterations ran out)"
     manifest = s.search_dir(tmp_path) / "search.json"
     manifest.write_text(manifest.read_text().replace('"completed"', '"running"'))
     assert "running: 400 of 300 env steps" in tuners.tuners_markdown(tmp_path, plan)

@@ -60,9 +60,11 @@ class TunerResult:
         """"completed", or what is missing, with its env steps so far."""
         if self.log is None:
             return "not run"
+        spent = self.log.env_steps or 0
         if self.completed:
-            return "completed"
-        return f"running: {self.log.env_steps or 0:,} of {budget:,} env steps"
+            return "completed" if spent >= budget else (
+                f"completed below the budget: {spent:,} env steps (its --iterations ran out)")
+        return f"running: {spent:,} of {budget:,} env steps"
 
     def best_at(self, budget: int) -> tuple[float, int]:
         """(best fitness, evaluations) within the first `budget` env steps."""

@@ -121,7 +121,7 @@ def run_estimate(k: int, settings: dict, space, base: dict, backend, dims: tuple
           f"{done['flop'] / done['train_s'] / 1e9:.1f} GFLOP/s per worker while training, "
           f"{model.setup_s:.1f} s set-up per wolf")
     print(f"model: {model.describe()}")
-    if limit is not None:
+    if needed is not None:
         per = eta.env_steps_per_iteration()
         print(f"budget: about {per:,.0f} env steps per iteration ({settings['wolves']} wolves "
               f"drawn from the space, {model.steps_ratio:.0%} of their planned steps trained as "
