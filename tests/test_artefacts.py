@@ -505,10 +505,9 @@ def test_verdicts_give_both_training_budgets_and_our_search_meets_the_papers_val
 
 def test_every_stored_run_is_completed_and_evaluated_under_the_protocol():
     """The rerun's 10 presets, and no other folder but the tuner benchmark's, under
-    results/runs; each holds seeds 0-4 at least, and every stored seed (20 per preset once
-    the 20-seed rerun of SPEC section 7, 2026-12-18, has finished; it resumes) is completed,
-    with a protocol eval.csv of its current actor weights: no partial or unevaluated run is
-    stored. The benchmark's held-out runs are runs of one of its completed searches, with
+    results/runs; each holds exactly seeds 0-19 (SPEC section 7, 2026-12-18), every one
+    completed, with a protocol eval.csv of its current actor weights: no partial or
+    unevaluated run is stored. The benchmark's held-out runs are runs of one of its completed searches, with
     held-out seeds only, and as complete."""
     from reproduce.config import RESULTS_DIR
     from reproduce.rerun import FULL, PAPER_PRESETS, SCALED_ENVS, SCALED_PRESETS, _completed, _evaluated
@@ -532,7 +531,7 @@ def test_every_stored_run_is_completed_and_evaluated_under_the_protocol():
     for env_id, preset in sorted(expected):
         base = RESULTS_DIR / "runs" / env_id / preset
         seeds = sorted(int(d.name[4:]) for d in base.iterdir())
-        assert set(range(5)) <= set(seeds) <= set(FULL.seeds), base
+        assert seeds == list(FULL.seeds), base
         for k in seeds:
             assert _completed(base / f"seed{k}") and _evaluated(base / f"seed{k}"), base / f"seed{k}"
 

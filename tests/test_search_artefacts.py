@@ -234,7 +234,7 @@ def test_the_stored_runs_of_a_searched_preset_train_its_searchs_best_wolf():
             for d in runs.dirs:
                 assert config_differences(d, expected) == [], d
                 checked += 1
-    assert checked >= 20  # every stored seed of both presets on both envs (0-19 once the rerun has finished)
+    assert checked == 80  # seeds 0-19 of both presets on both envs
 
 
 def test_the_stored_paper_search_is_the_papers_budget():
