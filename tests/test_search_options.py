@@ -189,3 +189,15 @@ def test_resume_with_another_method_budget_or_set_touches_nothing(scaled, tmp_pa
     err = capsys.readouterr().err
     assert rc == 2 and "is not a resumable TPE search directory: it has no optuna.journal" in err
     assert snapshot(tpe_dir) == before
+
+
+def test_the_status_eta_of_a_budgeted_search_counts_the_iterations_the_budget_lets_start():
+    from reproduce.search.status import budget_iterations_left
+
+    # 400 spent after the current iteration, 250 an iteration: 650, 900 (< 1000, so one more
+    # starts), 1150: 3 more iterations, unless --iterations leaves fewer
+    assert budget_iterations_left(1000, 400, 250, 10) == 3
+    assert budget_iterations_left(1000, 400, 250, 2) == 2
+    assert budget_iterations_left(1000, 750, 250, 10) == 1     # 1000 reached after one more
+    assert budget_iterations_left(1000, 1000, 250, 10) == 0    # reached: nothing starts
+    assert budget_iterations_left(1000, 400, 0, 7) == 7        # no expectation: --iterations
