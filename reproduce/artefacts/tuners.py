@@ -31,6 +31,7 @@ import numpy as np
 from reproduce.artefacts.evals import EvalSet, load_evals
 from reproduce.artefacts.results import ResultsError, SearchLog, load_runs, load_search, published
 from reproduce.artefacts.stats import iqm, probability_of_improvement, stratified_bootstrap_ci, wilson_interval
+from reproduce.artefacts.tables import _md_table
 from reproduce.search.benchmark import FULL, TunerPlan, TunerSearch, searches
 from reproduce.search.searchdir import PRUNED_STATUS
 
@@ -120,7 +121,8 @@ def held_out_scores(results_: list[TunerResult]) -> tuple[np.ndarray, list[str]]
     return np.array(scores, dtype=float), missing
 
 
-def _solves(results_: list[TunerResult], plan: TunerPlan) -> tuple[int, int]:
+def _solves(results_: list[TunerResult]) -> tuple[int, int]:
+    """(held-out runs that solve, held-out runs) of the searches whose runs are all evaluated."""
     k = sum(len(r.held_out.solved_seeds()) for r in results_ if r.held_out is not None and r.held_out.complete)
     n = sum(len(r.held_out.evals) for r in results_ if r.held_out is not None and r.held_out.complete)
     return k, n
@@ -142,7 +144,7 @@ def method_row(env_id: str, method: str, results_: list[TunerResult], plan: Tune
     if len(scores) == expected and expected:
         lo, hi = stratified_bootstrap_ci(scores)
         held = f"{iqm(scores):.1f} [{lo:.1f}, {hi:.1f}]" if expected > 1 else f"{iqm(scores):.1f}"
-        k, total = _solves(results_, plan)
+        k, total = _solves(results_)
         low, high = wilson_interval(k, total)
         solves = f"{k} of {total} [{100 * low:.0f}%, {100 * high:.0f}%]"
     else:
@@ -154,12 +156,6 @@ def method_row(env_id: str, method: str, results_: list[TunerResult], plan: Tune
     return [METHOD_NAMES[method], done, _per_seed([b[0] for b in bests]), held, solves,
             " / ".join(f"{b[1]} ({r.pruned_within(n)})" for b, r in zip(bests, results_)),
             " / ".join(_steps_text(r.steps_to(THRESHOLDS[env_id], n)) for r in results_)]
-
-
-def _md_table(header, body) -> str:
-    from reproduce.artefacts.tables import _md_table as table
-
-    return table(header, body)
 
 
 def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
@@ -178,8 +174,8 @@ def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
                 lines.append(head + "no verdict yet (" + "; ".join(missing or ["nothing stored"]) + ")")
                 continue
             poi = probability_of_improvement(gwo, theirs)
-            kg, ng = _solves(bench[(env_id, "gwo")], plan)
-            ko, no = _solves(bench[(env_id, other)], plan)
+            kg, ng = _solves(bench[(env_id, "gwo")])
+            ko, no = _solves(bench[(env_id, other)])
             lines.append(head + f"{poi_verdict(poi)}; P(improvement) {poi[0]:.2f} [{poi[1]:.2f}, "
                          f"{poi[2]:.2f}]; IQM {iqm(gwo):.1f} vs {iqm(theirs):.1f}; solves {kg} of {ng} "
                          f"vs {ko} of {no} held-out runs")
