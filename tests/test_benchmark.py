@@ -163,3 +163,5 @@ def test_the_artefacts_read_each_search_at_exactly_the_budget(tmp_path):
     manifest = s.search_dir(tmp_path) / "search.json"
     manifest.write_text(manifest.read_text().replace('"completed"', '"running"'))
     assert "running: 400 of 300 env steps" in tuners.tuners_markdown(tmp_path, plan)
+    manifest.write_text(manifest.read_text().replace('"running"', '"interrupted"'))
+    assert "interrupted: 400 of 300 env steps" in tuners.tuners_markdown(tmp_path, plan)

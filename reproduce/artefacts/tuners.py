@@ -65,7 +65,8 @@ class TunerResult:
         if self.completed:
             return "completed" if spent >= budget else (
                 f"completed below the budget: {spent:,} env steps (its --iterations ran out)")
-        return f"running: {spent:,} of {budget:,} env steps"
+        status = self.log.manifest.get("status") or "running"  # interrupted: stopped, resumable
+        return f"{status}: {spent:,} of {budget:,} env steps"
 
     def best_at(self, budget: int) -> tuple[float, int]:
         """(best fitness, evaluations) within the first `budget` env steps."""
@@ -279,9 +280,13 @@ def tuners_figure(results, out_dir: Path, plt, names: dict, plan: TunerPlan = FU
                         alpha=0.85, label=METHOD_NAMES[m] if j == 0 else None)
                 end = spent[0][ok][-1] / 1e6 if ok.any() else None
                 if end is not None:
-                    ax.annotate(f"s{r.search.seed}" + ("" if r.completed else " (running)"),
+                    unfinished = f" ({r.log.manifest.get('status') or 'running'})"
+                    ax.annotate(f"s{r.search.seed}" + ("" if r.completed else unfinished),
                                 (end, spent[1][ok][-1]), fontsize=7, color=COLOURS[m],
                                 xytext=(2, 0), textcoords="offset points")
+        if not ax.lines:
+            ax.text(0.5, 0.5, "no search stored yet", transform=ax.transAxes, ha="center")
+        ax.set_xlim(0, n / 1e6 * 1.08)
         ax.axvline(n / 1e6, color="k", lw=0.8, ls="--")
         ax.axhline(THRESHOLDS[env_id], color="k", lw=0.5, ls=":")
         ax.set(title=names[env_id] + ENV_NOTES.get(env_id, ""), xlabel="env steps spent (millions)",
