@@ -16,7 +16,6 @@ Layout, under a results root:
 
 from __future__ import annotations
 
-import json
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -117,11 +116,9 @@ def search_command(s: TunerSearch, plan: TunerPlan, root, workers: int = 1) -> l
 
 def completed(s: TunerSearch, root) -> bool:
     """The search's search.json says `completed`."""
-    try:
-        manifest = json.loads((s.search_dir(root) / "search.json").read_text())
-    except (OSError, json.JSONDecodeError):
-        return False
-    return manifest.get("status") == "completed"
+    from reproduce.rerun import completed_search
+
+    return completed_search(Path(root), s.env_id, s.key)
 
 
 def held_out_command(s: TunerSearch, seed: int, root) -> list[str]:
