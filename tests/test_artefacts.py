@@ -186,6 +186,20 @@ def test_gwo_against_random_at_equal_env_steps_counts_in_iteration_wolf_order(tm
                      "with one search seed this is not a general answer")
 
 
+def test_exact_rank_test_matches_the_hand_counted_null_distribution():
+    """3 against 3: the 20 splits of 6 distinct values give U = 0..9 with counts
+    1, 1, 2, 3, 3, 3, 3, 2, 1, 1, so P(U >= 9) = 1/20, P(U >= 6) = 7/20, P(U >= 0) = 1."""
+    from reproduce.artefacts.stats import exact_rank_test
+
+    assert exact_rank_test([3, 4, 5], [0, 1, 2]) == (9.0, 9, 0.05)
+    assert exact_rank_test([0, 4, 5], [1, 2, 3]) == (6.0, 9, pytest.approx(0.35))
+    assert exact_rank_test([0, 1, 2], [3, 4, 5]) == (0.0, 9, 1.0)
+    assert exact_rank_test([1, 1, 1], [1, 1, 1]) == (4.5, 9, 1.0)   # all tied: every split ties
+    assert exact_rank_test([2.0], [1.0]) == (1.0, 1, 0.5)
+    with pytest.raises(ValueError, match="at least one value"):
+        exact_rank_test([], [1.0])
+
+
 def test_wilson_interval_matches_hand_computed_values():
     from reproduce.artefacts.stats import wilson_interval
 

@@ -165,3 +165,45 @@ def test_the_artefacts_read_each_search_at_exactly_the_budget(tmp_path):
     assert "running: 400 of 300 env steps" in tuners.tuners_markdown(tmp_path, plan)
     manifest.write_text(manifest.read_text().replace('"running"', '"interrupted"'))
     assert "interrupted: 400 of 300 env steps" in tuners.tuners_markdown(tmp_path, plan)
+
+
+class _HeldOut:
+    """A stand-in for an EvalSet of protocol evaluations: per-seed mean returns and solves."""
+
+    def __init__(self, scores, solved=()):
+        self._scores, self._solved = list(scores), list(solved)
+        self.evals = [object()] * len(self._scores)
+        self.complete = True
+
+    def scores(self):
+        import numpy as np
+
+        return np.array(self._scores, dtype=float)
+
+    def solved_seeds(self):
+        return self._solved
+
+
+def test_verdict_lines_rank_the_search_seeds_configs_exactly():
+    """GWO's 3 configs (mean held-out returns 90, 80, 10) against random's (20, 30, 40): GWO
+    ahead in 6 of 9 pairs, P(U >= 6) = 7/20 = 0.35; TPE with a search missing: no verdict."""
+    from reproduce.artefacts import tuners
+    from reproduce.artefacts.results import published
+
+    env = "MountainCarContinuous-v0"
+    plan = replace(FULL, envs=(env,))
+
+    def results(method, per_search):
+        return [tuners.TunerResult(TunerSearch(env, method, k), None, None if h is None else _HeldOut(h, [1] if h else []))
+                for k, h in enumerate(per_search)]
+
+    bench = {(env, "gwo"): results("gwo", [[90, 90], [70, 90], [10, 10]]),
+             (env, "random"): results("random", [[20, 20], [30, 30], [40, 40]]),
+             (env, "tpe"): results("tpe", [[50, 50], None, [50, 50]])}
+    assert tuners.config_means(bench[(env, "gwo")]) == [90.0, 80.0, 10.0]
+    gwo_random, gwo_tpe = tuners.poi_lines(bench, published(), plan)
+    # run level: 4 of 6 GWO runs beat all 6 random runs, 2 lose to all: P = 24 / 36
+    assert "P(improvement) 0.67 [" in gwo_random and "solves 3 of 6 vs 3 of 6" in gwo_random
+    assert ("By search seed (each config's mean held-out return): 90.0 / 80.0 / 10.0 vs "
+            "20.0 / 30.0 / 40.0; GWO's config ahead in 6 of 9 pairs, exact one-sided p = 0.35") in gwo_random
+    assert "no verdict yet (tpe-s1: no held-out runs)" in gwo_tpe

@@ -17,6 +17,11 @@ rliable.library`). The four functions below follow rliable's definitions instead
 - `performance_profile`: the fraction of runs whose score exceeds tau, for each tau, with
   pointwise bootstrap bands (rliable's `create_performance_profile`).
 
+`exact_rank_test` is the Mann-Whitney U test in its exact permutation form, for the few
+units (search seeds) where a bootstrap over runs would overstate what is known: U counts
+the pairs (x, y) with x > y (ties half), and p is the share of all C(n + m, n) ways of
+splitting the pooled values into groups of n and m whose U is at least the observed one.
+
 `wilson_interval` is the Wilson score interval of a count of successes (here: seeds that
 solve an env, out of the stored seeds), the interval for a binomial share that stays
 inside [0, 1] and is not degenerate at 0 or n, as small counts need.
@@ -91,6 +96,31 @@ def probability_of_improvement(x, y, confidence: float = 0.95, reps: int = REPS,
     alpha = (1 - confidence) / 2
     low, high = np.quantile(values, [alpha, 1 - alpha])
     return point, float(low), float(high)
+
+
+def exact_rank_test(x, y) -> tuple[float, int, float]:
+    """(U, n m, one-sided p) for "X scores higher than Y": U the pairs with x > y (ties
+    count half), p the share of the C(n + m, n) splits of the pooled values into n and m
+    whose U is >= the observed U (exact; the labels are exchangeable when X and Y are the
+    same). For 3 against 3, 20 splits: U = 9 of 9 has p = 1/20."""
+    from itertools import combinations
+
+    a, b = np.asarray(x, dtype=float).ravel(), np.asarray(y, dtype=float).ravel()
+    if not len(a) or not len(b):
+        raise ValueError("exact_rank_test needs at least one value on each side")
+
+    def u(p, q):
+        return float((p[:, None] > q[None, :]).sum() + 0.5 * (p[:, None] == q[None, :]).sum())
+
+    pooled, n = np.concatenate([a, b]), len(a)
+    observed = u(a, b)
+    splits = at_least = 0
+    for pick in combinations(range(len(pooled)), n):
+        mask = np.zeros(len(pooled), dtype=bool)
+        mask[list(pick)] = True
+        splits += 1
+        at_least += u(pooled[mask], pooled[~mask]) >= observed - 1e-12
+    return observed, len(a) * len(b), at_least / splits
 
 
 def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, float]:

@@ -30,7 +30,8 @@ import numpy as np
 
 from reproduce.artefacts.evals import EvalSet, load_evals
 from reproduce.artefacts.results import ResultsError, SearchLog, load_runs, load_search, published
-from reproduce.artefacts.stats import iqm, probability_of_improvement, stratified_bootstrap_ci, wilson_interval
+from reproduce.artefacts.stats import (exact_rank_test, iqm, probability_of_improvement,
+                                      stratified_bootstrap_ci, wilson_interval)
 from reproduce.artefacts.tables import _md_table
 from reproduce.search.benchmark import FULL, TunerPlan, TunerSearch, searches
 from reproduce.search.searchdir import PRUNED_STATUS
@@ -122,6 +123,12 @@ def held_out_scores(results_: list[TunerResult]) -> tuple[np.ndarray, list[str]]
     return np.array(scores, dtype=float), missing
 
 
+def config_means(results_: list[TunerResult]) -> list[float]:
+    """Each search's score as a tuner: the mean held-out evaluation return of its best
+    config at N over the held-out seeds (call only when held_out_scores misses nothing)."""
+    return [float(np.mean(r.held_out.scores())) for r in results_]
+
+
 def _solves(results_: list[TunerResult]) -> tuple[int, int]:
     """(held-out runs that solve, held-out runs) of the searches whose runs are all evaluated."""
     k = sum(len(r.held_out.solved_seeds()) for r in results_ if r.held_out is not None and r.held_out.complete)
@@ -177,9 +184,13 @@ def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
             poi = probability_of_improvement(gwo, theirs)
             kg, ng = _solves(bench[(env_id, "gwo")])
             ko, no = _solves(bench[(env_id, other)])
+            mine, other_means = config_means(bench[(env_id, "gwo")]), config_means(bench[(env_id, other)])
+            u, pairs, p = exact_rank_test(mine, other_means)
             lines.append(head + f"{poi_verdict(poi)}; P(improvement) {poi[0]:.2f} [{poi[1]:.2f}, "
                          f"{poi[2]:.2f}]; IQM {iqm(gwo):.1f} vs {iqm(theirs):.1f}; solves {kg} of {ng} "
-                         f"vs {ko} of {no} held-out runs")
+                         f"vs {ko} of {no} held-out runs. By search seed (each config's mean "
+                         f"held-out return): {_per_seed(mine)} vs {_per_seed(other_means)}; GWO's "
+                         f"config ahead in {u:g} of {pairs} pairs, exact one-sided p = {p:.2f}")
     return lines
 
 
@@ -194,7 +205,9 @@ def caveat(plan: TunerPlan = FULL) -> str:
             f"\"is this method the better tuner\". At the level of search seeds, {k} against {k}: "
             f"if both methods were equally good, one method's {k} configs would all rank above the "
             f"other's by chance with probability 1/{comb(2 * k, k)}, so {k} search seeds can show "
-            "a large, consistent difference and cannot show a small one.")
+            "a large, consistent difference and cannot show a small one. The verdicts' \"by search "
+            "seed\" part is that test (Mann-Whitney U over the configs' mean held-out returns, "
+            "its exact permutation p).")
 
 
 def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None) -> str:
