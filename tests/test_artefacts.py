@@ -517,6 +517,25 @@ def test_verdicts_give_both_training_budgets_and_our_search_meets_the_papers_val
     assert "took the search 62,445 env steps in 6 evaluations on MountainCarContinuous" in compare(root)
 
 
+def test_the_summary_leaves_the_small_search_to_the_verdict_lines(tmp_path):
+    """`ddpg-gwo-small` gets its verdict line but no summary row (README's one screen); with no
+    tuner benchmark stored the summary has no `tuners:` rows either."""
+    root = tmp_path / "results"
+    rng = np.random.default_rng(4)
+    car = "MountainCarContinuous-v0"
+    for preset, score in (("ddpg", 0.0), ("ddpg-gwo-small", 10.0)):
+        for seed in range(3):
+            d = root / "runs" / car / preset / f"seed{seed}"
+            write_run(d, rng.normal(0, 1, 120), steps=100)
+            write_eval(d, score + rng.normal(0, 1, 30), success=[False] * 30)
+    text = compare(root)
+    summary = text.split("\n## Summary\n", 1)[1].split("\n## ", 1)[0]
+    assert "| env |" not in summary and "tuners:" not in summary
+    assert "- only verdicts the summary leaves out (`ddpg-gwo-small`): see the verdict lines below" in summary
+    lines = [ln for ln in text.splitlines() if ln.startswith("- MountainCarContinuous, DDPG-GWO (our small")]
+    assert len(lines) == 1 and "over DDPG, on evaluation return: yes; P(improvement) 1.00" in lines[0]
+
+
 def test_every_stored_run_is_completed_and_evaluated_under_the_protocol():
     """The rerun's 10 presets, and no other folder but the tuner benchmark's, under
     results/runs; each holds exactly seeds 0-19 (SPEC section 7, 2026-12-18), every one

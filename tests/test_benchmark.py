@@ -207,3 +207,9 @@ def test_verdict_lines_rank_the_search_seeds_configs_exactly():
     assert ("By search seed (each config's mean held-out return): 90.0 / 80.0 / 10.0 vs "
             "20.0 / 30.0 / 40.0; GWO's config ahead in 6 of 9 pairs, exact one-sided p = 0.35") in gwo_random
     assert "no verdict yet (tpe-s1: no held-out runs)" in gwo_tpe
+    # the same comparison as compare.md's (and README's) summary rows
+    (env_name, what, verdict, poi, a, b, budget), tpe_row = tuners.summary_rows(bench, published(), plan)
+    assert (env_name, what) == ("MountainCarContinuous", "tuners: GWO over random search")
+    assert verdict.endswith(" (search seeds: 6 of 9 pairs, p = 0.35)") and poi.startswith("0.67 [")
+    assert a.startswith("3 of 6 [") and b.startswith("3 of 6 [") and budget == "search: 20,000,000 each"
+    assert tpe_row[2] == "not evaluated (5 of 6 searches retested)" and tpe_row[3:6] == ["n/a"] * 3

@@ -193,7 +193,8 @@ def search_lines(results, pub) -> list[str]:
 
 PRESET_KEY = ("`ddpg`: Table 1's DDPG; `ddpg-gwo-paper`: Table 4's published DDPG-GWO values; "
               "`ddpg-gwo`: the best wolf of our paper-scale GWO search (20 x 100, one search "
-              "seed); `ddpg-gwo-small`: the best wolf of our small-budget GWO search; "
+              "seed); `ddpg-gwo-small`: the best wolf of our small-budget GWO search (its verdicts "
+              "are in the verdict lines below, not in the summary); "
               "`-scaled`: the same with 2DRobot's observation scaled (`scale_obs`, a deviation "
               "from the paper).")
 
@@ -238,9 +239,15 @@ def _verdict_line(row) -> str:
             f"{a.runs.env_steps_text()} vs {b.runs.env_steps_text()} env steps per seed")
 
 
-def summary_table(rows) -> str:
+# Presets whose verdicts compare.md gives in its verdict lines but not in the one-screen
+# summary (README's): the small-budget search, where nothing learns.
+SUMMARY_LEAVES_OUT = ("ddpg-gwo-small",)
+
+
+def summary_table(rows, tuner_rows=()) -> str:
     """The one-screen summary: a row per verdict, its answer, P(improvement) and both
-    presets' seeds that solve; presets by name (PRESET_KEY says what each is)."""
+    presets' seeds that solve; presets by name (PRESET_KEY says what each is); then the
+    tuner benchmark's rows (tuners.summary_rows), already in these columns."""
     body = []
     for row in rows:
         a, b, poi = row["a"], row["b"], row["poi"]
@@ -249,6 +256,9 @@ def summary_table(rows) -> str:
                      "n/a" if poi is None else _poi_text(poi),
                      _solves_cell(a), _solves_cell(b),
                      f"{a.runs.env_steps_text()} vs {b.runs.env_steps_text()}"])
+    # each env's tuner rows after its preset rows
+    envs = list(dict.fromkeys([r[0] for r in body] + [r[0] for r in tuner_rows]))
+    body = [r for env in envs for r in body + [list(t) for t in tuner_rows] if r[0] == env]
     return _md_table(["env", "comparison (A over B)", "verdict", "P(improvement) [95% CI]",
                       "A solves (k of n) [95% CI]", "B solves (k of n) [95% CI]",
                       "training env steps per seed (A vs B)"], body)
@@ -257,12 +267,12 @@ def summary_table(rows) -> str:
 TUNERS_HEADING = "Which tuner? GWO against random search and TPE at equal env steps"
 
 
-def tuner_section(results, pub) -> str:
+def tuner_section(results, pub, bench: dict | None = None) -> str:
     """The tuner benchmark's verdicts (reproduce/artefacts/tuners.py), or that none is stored."""
     from reproduce.artefacts import tuners
     from reproduce.search.benchmark import FULL
 
-    bench = tuners.load_benchmark(results, FULL)
+    bench = tuners.load_benchmark(results, FULL) if bench is None else bench
     if not tuners.any_stored(bench):
         return ("No tuner benchmark is stored in this tree (`reproduce rerun --stages "
                 "tuners,tuner-runs,evaluate`; about 16 hours on 2 cores).\n")
@@ -375,7 +385,26 @@ def compare(results, out_path=None) -> str:
            "mean evaluation return than a seed of B (ties count half), with its 95% bootstrap "
            "CI; the verdict is yes when that CI lies above 0.5, no when it lies below, and "
            f"unclear otherwise. {PRESET_KEY}\n\n")
-    md += (summary_table(rows) if rows else "- not enough stored runs to compare\n")
+    from reproduce.artefacts import tuners
+    from reproduce.search.benchmark import FULL
+
+    bench = tuners.load_benchmark(results, FULL)
+    tuner_rows = tuners.summary_rows(bench, pub, FULL) if tuners.any_stored(bench) else []
+    if tuner_rows:
+        md += (f"Rows `tuners: GWO over ...`: the tuner benchmark (section \"{TUNERS_HEADING}\" "
+               f"below): each method's best configs at {FULL.budget_env_steps:,} env steps of "
+               f"search, from search seeds {', '.join(map(str, FULL.search_seeds))}, retrained on "
+               f"held-out seeds {FULL.held_out_seeds[0]}-{FULL.held_out_seeds[-1]}, so A and B "
+               f"are {len(FULL.search_seeds) * len(FULL.held_out_seeds)} runs each; the verdict "
+               f"adds the search-seed test: of the {len(FULL.search_seeds) ** 2} pairs (GWO's "
+               "config, the other's), those that GWO's config wins on mean held-out return, "
+               "and the exact one-sided p.\n\n")
+    summary = [r for r in rows if r["a"].runs.preset not in SUMMARY_LEAVES_OUT]
+    if summary or tuner_rows:
+        md += summary_table(summary, tuner_rows)
+    else:
+        md += ("- only verdicts the summary leaves out (`" + "`, `".join(SUMMARY_LEAVES_OUT)
+               + "`): see the verdict lines below\n" if rows else "- not enough stored runs to compare\n")
     md += f"\n## {CLAIMS_HEADING}\n\n"
     md += ("A reward-range claim is reproduced when the final-100 IQM (over seeds, of each "
            "seed's mean training return over its last 100 episodes) lies inside the published "
@@ -424,7 +453,7 @@ def compare(results, out_path=None) -> str:
            "search's total; of the larger one, the evaluations that fit in it, counted in "
            "(iteration, wolf) order, the order the search generates them).\n\n")
     md += "\n".join(search_lines(results, pub)) + "\n"
-    md += f"\n## {TUNERS_HEADING}\n\n" + tuner_section(results, pub)
+    md += f"\n## {TUNERS_HEADING}\n\n" + tuner_section(results, pub, bench)
     if out_path is not None:
         Path(out_path).parent.mkdir(parents=True, exist_ok=True)
         Path(out_path).write_text(md)

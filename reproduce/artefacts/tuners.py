@@ -166,6 +166,24 @@ def method_row(env_id: str, method: str, results_: list[TunerResult], plan: Tune
             " / ".join(_steps_text(r.steps_to(THRESHOLDS[env_id], n)) for r in results_)]
 
 
+def comparison(bench: dict, env_id: str, other: str) -> dict:
+    """GWO against `other` on one env, on the held-out evaluations: "missing" (the searches
+    without evaluated held-out runs, named; empty when the verdict can be given), and when
+    nothing is missing the run-level P(improvement) ("poi"), both IQMs, both methods' held-out
+    runs that solve, and the search-seed level: each config's mean held-out return
+    ("means") and the exact rank test over them ("rank": U, pairs, one-sided p)."""
+    gwo_results, their_results = bench.get((env_id, "gwo"), []), bench.get((env_id, other), [])
+    gwo, gwo_missing = held_out_scores(gwo_results)
+    theirs, their_missing = held_out_scores(their_results)
+    missing = gwo_missing + their_missing
+    if missing or not len(gwo) or not len(theirs):
+        return {"missing": missing or ["nothing stored"]}
+    mine, their_means = config_means(gwo_results), config_means(their_results)
+    return {"missing": [], "poi": probability_of_improvement(gwo, theirs),
+            "iqm": (iqm(gwo), iqm(theirs)), "solves": (_solves(gwo_results), _solves(their_results)),
+            "means": (mine, their_means), "rank": exact_rank_test(mine, their_means)}
+
+
 def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
     """"GWO against random" and "GWO against TPE" per env, on the held-out evaluations."""
     from reproduce.artefacts.compare import poi_verdict
@@ -173,25 +191,52 @@ def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
     lines = []
     for env_id in plan.envs:
         name = pub[env_id]["name"] + ENV_NOTES.get(env_id, "")
-        gwo, gwo_missing = held_out_scores(bench.get((env_id, "gwo"), []))
         for other in ("random", "tpe"):
             head = f"- {name}, GWO against {METHOD_NAMES[other]}, on held-out evaluation return: "
-            theirs, their_missing = held_out_scores(bench.get((env_id, other), []))
-            missing = gwo_missing + their_missing
-            if missing or not len(gwo) or not len(theirs):
-                lines.append(head + "no verdict yet (" + "; ".join(missing or ["nothing stored"]) + ")")
+            c = comparison(bench, env_id, other)
+            if c["missing"]:
+                lines.append(head + "no verdict yet (" + "; ".join(c["missing"]) + ")")
                 continue
-            poi = probability_of_improvement(gwo, theirs)
-            kg, ng = _solves(bench[(env_id, "gwo")])
-            ko, no = _solves(bench[(env_id, other)])
-            mine, other_means = config_means(bench[(env_id, "gwo")]), config_means(bench[(env_id, other)])
-            u, pairs, p = exact_rank_test(mine, other_means)
+            poi, ((kg, ng), (ko, no)), (u, pairs, p) = c["poi"], c["solves"], c["rank"]
             lines.append(head + f"{poi_verdict(poi)}; P(improvement) {poi[0]:.2f} [{poi[1]:.2f}, "
-                         f"{poi[2]:.2f}]; IQM {iqm(gwo):.1f} vs {iqm(theirs):.1f}; solves {kg} of {ng} "
+                         f"{poi[2]:.2f}]; IQM {c['iqm'][0]:.1f} vs {c['iqm'][1]:.1f}; solves {kg} of {ng} "
                          f"vs {ko} of {no} held-out runs. By search seed (each config's mean "
-                         f"held-out return): {_per_seed(mine)} vs {_per_seed(other_means)}; GWO's "
-                         f"config ahead in {u:g} of {pairs} pairs, exact one-sided p = {p:.2f}")
+                         f"held-out return): {_per_seed(c['means'][0])} vs {_per_seed(c['means'][1])}; "
+                         f"GWO's config ahead in {u:g} of {pairs} pairs, exact one-sided p = {p:.2f}")
     return lines
+
+
+def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[str]]:
+    """compare.md's (and README's) summary rows for the benchmark, in its columns: env,
+    comparison, verdict (on the held-out runs, with the search-seed rank test), P(improvement),
+    both methods' held-out runs that solve, and the budget; "not evaluated" until both
+    methods' searches all have evaluated held-out runs."""
+    from reproduce.artefacts.compare import poi_verdict
+
+    rows = []
+    for env_id in plan.envs:
+        for other in ("random", "tpe"):
+            what = f"tuners: GWO over {METHOD_NAMES[other]}" + (", scaled observation" if env_id in ENV_NOTES else "")
+            budget = f"search: {plan.budget_env_steps:,} each"
+            c = comparison(bench, env_id, other)
+            if c["missing"]:
+                done = sum(r.held_out is not None and r.held_out.complete
+                           for m in ("gwo", other) for r in bench.get((env_id, m), []))
+                total = sum(len(bench.get((env_id, m), [])) for m in ("gwo", other))
+                rows.append([pub[env_id]["name"], what, f"not evaluated ({done} of {total} searches retested)",
+                             "n/a", "n/a", "n/a", budget])
+                continue
+            poi, (u, pairs, p) = c["poi"], c["rank"]
+
+            def cell(k_n):
+                low, high = wilson_interval(*k_n)
+                return f"{k_n[0]} of {k_n[1]} [{100 * low:.0f}%, {100 * high:.0f}%]"
+
+            rows.append([pub[env_id]["name"], what,
+                         f"{poi_verdict(poi).split(' (')[0]} (search seeds: {u:g} of {pairs} pairs, p = {p:.2f})",
+                         f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]", cell(c["solves"][0]), cell(c["solves"][1]),
+                         budget])
+    return rows
 
 
 def caveat(plan: TunerPlan = FULL) -> str:
