@@ -136,6 +136,12 @@ def _solves(results_: list[TunerResult]) -> tuple[int, int]:
     return k, n
 
 
+def _solves_text(k: int, n: int) -> str:
+    """"4 of 15 [11%, 52%]": held-out runs that solve, with the 95% Wilson interval."""
+    low, high = wilson_interval(k, n)
+    return f"{k} of {n} [{100 * low:.0f}%, {100 * high:.0f}%]"
+
+
 def _per_seed(values, digits: int = 1) -> str:
     return " / ".join("n/a" if v is None or not np.isfinite(v) else f"{v:.{digits}f}" for v in values)
 
@@ -152,9 +158,7 @@ def method_row(env_id: str, method: str, results_: list[TunerResult], plan: Tune
     if len(scores) == expected and expected:
         lo, hi = stratified_bootstrap_ci(scores)
         held = f"{iqm(scores):.1f} [{lo:.1f}, {hi:.1f}]" if expected > 1 else f"{iqm(scores):.1f}"
-        k, total = _solves(results_)
-        low, high = wilson_interval(k, total)
-        solves = f"{k} of {total} [{100 * low:.0f}%, {100 * high:.0f}%]"
+        solves = _solves_text(*_solves(results_))
     else:
         held = f"**not evaluated** ({len(scores)} of {expected} runs)"
         solves = "n/a"
@@ -227,15 +231,10 @@ def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[st
                              "n/a", "n/a", "n/a", budget])
                 continue
             poi, (u, pairs, p) = c["poi"], c["rank"]
-
-            def cell(k_n):
-                low, high = wilson_interval(*k_n)
-                return f"{k_n[0]} of {k_n[1]} [{100 * low:.0f}%, {100 * high:.0f}%]"
-
             rows.append([pub[env_id]["name"], what,
                          f"{poi_verdict(poi).split(' (')[0]} (search seeds: {u:g} of {pairs} pairs, p = {p:.2f})",
-                         f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]", cell(c["solves"][0]), cell(c["solves"][1]),
-                         budget])
+                         f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]", _solves_text(*c["solves"][0]),
+                         _solves_text(*c["solves"][1]), budget])
     return rows
 
 
