@@ -135,7 +135,7 @@ def test_a_tiny_benchmark_end_to_end(tmp_path):
             if r["status"] == "ok" and float(r["fitness"]) > best:
                 best, where = float(r["fitness"]), f"{r['iteration']}:{r['wolf']}"
         line = next(ln for ln in md.splitlines() if ln.startswith(f"| `{s.key}` |"))
-        assert f"| {best:.1f} | {where} |" in line, line
+        assert f"| {best:.2f} | {where} |" in line, line
         header = (s.search_dir(root) / benchmark.BEST_AT_BUDGET).read_text().splitlines()[0]
         assert f"iteration {where.replace(':', ', wolf ')}," in header
 
@@ -156,8 +156,8 @@ def test_the_artefacts_read_each_search_at_exactly_the_budget(tmp_path):
     assert r.steps_to(50.0, 250) is None and r.steps_to(80.0, 400) is None
     md = tuners.tuners_markdown(tmp_path, plan)
     row = next(ln for ln in md.splitlines() if ln.startswith("| TPE"))
-    assert "| completed | 55.0 | **not evaluated** (0 of 1 runs) |" in row and "| 3 (1) | 0.0 M |" in row
-    assert "| `tuners/tpe-s0` | completed | 400 | 55.0 | 1:0 | not trained |" in md
+    assert "| completed | 55.00 | **not evaluated** (0 of 1 runs) |" in row and "| 3 (1) | 0.0 M |" in row
+    assert "| `tuners/tpe-s0` | completed | 400 | 55.00 | 1:0 | not trained |" in md
     assert "no verdict yet" in md
     assert r.state(500) == "completed below the budget: 400 env steps (its --iterations ran out)"
     manifest = s.search_dir(tmp_path) / "search.json"
@@ -204,8 +204,8 @@ def test_verdict_lines_rank_the_search_seeds_configs_exactly():
     gwo_random, gwo_tpe = tuners.poi_lines(bench, published(), plan)
     # run level: 4 of 6 GWO runs beat all 6 random runs, 2 lose to all: P = 24 / 36
     assert "P(improvement) 0.67 [" in gwo_random and "solves 3 of 6 vs 3 of 6" in gwo_random
-    assert ("By search seed (each config's mean held-out return): 90.0 / 80.0 / 10.0 vs "
-            "20.0 / 30.0 / 40.0; GWO's config ahead in 6 of 9 pairs, exact one-sided p = 0.35") in gwo_random
+    assert ("By search seed (each config's mean held-out return): 90.00 / 80.00 / 10.00 vs "
+            "20.00 / 30.00 / 40.00; GWO's config ahead in 6 of 9 pairs, exact one-sided p = 0.35") in gwo_random
     assert "no verdict yet (tpe-s1: no held-out runs)" in gwo_tpe
     # the same comparison as compare.md's (and README's) summary rows
     (env_name, what, verdict, poi, a, b, budget), tpe_row = tuners.summary_rows(bench, published(), plan)

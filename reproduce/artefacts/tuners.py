@@ -142,7 +142,7 @@ def _solves_text(k: int, n: int) -> str:
     return f"{k} of {n} [{100 * low:.0f}%, {100 * high:.0f}%]"
 
 
-def _per_seed(values, digits: int = 1) -> str:
+def _per_seed(values, digits: int = 2) -> str:
     return " / ".join("n/a" if v is None or not np.isfinite(v) else f"{v:.{digits}f}" for v in values)
 
 
@@ -157,7 +157,7 @@ def method_row(env_id: str, method: str, results_: list[TunerResult], plan: Tune
     expected = len(results_) * len(plan.held_out_seeds)
     if len(scores) == expected and expected:
         lo, hi = stratified_bootstrap_ci(scores)
-        held = f"{iqm(scores):.1f} [{lo:.1f}, {hi:.1f}]" if expected > 1 else f"{iqm(scores):.1f}"
+        held = f"{iqm(scores):.2f} [{lo:.2f}, {hi:.2f}]" if expected > 1 else f"{iqm(scores):.2f}"
         solves = _solves_text(*_solves(results_))
     else:
         held = f"**not evaluated** ({len(scores)} of {expected} runs)"
@@ -203,7 +203,7 @@ def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
                 continue
             poi, ((kg, ng), (ko, no)), (u, pairs, p) = c["poi"], c["solves"], c["rank"]
             lines.append(head + f"{poi_verdict(poi)}; P(improvement) {poi[0]:.2f} [{poi[1]:.2f}, "
-                         f"{poi[2]:.2f}]; IQM {c['iqm'][0]:.1f} vs {c['iqm'][1]:.1f}; solves {kg} of {ng} "
+                         f"{poi[2]:.2f}]; IQM {c['iqm'][0]:.2f} vs {c['iqm'][1]:.2f}; solves {kg} of {ng} "
                          f"vs {ko} of {no} held-out runs. By search seed (each config's mean "
                          f"held-out return): {_per_seed(c['means'][0])} vs {_per_seed(c['means'][1])}; "
                          f"GWO's config ahead in {u:g} of {pairs} pairs, exact one-sided p = {p:.2f}")
@@ -272,7 +272,8 @@ def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None) 
           "seed solves when at least half of its episodes succeed. Thresholds for \"env steps "
           "to fitness\": " + ", ".join(f"{pub[e]['name']} {THRESHOLDS[e]:g}" for e in plan.envs)
           + " (about half the paper-scale GWO search's best fitness). Per-seed values are "
-          "s" + " / s".join(map(str, plan.search_seeds)) + "."]
+          "s" + " / s".join(map(str, plan.search_seeds)) + "; returns and fitnesses to 2 "
+          "decimals (a MountainCar policy that barely moves scores a few hundredths below 0)."]
     header = ["method", "searches", "best fitness at N", "held-out evaluation IQM [95% CI]",
               "held-out solves (k of n) [95% CI]", "evaluations within N (pruned)",
               "env steps to fitness >= threshold"]
@@ -292,11 +293,11 @@ def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None) 
                     solved = set(r.held_out.solved_seeds())
                     held = ", ".join(
                         f"s{seed}: " + ("not evaluated" if not np.isfinite(v) else
-                                        (f"**{v:.1f}**" if seed in solved else f"{v:.1f}"))
+                                        (f"**{v:.2f}**" if seed in solved else f"{v:.2f}"))
                         for seed, v in zip(r.held_out.runs.seeds, r.held_out.scores()))
                 total = r.log.env_steps if r.log is not None else None
                 rows.append([f"`{r.search.key}`", r.state(n),
-                             "-" if total is None else f"{total:,}", f"{best:.1f}" if np.isfinite(best) else "n/a",
+                             "-" if total is None else f"{total:,}", f"{best:.2f}" if np.isfinite(best) else "n/a",
                              where, held])
         md += ["", "Every search and its held-out runs (evaluation return per held-out seed; "
                "bold: the seed solves):", ""]
