@@ -194,7 +194,8 @@ def test_verdict_lines_rank_the_search_seeds_configs_exactly():
     plan = replace(FULL, envs=(env,))
 
     def results(method, per_search):
-        return [tuners.TunerResult(TunerSearch(env, method, k), None, None if h is None else _HeldOut(h, [1] if h else []))
+        return [tuners.TunerResult(TunerSearch(env, method, k), None,
+                                   None if h is None else _HeldOut(h, [1] if h else []))
                 for k, h in enumerate(per_search)]
 
     bench = {(env, "gwo"): results("gwo", [[90, 90], [70, 90], [10, 10]]),

@@ -30,8 +30,13 @@ import numpy as np
 
 from reproduce.artefacts.evals import EvalSet, load_evals
 from reproduce.artefacts.results import ResultsError, SearchLog, load_runs, load_search, published
-from reproduce.artefacts.stats import (exact_rank_test, iqm, probability_of_improvement,
-                                      stratified_bootstrap_ci, wilson_interval)
+from reproduce.artefacts.stats import (
+    exact_rank_test,
+    iqm,
+    probability_of_improvement,
+    stratified_bootstrap_ci,
+    wilson_interval,
+)
 from reproduce.artefacts.tables import _md_table
 from reproduce.search.benchmark import FULL, TunerPlan, TunerSearch, searches
 from reproduce.search.searchdir import PRUNED_STATUS
@@ -352,7 +357,7 @@ def tuners_figure(results, out_dir: Path, plt, names: dict, plan: TunerPlan = FU
                ylabel="best fitness so far")
         ax.grid(alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=8, loc="lower right")
+            ax.legend(fontsize=8, loc="best")  # where it hides the fewest lines
     return save_figure(fig, plt, Path(out_dir) / "tuners.png",
                        f"Tuners at equal env steps: best fitness so far, one line per search seed "
                        f"(dashed: the budget, {n:,} env steps; dotted: the threshold)")
