@@ -257,8 +257,9 @@ def summary_table(rows, tuner_rows=()) -> str:
                      _solves_cell(a), _solves_cell(b),
                      f"{a.runs.env_steps_text()} vs {b.runs.env_steps_text()}"])
     # each env's tuner rows after its preset rows
-    envs = list(dict.fromkeys([r[0] for r in body] + [r[0] for r in tuner_rows]))
-    body = [r for env in envs for r in body + [list(t) for t in tuner_rows] if r[0] == env]
+    body += [list(t) for t in tuner_rows]
+    envs = list(dict.fromkeys(r[0] for r in body))
+    body = [r for env in envs for r in body if r[0] == env]
     return _md_table(["env", "comparison (A over B)", "verdict", "P(improvement) [95% CI]",
                       "A solves (k of n) [95% CI]", "B solves (k of n) [95% CI]",
                       "training env steps per seed (A vs B)"], body)

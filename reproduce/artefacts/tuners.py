@@ -220,7 +220,7 @@ def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[st
     comparison, verdict (on the held-out runs, with the search-seed rank test), P(improvement),
     both methods' held-out runs that solve, and the budget; "not evaluated" until both
     methods' searches all have evaluated held-out runs."""
-    from reproduce.artefacts.compare import poi_verdict
+    from reproduce.artefacts.compare import _poi_text, poi_verdict
 
     rows = []
     for env_id in plan.envs:
@@ -238,7 +238,7 @@ def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[st
             poi, (u, pairs, p) = c["poi"], c["rank"]
             rows.append([pub[env_id]["name"], what,
                          f"{poi_verdict(poi).split(' (')[0]} (search seeds: {u:g} of {pairs} pairs, p = {p:.2f})",
-                         f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]", _solves_text(*c["solves"][0]),
+                         _poi_text(poi), _solves_text(*c["solves"][0]),
                          _solves_text(*c["solves"][1]), budget])
     return rows
 
