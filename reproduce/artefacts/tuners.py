@@ -195,7 +195,7 @@ def comparison(bench: dict, env_id: str, other: str) -> dict:
 
 def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
     """"GWO against random" and "GWO against TPE" per env, on the held-out evaluations."""
-    from reproduce.artefacts.compare import poi_verdict
+    from reproduce.artefacts.compare import _poi_text, poi_verdict
 
     lines = []
     for env_id in plan.envs:
@@ -207,8 +207,8 @@ def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
                 lines.append(head + "no verdict yet (" + "; ".join(c["missing"]) + ")")
                 continue
             poi, ((kg, ng), (ko, no)), (u, pairs, p) = c["poi"], c["solves"], c["rank"]
-            lines.append(head + f"{poi_verdict(poi)}; P(improvement) {poi[0]:.2f} [{poi[1]:.2f}, "
-                         f"{poi[2]:.2f}]; IQM {c['iqm'][0]:.2f} vs {c['iqm'][1]:.2f}; solves {kg} of {ng} "
+            lines.append(head + f"{poi_verdict(poi)}; P(improvement) {_poi_text(poi)}; "
+                         f"IQM {c['iqm'][0]:.2f} vs {c['iqm'][1]:.2f}; solves {kg} of {ng} "
                          f"vs {ko} of {no} held-out runs. By search seed (each config's mean "
                          f"held-out return): {_per_seed(c['means'][0])} vs {_per_seed(c['means'][1])}; "
                          f"GWO's config ahead in {u:g} of {pairs} pairs, exact one-sided p = {p:.2f}")
