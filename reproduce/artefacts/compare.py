@@ -199,7 +199,7 @@ PRESET_KEY = ("`ddpg`: Table 1's DDPG; `ddpg-gwo-paper`: Table 4's published DDP
               "from the paper).")
 
 
-def _poi_text(poi) -> str:
+def poi_text(poi) -> str:
     """P(improvement) and its 95% CI: "0.72 [0.54, 0.88]"."""
     return f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]"
 
@@ -232,7 +232,7 @@ def _verdict_line(row) -> str:
     if row["poi"] is None:
         return head + f"no verdict, {row['missing']}"
     poi = row["poi"]
-    return (head + f"{poi_verdict(poi)}; P(improvement) {_poi_text(poi)}; "
+    return (head + f"{poi_verdict(poi)}; P(improvement) {poi_text(poi)}; "
             f"evaluation return IQM {_ci_text(a.scores())} vs {_ci_text(b.scores())}; solves "
             f"{a.solves_text(interval=False)} ({a.which_solve_text()}) vs "
             f"{b.solves_text(interval=False)} ({b.which_solve_text()}); trained on "
@@ -253,7 +253,7 @@ def summary_table(rows, tuner_rows=()) -> str:
         a, b, poi = row["a"], row["b"], row["poi"]
         answer = "not evaluated" if poi is None else poi_verdict(poi).split(" (")[0]
         body.append([row["env"], f"`{a.runs.preset}` over `{b.runs.preset}`", answer,
-                     "n/a" if poi is None else _poi_text(poi),
+                     "n/a" if poi is None else poi_text(poi),
                      _solves_cell(a), _solves_cell(b),
                      f"{a.runs.env_steps_text()} vs {b.runs.env_steps_text()}"])
     # each env's tuner rows after its preset rows
@@ -315,7 +315,7 @@ def _beats_claim(env_name: str, row, claim: str) -> list[str]:
     if poi is None:
         return [f"{env_name}: {claim}", "not evaluated", row["missing"], "`results/tables/compare.md`"]
     return [f"{env_name}: {claim}", poi_verdict(poi).split(" (")[0],
-            f"P(improvement) {_poi_text(poi)} on evaluation return; solves "
+            f"P(improvement) {poi_text(poi)} on evaluation return; solves "
             f"{a.solves_text(interval=False)} vs {b.solves_text(interval=False)}", "`results/tables/compare.md`"]
 
 

@@ -195,7 +195,7 @@ def comparison(bench: dict, env_id: str, other: str) -> dict:
 
 def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
     """"GWO against random" and "GWO against TPE" per env, on the held-out evaluations."""
-    from reproduce.artefacts.compare import _poi_text, poi_verdict
+    from reproduce.artefacts.compare import poi_text, poi_verdict
 
     lines = []
     for env_id in plan.envs:
@@ -207,7 +207,7 @@ def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
                 lines.append(head + "no verdict yet (" + "; ".join(c["missing"]) + ")")
                 continue
             poi, ((kg, ng), (ko, no)), (u, pairs, p) = c["poi"], c["solves"], c["rank"]
-            lines.append(head + f"{poi_verdict(poi)}; P(improvement) {_poi_text(poi)}; "
+            lines.append(head + f"{poi_verdict(poi)}; P(improvement) {poi_text(poi)}; "
                          f"IQM {c['iqm'][0]:.2f} vs {c['iqm'][1]:.2f}; solves {kg} of {ng} "
                          f"vs {ko} of {no} held-out runs. By search seed (each config's mean "
                          f"held-out return): {_per_seed(c['means'][0])} vs {_per_seed(c['means'][1])}; "
@@ -220,7 +220,7 @@ def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[st
     comparison, verdict (on the held-out runs, with the search-seed rank test), P(improvement),
     both methods' held-out runs that solve, and the budget; "not evaluated" until both
     methods' searches all have evaluated held-out runs."""
-    from reproduce.artefacts.compare import _poi_text, poi_verdict
+    from reproduce.artefacts.compare import poi_text, poi_verdict
 
     rows = []
     for env_id in plan.envs:
@@ -238,7 +238,7 @@ def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[st
             poi, (u, pairs, p) = c["poi"], c["rank"]
             rows.append([pub[env_id]["name"], what,
                          f"{poi_verdict(poi).split(' (')[0]} (search seeds: {u:g} of {pairs} pairs, p = {p:.2f})",
-                         _poi_text(poi), _solves_text(*c["solves"][0]),
+                         poi_text(poi), _solves_text(*c["solves"][0]),
                          _solves_text(*c["solves"][1]), budget])
     return rows
 
