@@ -186,7 +186,9 @@ class _HeldOut:
 
 def test_verdict_lines_rank_the_search_seeds_configs_exactly():
     """GWO's 3 configs (mean held-out returns 90, 80, 10) against random's (20, 30, 40): GWO
-    ahead in 6 of 9 pairs, P(U >= 6) = 7/20 = 0.35; TPE with a search missing: no verdict."""
+    ahead in 6 of 9 pairs, P(U >= 6) = 7/20 = 0.35, and random ahead in 3 of 9, P(U >= 3) =
+    16/20 = 0.80 (U's null counts for 3 against 3 are 1 1 2 3 3 3 3 2 1 1); TPE with a search
+    missing: no verdict."""
     from reproduce.artefacts import tuners
     from reproduce.artefacts.results import published
 
@@ -206,11 +208,12 @@ def test_verdict_lines_rank_the_search_seeds_configs_exactly():
     # run level: 4 of 6 GWO runs beat all 6 random runs, 2 lose to all: P = 24 / 36
     assert "P(improvement) 0.67 [" in gwo_random and "solves 3 of 6 vs 3 of 6" in gwo_random
     assert ("By search seed (each config's mean held-out return): 90.00 / 80.00 / 10.00 vs "
-            "20.00 / 30.00 / 40.00; GWO's config ahead in 6 of 9 pairs, exact one-sided p = 0.35") in gwo_random
+            "20.00 / 30.00 / 40.00; GWO's config ahead in 6 of 9 pairs, exact one-sided p = 0.35 "
+            "(random search ahead, the other way: p = 0.80)") in gwo_random
     assert "no verdict yet (tpe-s1: no held-out runs)" in gwo_tpe
     # the same comparison as compare.md's (and README's) summary rows
     (env_name, what, verdict, poi, a, b, budget), tpe_row = tuners.summary_rows(bench, published(), plan)
     assert (env_name, what) == ("MountainCarContinuous", "tuners: GWO over random search")
-    assert verdict.endswith(" (search seeds: 6 of 9 pairs, p = 0.35)") and poi.startswith("0.67 [")
+    assert verdict.endswith(" (search seeds: 6 of 9 pairs, p = 0.35; the other way 0.80)") and poi.startswith("0.67 [")
     assert a.startswith("3 of 6 [") and b.startswith("3 of 6 [") and budget == "search: 20,000,000 each"
     assert tpe_row[2] == "not evaluated (5 of 6 searches retested)" and tpe_row[3:6] == ["n/a"] * 3

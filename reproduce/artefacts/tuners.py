@@ -180,7 +180,8 @@ def comparison(bench: dict, env_id: str, other: str) -> dict:
     without evaluated held-out runs, named; empty when the verdict can be given), and when
     nothing is missing the run-level P(improvement) ("poi"), both IQMs, both methods' held-out
     runs that solve, and the search-seed level: each config's mean held-out return
-    ("means") and the exact rank test over them ("rank": U, pairs, one-sided p)."""
+    ("means") and the exact rank test over them, both ways ("rank": U, pairs and one-sided p
+    for GWO ahead; "rank_other": the same for `other` ahead)."""
     gwo_results, their_results = bench.get((env_id, "gwo"), []), bench.get((env_id, other), [])
     gwo, gwo_missing = held_out_scores(gwo_results)
     theirs, their_missing = held_out_scores(their_results)
@@ -190,7 +191,8 @@ def comparison(bench: dict, env_id: str, other: str) -> dict:
     mine, their_means = config_means(gwo_results), config_means(their_results)
     return {"missing": [], "poi": probability_of_improvement(gwo, theirs),
             "iqm": (iqm(gwo), iqm(theirs)), "solves": (_solves(gwo_results), _solves(their_results)),
-            "means": (mine, their_means), "rank": exact_rank_test(mine, their_means)}
+            "means": (mine, their_means), "rank": exact_rank_test(mine, their_means),
+            "rank_other": exact_rank_test(their_means, mine)}
 
 
 def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
@@ -211,7 +213,8 @@ def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
                          f"IQM {c['iqm'][0]:.2f} vs {c['iqm'][1]:.2f}; solves {kg} of {ng} "
                          f"vs {ko} of {no} held-out runs. By search seed (each config's mean "
                          f"held-out return): {_per_seed(c['means'][0])} vs {_per_seed(c['means'][1])}; "
-                         f"GWO's config ahead in {u:g} of {pairs} pairs, exact one-sided p = {p:.2f}")
+                         f"GWO's config ahead in {u:g} of {pairs} pairs, exact one-sided p = {p:.2f} "
+                         f"({METHOD_NAMES[other]} ahead, the other way: p = {c['rank_other'][2]:.2f})")
     return lines
 
 
@@ -237,7 +240,8 @@ def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[st
                 continue
             poi, (u, pairs, p) = c["poi"], c["rank"]
             rows.append([pub[env_id]["name"], what,
-                         f"{poi_verdict(poi).split(' (')[0]} (search seeds: {u:g} of {pairs} pairs, p = {p:.2f})",
+                         f"{poi_verdict(poi).split(' (')[0]} (search seeds: {u:g} of {pairs} pairs, "
+                         f"p = {p:.2f}; the other way {c['rank_other'][2]:.2f})",
                          poi_text(poi), _solves_text(*c["solves"][0]),
                          _solves_text(*c["solves"][1]), budget])
     return rows
