@@ -33,20 +33,11 @@ def resolve_engine(env_id: str, engine: str | None) -> str:
     return engine
 
 
-def seed_everything(seed: int) -> None:
-    """Seed Python, NumPy and TensorFlow (Keras' global seed: the initial weights), and
-    make TF ops deterministic. Both engines seed through this one function."""
-    import keras
-    import tensorflow as tf
-
-    keras.utils.set_random_seed(int(seed))
-    tf.config.experimental.enable_op_determinism()
-
-
 def build(env_id: str, cfg: dict, seed: int, render_mode: str | None = None):
     """Seeded gymnasium env and DDPG agent for a validated config."""
     import envs
     from agents.ddpg import DDPGAgent
+    from agents.seeding import seed_everything
 
     env = envs.make_env(env_id, cfg["time_steps"], render_mode=render_mode,
                         env_options=cfg["env_options"])

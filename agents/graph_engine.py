@@ -56,14 +56,14 @@ class GraphTrainer:
     """DDPG on the TF twin of `env_id`, trained by whole-episode graph calls.
 
     `cfg` is a validated run config (reproduce.config). It builds the DDPGAgent, seeded as
-    agents.engines.build seeds it; every DDPG setting (batch size, memory size,
+    agents.engines.build seeds it (agents.seeding); every DDPG setting (batch size, memory size,
     exploration) is then read from that agent. `seed` also keys the engine's stateless
     random streams.
     """
 
     def __init__(self, env_id: str, cfg: dict, seed: int = 0, episodes_per_call: int = 4):
         from agents.ddpg import DDPGAgent
-        from agents.engines import seed_everything
+        from agents.seeding import seed_everything
 
         if int(episodes_per_call) < 1:
             raise ValueError(f"episodes_per_call must be >= 1, got {episodes_per_call}")

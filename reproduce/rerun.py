@@ -9,9 +9,10 @@ env on the 2-core machine) is not one of its stages: it runs with its own comman
 ddpg-gwo stage trains its best wolf (`ddpg-gwo`), as it trains the small-budget search's
 (`ddpg-gwo-small`).
 
-The tuner benchmark (reproduce.search.benchmark: 18 searches of 20 M env steps, about 16
-hours) is not a default stage either: `--stages tuners` runs its searches (resumable) and
-`--stages tuner-runs` trains each completed search's best config on the held-out seeds."""
+The tuner benchmark (reproduce.benchmark_plan, made by reproduce.benchmark: 18 searches of
+20 M env steps, about 43 hours of search sessions) is not a default stage either: `--stages
+tuners` runs its searches (resumable) and `--stages tuner-runs` trains each completed
+search's best config on the held-out seeds."""
 
 from __future__ import annotations
 
@@ -25,9 +26,12 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+from reproduce import benchmark, benchmark_plan
 from reproduce.artefacts.results import ENVS, ResultsError, load_search
+from reproduce.benchmark_plan import TUNERS_DIR, searches
 from reproduce.config import SEARCHED_CONFIG, SEARCHED_PRESETS, SMALL_SEARCHES, ConfigError, to_toml, validate
 from reproduce.run.rundir import RUN_JSON
+from reproduce.search.searchdir import completed_search
 
 STAGES = ("runs", "search", "ddpg-gwo", "tuners", "tuner-runs", "evaluate", "artefacts")
 DEFAULT_STAGES = ("runs", "search", "ddpg-gwo", "evaluate", "artefacts")  # not the benchmark
@@ -140,14 +144,6 @@ def search_jobs(root: Path, plan: Plan, workers: int) -> list[tuple[list[str], s
     return jobs
 
 
-def completed_search(root: Path, env_id: str, name: str) -> bool:
-    try:
-        manifest = json.loads((root / "search" / env_id / name / "search.json").read_text())
-    except (OSError, json.JSONDecodeError):
-        return False
-    return manifest.get("status") == "completed"
-
-
 def ddpg_gwo_config(root: Path, env_id: str, plan: Plan, preset: str = "ddpg-gwo") -> Path:
     """The config of a searched preset (config.SEARCHED_PRESETS) of an env, written beside
     its search: the best wolf at its own decoded episode count and episode length, which for
@@ -195,8 +191,6 @@ def _evaluated(run_dir: Path) -> bool:
 
 def eval_jobs(root: Path) -> list[tuple[list[str], str, Path]]:
     """`reproduce evaluate` (the protocol) for every completed run of the tree that lacks it."""
-    from reproduce.search.benchmark import TUNERS_DIR
-
     jobs = []
     runs = root / "runs"
     for out in sorted([*runs.glob("*/*/seed*"), *runs.glob(f"*/{TUNERS_DIR}/*/seed*")]):
@@ -293,19 +287,15 @@ def estimate_text(root, plan: Plan = FULL, workers: int = 2) -> str:
 def tuner_search_jobs(root: Path, plan) -> list[tuple[list[str], str]]:
     """The benchmark's searches not yet completed, each with one worker (the pipeline runs
     `--workers` of them at once: no iteration barrier leaves a core idle)."""
-    from reproduce.search import benchmark
-
     return [(benchmark.search_command(s, plan, root, workers=1),
-             f"search {s.env_id} {benchmark.TUNERS_DIR}/{s.name}")
-            for s in benchmark.searches(plan) if not benchmark.completed(s, root)]
+             f"search {s.env_id} {TUNERS_DIR}/{s.name}")
+            for s in searches(plan) if not benchmark.completed(s, root)]
 
 
 def tuner_run_jobs(root: Path, plan, log) -> list[tuple[list[str], str, Path]]:
     """Held-out training runs of every completed benchmark search's best config."""
-    from reproduce.search import benchmark
-
     jobs = []
-    for s in benchmark.searches(plan):
+    for s in searches(plan):
         if not benchmark.completed(s, root):
             _say(log, f"skip   held-out runs of {s.env_id} {s.key}: its search has not completed")
             continue
@@ -342,9 +332,7 @@ def rerun(root, quick: bool = False, workers: int | None = None, stages=DEFAULT_
             jobs += train_jobs(root, plan, (preset,), config_for=configs.__getitem__, envs=envs)
         run_parallel(jobs, workers, log)
     if "tuners" in stages or "tuner-runs" in stages:
-        from reproduce.search import benchmark
-
-        tuners = benchmark.QUICK if quick else benchmark.FULL
+        tuners = benchmark_plan.QUICK if quick else benchmark_plan.FULL
     if "tuners" in stages:
         run_parallel(tuner_search_jobs(root, tuners), workers, log, what="search(es)")
     if "tuner-runs" in stages:

@@ -8,10 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from reproduce.artefacts.compare import compare, poi_verdict, search_lines, verdict
+from reproduce.artefacts.compare import compare, search_lines, verdict
 from reproduce.artefacts.figures import draw_runs, figures
+from reproduce.artefacts.markdown import fmt, md_table
 from reproduce.artefacts.results import ResultsError, load_all_runs, load_runs, load_search, published, read_episodes
-from reproduce.artefacts.stats import iqm, performance_profile, probability_of_improvement
+from reproduce.artefacts.stats import iqm, performance_profile, poi_text, poi_verdict, probability_of_improvement
 from reproduce.artefacts.tables import table3, table4
 from reproduce.run.rundir import EPISODE_COLUMNS as CSV_COLUMNS
 
@@ -354,9 +355,16 @@ def test_stats_follow_rliable_definitions():
     assert p == pytest.approx(6 / 9) and 0 <= low <= p <= high <= 1
     assert poi_verdict((0.9, 0.6, 1.0)) == "yes" and poi_verdict((0.1, 0.0, 0.4)) == "no"
     assert poi_verdict((0.6, 0.3, 0.9)).startswith("unclear")
+    assert poi_verdict((0.5, float("nan"), float("nan"))).startswith("unclear (needs")
+    assert poi_text((0.7249, 0.5351, 0.875)) == "0.72 [0.54, 0.88]"
     point, band_low, band_high = performance_profile([1.0, 2, 3, 4], [0, 2.5, 10])
     np.testing.assert_allclose(point, [1.0, 0.5, 0.0])
     assert np.all(band_low <= point) and np.all(point <= band_high)
+
+
+def test_markdown_table_and_cells_by_hand():
+    assert md_table(["a", "b"], [["1", "x"], ["2", "y"]]) == "| a | b |\n|---|---|\n| 1 | x |\n| 2 | y |\n"
+    assert fmt(1.25, 1) == "1.2" and fmt(-1.26, 1) == "-1.3" and fmt(float("nan")) == "n/a" and fmt(3, 2) == "3.00"
 
 
 def test_table4_shows_the_reported_runs_config_and_marks_unsearched_values(tree, tmp_path):
@@ -542,22 +550,22 @@ def test_every_stored_run_is_completed_and_evaluated_under_the_protocol():
     completed, with a protocol eval.csv of its current actor weights: no partial or
     unevaluated run is stored. The benchmark's held-out runs are runs of one of its completed searches, with
     held-out seeds only, and as complete."""
+    from reproduce import benchmark, benchmark_plan
     from reproduce.config import RESULTS_DIR
     from reproduce.rerun import FULL, PAPER_PRESETS, SCALED_ENVS, SCALED_PRESETS, _completed, _evaluated
-    from reproduce.search import benchmark
 
     expected = {(env_id, preset) for env_id in ("RobotArm-v0", "MountainCarContinuous-v0")
                 for preset in (*PAPER_PRESETS, "ddpg-gwo", "ddpg-gwo-small")}
     expected |= {(env_id, preset) for env_id in SCALED_ENVS for preset in SCALED_PRESETS}
     stored = {(d.parent.name, d.name) for d in (RESULTS_DIR / "runs").glob("*/*") if d.is_dir()}
-    assert stored - {(e, benchmark.TUNERS_DIR) for e in benchmark.ENV_SETS} == expected
+    assert stored - {(e, benchmark_plan.TUNERS_DIR) for e in benchmark_plan.ENV_SETS} == expected
     assert len(expected) == 10
-    planned = {(s.env_id, s.name): s for s in benchmark.searches(benchmark.FULL)}
-    for d in (RESULTS_DIR / "runs").glob(f"*/{benchmark.TUNERS_DIR}/*"):
+    planned = {(s.env_id, s.name): s for s in benchmark_plan.searches(benchmark_plan.FULL)}
+    for d in (RESULTS_DIR / "runs").glob(f"*/{benchmark_plan.TUNERS_DIR}/*"):
         s = planned.get((d.parent.parent.name, d.name))
         assert s is not None and benchmark.completed(s, RESULTS_DIR), d
         seeds = {int(r.name[4:]) for r in d.iterdir()}
-        assert seeds <= set(benchmark.FULL.held_out_seeds), d
+        assert seeds <= set(benchmark_plan.FULL.held_out_seeds), d
         for k in seeds:
             assert _completed(d / f"seed{k}") and _evaluated(d / f"seed{k}"), d / f"seed{k}"
     assert FULL.seeds == tuple(range(20))

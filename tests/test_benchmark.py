@@ -1,6 +1,7 @@
-"""The tuner benchmark's plan (reproduce/search/benchmark.py): its 18 searches and their
-commands, the best config at exactly the budget, and a tiny benchmark end to end through
-`reproduce rerun --stages tuners,tuner-runs,evaluate`."""
+"""The tuner benchmark's plan (reproduce/benchmark_plan.py) and commands
+(reproduce/benchmark.py): its 18 searches and their commands, the best config at exactly
+the budget, and a tiny benchmark end to end through `reproduce rerun --stages
+tuners,tuner-runs,evaluate`."""
 
 import csv
 import json
@@ -10,9 +11,9 @@ from dataclasses import replace
 
 import pytest
 
+from reproduce import benchmark
+from reproduce.benchmark_plan import BEST_AT_BUDGET, ENV_SETS, FULL, QUICK, TunerSearch, searches
 from reproduce.config import ConfigError
-from reproduce.search import benchmark
-from reproduce.search.benchmark import FULL, QUICK, TunerSearch
 from reproduce.search.searchdir import fmt_value
 
 
@@ -21,7 +22,7 @@ def _flag(cmd, flag):
 
 
 def test_full_plan_is_three_methods_two_envs_three_seeds_seed_by_seed(tmp_path):
-    plan = benchmark.searches(FULL)
+    plan = searches(FULL)
     assert len(plan) == 18 and len({(s.env_id, s.name) for s in plan}) == 18
     assert [s.seed for s in plan] == [0] * 6 + [1] * 6 + [2] * 6
     assert {s.method for s in plan} == {"gwo", "random", "tpe"}
@@ -34,7 +35,7 @@ def test_full_plan_is_three_methods_two_envs_three_seeds_seed_by_seed(tmp_path):
 
 def test_search_commands_share_budget_pack_and_space_and_fix_the_scaled_observation(tmp_path):
     cmds = {(s.env_id, s.method): benchmark.search_command(s, FULL, tmp_path)
-            for s in benchmark.searches(FULL) if s.seed == 1}
+            for s in searches(FULL) if s.seed == 1}
     for (env_id, method), cmd in cmds.items():
         assert _flag(cmd, "--budget-env-steps") == ["20000000"] and _flag(cmd, "--wolves") == ["10"]
         assert _flag(cmd, "--method") == [method] and _flag(cmd, "--seed") == ["1"]
@@ -42,7 +43,7 @@ def test_search_commands_share_budget_pack_and_space_and_fix_the_scaled_observat
         assert "--max-episodes" not in cmd and "--max-time-steps" not in cmd and "--space" not in cmd
         expected = ["env_options.scale_obs=true"] if env_id == "RobotArm-v0" else []
         assert _flag(cmd, "--set") == expected
-    for env_id in benchmark.ENV_SETS:  # GWO's schedule is sized to the budget; the others are bounded by it
+    for env_id in ENV_SETS:  # GWO's schedule is sized to the budget; the others are bounded by it
         assert 5 <= int(_flag(cmds[(env_id, "gwo")], "--iterations")[0]) <= 40
         assert int(_flag(cmds[(env_id, "tpe")], "--iterations")[0]) >= 100
     no_gwo = replace(FULL, iterations={**FULL.iterations, ("gwo", "RobotArm-v0"): 0})
@@ -79,12 +80,12 @@ def test_the_held_out_config_is_the_best_wolf_within_the_budget_not_past_it(tmp_
     s, plan = _search(tmp_path, [(100, 1.0, "ok"), (100, 9.0, "pruned"), (100, 3.0, "ok"),
                                  (100, 7.0, "ok")], budget=300)
     cfg = tomllib.loads(benchmark.best_at_budget(s, plan, tmp_path).read_text())
-    header = (s.search_dir(tmp_path) / benchmark.BEST_AT_BUDGET).read_text().splitlines()[0]
+    header = (s.search_dir(tmp_path) / BEST_AT_BUDGET).read_text().splitlines()[0]
     assert "iteration 1, wolf 0, fitness 3.0" in header
     assert cfg["episodes"] >= 100 and cfg["noise_type"] == "ou"
     wider = replace(plan, budget_env_steps=400)
     benchmark.best_at_budget(s, wider, tmp_path)
-    assert "iteration 1, wolf 1, fitness 7.0" in (s.search_dir(tmp_path) / benchmark.BEST_AT_BUDGET).read_text()
+    assert "iteration 1, wolf 1, fitness 7.0" in (s.search_dir(tmp_path) / BEST_AT_BUDGET).read_text()
     nothing = replace(plan, budget_env_steps=50)
     with pytest.raises(ConfigError, match="holds no finished wolf within 50 env steps"):
         benchmark.best_at_budget(s, nothing, tmp_path)
@@ -106,7 +107,7 @@ def test_a_tiny_benchmark_end_to_end(tmp_path):
         pipeline.run_evaluations(pipeline.eval_jobs(root), 2, log)
     finally:
         log.close()
-    for s in benchmark.searches(plan):
+    for s in searches(plan):
         manifest = json.loads((s.search_dir(root) / "search.json").read_text())
         assert manifest["status"] == "completed" and manifest["settings"]["method"] == s.method
         assert manifest["settings"]["budget_env_steps"] == 300
@@ -124,7 +125,7 @@ def test_a_tiny_benchmark_end_to_end(tmp_path):
     from reproduce.artefacts.tuners import tuners_markdown
 
     md = tuners_markdown(root, plan)
-    for s in benchmark.searches(plan):
+    for s in searches(plan):
         with open(s.search_dir(root) / "wolves.csv", newline="") as fh:
             rows = sorted(csv.DictReader(fh), key=lambda r: (int(r["iteration"]), int(r["wolf"])))
         spent, best, where = 0, float("-inf"), None
@@ -136,7 +137,7 @@ def test_a_tiny_benchmark_end_to_end(tmp_path):
                 best, where = float(r["fitness"]), f"{r['iteration']}:{r['wolf']}"
         line = next(ln for ln in md.splitlines() if ln.startswith(f"| `{s.key}` |"))
         assert f"| {best:.2f} | {where} |" in line, line
-        header = (s.search_dir(root) / benchmark.BEST_AT_BUDGET).read_text().splitlines()[0]
+        header = (s.search_dir(root) / BEST_AT_BUDGET).read_text().splitlines()[0]
         assert f"iteration {where.replace(':', ', wolf ')}," in header
 
 

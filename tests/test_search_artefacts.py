@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from reproduce.artefacts.compare import compare
-from reproduce.artefacts.figures import _pyplot
+from reproduce.artefacts.plotting import pyplot
 from reproduce.artefacts.results import load_search
 from reproduce.artefacts.search_figures import (
     convergence_figure,
@@ -103,7 +103,7 @@ def test_dimension_values_and_final_leaders_decode_the_stored_search(paper_tree)
 
 
 def test_search_figures_draw_every_finished_wolf(paper_tree, tmp_path, monkeypatch):
-    plt = _pyplot()
+    plt = pyplot()
     path = convergence_figure(paper_tree, tmp_path, plt, NAMES)
     assert path.name == "gwo_convergence.png" and path.is_file()
     assert hyperparameter_figure(paper_tree, tmp_path, plt, NAMES).is_file()

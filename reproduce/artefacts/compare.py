@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from reproduce.artefacts.evals import EVAL_COMMAND, load_evals, per_seed_section, per_step_final_means
+from reproduce.artefacts.markdown import fmt, md_table
 from reproduce.artefacts.results import (
     ALGORITHMS,
     ENVS,
@@ -24,8 +25,8 @@ from reproduce.artefacts.results import (
     load_search,
     published,
 )
-from reproduce.artefacts.stats import probability_of_improvement, stratified_bootstrap_ci
-from reproduce.artefacts.tables import _md_table, fmt, iqm
+from reproduce.artefacts.stats import poi_text, poi_verdict, probability_of_improvement, stratified_bootstrap_ci
+from reproduce.artefacts.tables import iqm
 from reproduce.config import PAPER_SEARCH, SEARCHED_PRESETS, SMALL_SEARCHES
 
 # (challenger, baseline) pairs of presets that the verdict section compares, where stored
@@ -45,18 +46,6 @@ def verdict(better: tuple[float, float], worse: tuple[float, float]) -> str:
     if better[1] < worse[0]:
         return "no"
     return "unclear (CIs overlap)"
-
-
-def poi_verdict(poi: tuple[float, float, float]) -> str:
-    """'yes' if the CI of P(improvement) lies wholly above 0.5, 'no' if wholly below."""
-    _, low, high = poi
-    if math.isnan(low) or math.isnan(high):
-        return "unclear (needs 2+ seeds each)"
-    if low > 0.5:
-        return "yes"
-    if high < 0.5:
-        return "no"
-    return "unclear (the CI of P(improvement) contains 0.5)"
 
 
 def _ci_text(values, digits: int = 2) -> str:
@@ -199,11 +188,6 @@ PRESET_KEY = ("`ddpg`: Table 1's DDPG; `ddpg-gwo-paper`: Table 4's published DDP
               "from the paper).")
 
 
-def poi_text(poi) -> str:
-    """P(improvement) and its 95% CI: "0.72 [0.54, 0.88]"."""
-    return f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]"
-
-
 def _solves_cell(ev) -> str:
     return ev.solves_text() if ev.complete else "**not evaluated**"
 
@@ -260,7 +244,7 @@ def summary_table(rows, tuner_rows=()) -> str:
     body += [list(t) for t in tuner_rows]
     envs = list(dict.fromkeys(r[0] for r in body))
     body = [r for env in envs for r in body if r[0] == env]
-    return _md_table(["env", "comparison (A over B)", "verdict", "P(improvement) [95% CI]",
+    return md_table(["env", "comparison (A over B)", "verdict", "P(improvement) [95% CI]",
                       "A solves (k of n) [95% CI]", "B solves (k of n) [95% CI]",
                       "training env steps per seed (A vs B)"], body)
 
@@ -271,7 +255,7 @@ TUNERS_HEADING = "Which tuner? GWO against random search and TPE at equal env st
 def tuner_section(results, pub, bench: dict | None = None) -> str:
     """The tuner benchmark's verdicts (reproduce/artefacts/tuners.py), or that none is stored."""
     from reproduce.artefacts import tuners
-    from reproduce.search.benchmark import FULL
+    from reproduce.benchmark_plan import FULL
 
     bench = tuners.load_benchmark(results, FULL) if bench is None else bench
     if not tuners.any_stored(bench):
@@ -344,7 +328,7 @@ def claims_table(results, runs: dict, rows: list[dict], pub) -> str:
             if log is not None and log.env_steps is not None:
                 claim[2] += f"; the search took {log.env_steps:,} env steps"
             body.append(claim)
-    return _md_table(["claim (paper)", "this rerun", "evidence", "file"], body)
+    return md_table(["claim (paper)", "this rerun", "evidence", "file"], body)
 
 
 def compare(results, out_path=None) -> str:
@@ -387,7 +371,7 @@ def compare(results, out_path=None) -> str:
            "CI; the verdict is yes when that CI lies above 0.5, no when it lies below, and "
            f"unclear otherwise. {PRESET_KEY}\n\n")
     from reproduce.artefacts import tuners
-    from reproduce.search.benchmark import FULL
+    from reproduce.benchmark_plan import FULL
 
     bench = tuners.load_benchmark(results, FULL)
     tuner_rows = tuners.summary_rows(bench, pub, FULL) if tuners.any_stored(bench) else []
@@ -427,7 +411,7 @@ def compare(results, out_path=None) -> str:
            "and lengths, so their training budgets differ; the verdicts compare the trained "
            "policies under the protocol, not equal training budgets, and give both "
            "budgets.\n\n")
-    md += _md_table(["env", "algorithm", "published reward", "rerun reward (min to max)",
+    md += md_table(["env", "algorithm", "published reward", "rerun reward (min to max)",
                      "episodes inside published range", "final-100 IQM [95% CI]",
                      "final-100 per-step IQM [95% CI]", "evaluation return IQM [95% CI]",
                      "evaluation success", "solves (k of n) [95% CI]",

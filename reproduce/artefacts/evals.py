@@ -216,12 +216,12 @@ def per_seed_table(sets: list[EvalSet]) -> tuple[list[str], list[list[str]]]:
 def per_seed_section(evals: dict, pub: dict) -> str:
     """The per-seed tables of a results tree, one per env of ENVS that has runs, each under
     the env's published name; `evals` maps (env, preset) to its EvalSet."""
+    from reproduce.artefacts.markdown import md_table
     from reproduce.artefacts.results import ENVS
-    from reproduce.artefacts.tables import _md_table
 
     md = ""
     for env_id in ENVS:
         sets = [ev for (e, _), ev in evals.items() if e == env_id]
         if sets:
-            md += f"\n{pub[env_id]['name']}:\n\n" + _md_table(*per_seed_table(sets))
+            md += f"\n{pub[env_id]['name']}:\n\n" + md_table(*per_seed_table(sets))
     return md

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from reproduce.artefacts.plotting import pyplot, save_figure
 from reproduce.artefacts.results import ENVS, ResultsError, load_all_runs, published
 
 # figure number -> (env, preset) as in the paper: DDPG and DDPG-GWO on each env
@@ -19,28 +20,6 @@ PAPER_FIGURES = {
 COLOURS = {"ddpg": "tab:blue", "ddpg-gwo-paper": "tab:orange", "ddpg-gwo": "tab:green",
            "ddpg-gwo-small": "tab:olive",
            "ddpg-scaled": "tab:purple", "ddpg-gwo-paper-scaled": "tab:brown"}
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def save_figure(fig, plt, path: Path, title: str, dpi: int = 110, title_size=None) -> Path:
-    """Give `fig` its title and a tight layout (unless it was made with
-    layout="constrained", which lays itself out), write it to `path` and close it."""
-    from matplotlib.layout_engine import ConstrainedLayoutEngine
-
-    fig.suptitle(title, **({} if title_size is None else {"fontsize": title_size}))
-    if not isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine):
-        fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return path
 
 
 def _stack(arrays) -> np.ndarray:
@@ -120,7 +99,7 @@ def figures(results, out_dir) -> list[Path]:
     """Write fig4.png .. fig8.png, eval_profiles.png, fig_scaled.png (with scaled runs), the
     search figures of the stored searches (search_figures.py) and, with a stored tuner
     benchmark, tuners.png (tuners.py)."""
-    plt = _pyplot()
+    plt = pyplot()
     runs = load_all_runs(results)
     pub = published()
     out_dir = Path(out_dir)
@@ -179,7 +158,7 @@ def figures(results, out_dir) -> list[Path]:
     plt.close(fig)
 
 
-    from reproduce.artefacts.search_figures import (  # it uses save_figure from here
+    from reproduce.artefacts.search_figures import (
         convergence_figure,
         hyperparameter_figure,
         small_search_figure,

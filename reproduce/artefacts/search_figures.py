@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reproduce.artefacts.figures import save_figure
+from reproduce.artefacts.plotting import save_figure
 from reproduce.artefacts.results import ENVS, ResultsError, SearchLog, load_search
 from reproduce.config import PAPER_SEARCH, SMALL_SEARCHES
 

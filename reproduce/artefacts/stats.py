@@ -22,6 +22,10 @@ units (search seeds) where a bootstrap over runs would overstate what is known: 
 the pairs (x, y) with x > y (ties half), and p is the share of all C(n + m, n) ways of
 splitting the pooled values into groups of n and m whose U is at least the observed one.
 
+`poi_verdict` reads a P(improvement) and its CI as the verdict every comparison here
+gives (yes when the CI lies above 0.5, no when below, unclear otherwise), and `poi_text`
+writes it as "0.72 [0.54, 0.88]".
+
 `wilson_interval` is the Wilson score interval of a count of successes (here: seeds that
 solve an env, out of the stored seeds), the interval for a binomial share that stays
 inside [0, 1] and is not degenerate at 0 or n, as small counts need.
@@ -30,6 +34,8 @@ Scores are arrays of shape (runs,) or (runs, tasks); here a task is one env, a r
 seed, and its score the mean evaluation return of that seed."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -96,6 +102,23 @@ def probability_of_improvement(x, y, confidence: float = 0.95, reps: int = REPS,
     alpha = (1 - confidence) / 2
     low, high = np.quantile(values, [alpha, 1 - alpha])
     return point, float(low), float(high)
+
+
+def poi_verdict(poi: tuple[float, float, float]) -> str:
+    """'yes' if the CI of P(improvement) lies wholly above 0.5, 'no' if wholly below."""
+    _, low, high = poi
+    if math.isnan(low) or math.isnan(high):
+        return "unclear (needs 2+ seeds each)"
+    if low > 0.5:
+        return "yes"
+    if high < 0.5:
+        return "no"
+    return "unclear (the CI of P(improvement) contains 0.5)"
+
+
+def poi_text(poi) -> str:
+    """P(improvement) and its 95% CI: "0.72 [0.54, 0.88]"."""
+    return f"{poi[0]:.2f} [{poi[1]:.2f}, {poi[2]:.2f}]"
 
 
 def exact_rank_test(x, y) -> tuple[float, int, float]:

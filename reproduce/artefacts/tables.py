@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from reproduce.artefacts.evals import load_evals, per_seed_section, per_seed_text, per_step_final_means
+from reproduce.artefacts.markdown import fmt, md_table
 from reproduce.artefacts.results import ALGORITHMS, ENVS, RunSet, load_all_runs, load_runs, load_search, published
 from reproduce.artefacts.stats import wilson_interval
 from reproduce.config import PAPER_SEARCH, SEARCHED_PRESETS, SMALL_SEARCHES
@@ -78,12 +79,6 @@ def _eval_cells(s: dict) -> list[str]:
             success, s["eval_solves_text"]]
 
 
-def fmt(x, digits: int = 1) -> str:
-    if isinstance(x, float) and math.isnan(x):
-        return "n/a"
-    return f"{x:.{digits}f}"
-
-
 def _write(rows: list[dict], out_dir: Path, name: str, markdown: str) -> tuple[Path, Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     csv_path, md_path = out_dir / f"{name}.csv", out_dir / f"{name}.md"
@@ -93,12 +88,6 @@ def _write(rows: list[dict], out_dir: Path, name: str, markdown: str) -> tuple[P
         writer.writerows(rows)
     md_path.write_text(markdown)
     return md_path, csv_path
-
-
-def _md_table(header: list[str], body: list[list[str]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    lines += ["| " + " | ".join(row) + " |" for row in body]
-    return "\n".join(lines) + "\n"
 
 
 def table3(results, out_dir) -> tuple[Path, Path]:
@@ -136,7 +125,7 @@ def table3(results, out_dir) -> tuple[Path, Path]:
           "(MountainCar: goal reached; 2DRobot: tip within tolerance at the last step). A "
           "seed solves when at least half of its 30 protocol episodes succeed; k of n counts "
           "those seeds, with the 95% Wilson interval of the share.\n\n")
-    md += _md_table(["env", "algorithm", "published reward", "rerun reward (min to max)",
+    md += md_table(["env", "algorithm", "published reward", "rerun reward (min to max)",
                      "rerun reward (p5 to p95)", "rerun running avg 100", "episodes", "seeds",
                      "final-100 IQM [95% CI]", "final-100 per-step IQM [95% CI]",
                      "evaluation return IQM [95% CI]", "evaluation success",
@@ -245,7 +234,7 @@ def table4(results, out_dir) -> tuple[Path, Path]:
           "when the search is unfinished (best wolf so far); n/a where no search is. A value "
           "the search never trained a wolf with, because of its caps, is marked "
           "`(searched at <= cap)`.\n\n")
-    md += _md_table(header, body)
+    md += md_table(header, body)
     md += "\nSearch budgets:\n\n"
     for env_id, search, name in budgets:
         budget = search.manifest.get("budget") if search is not None else None

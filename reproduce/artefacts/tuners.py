@@ -1,5 +1,5 @@
 """Which tuner finds a DDPG config that generalises, for the fewest env steps? The tuner
-benchmark's artefacts (reproduce.search.benchmark: GWO, random search and TPE, 3 search
+benchmark's artefacts (reproduce.benchmark_plan: GWO, random search and TPE, 3 search
 seeds each, at an equal env-step budget N; each search's best config at N retrained on
 held-out seeds):
 
@@ -29,16 +29,19 @@ from pathlib import Path
 import numpy as np
 
 from reproduce.artefacts.evals import EvalSet, load_evals
+from reproduce.artefacts.markdown import md_table
+from reproduce.artefacts.plotting import save_figure
 from reproduce.artefacts.results import ResultsError, SearchLog, load_runs, load_search, published
 from reproduce.artefacts.stats import (
     exact_rank_test,
     iqm,
+    poi_text,
+    poi_verdict,
     probability_of_improvement,
     stratified_bootstrap_ci,
     wilson_interval,
 )
-from reproduce.artefacts.tables import _md_table
-from reproduce.search.benchmark import FULL, TunerPlan, TunerSearch, searches
+from reproduce.benchmark_plan import FULL, TunerPlan, TunerSearch, searches
 from reproduce.search.searchdir import PRUNED_STATUS
 
 # The fitness a wolf must reach to count as "found": about half the best fitness of the
@@ -197,8 +200,6 @@ def comparison(bench: dict, env_id: str, other: str) -> dict:
 
 def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
     """"GWO against random" and "GWO against TPE" per env, on the held-out evaluations."""
-    from reproduce.artefacts.compare import poi_text, poi_verdict
-
     lines = []
     for env_id in plan.envs:
         name = pub[env_id]["name"] + ENV_NOTES.get(env_id, "")
@@ -223,8 +224,6 @@ def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[st
     comparison, verdict (on the held-out runs, with the search-seed rank test), P(improvement),
     both methods' held-out runs that solve, and the budget; "not evaluated" until both
     methods' searches all have evaluated held-out runs."""
-    from reproduce.artefacts.compare import poi_text, poi_verdict
-
     rows = []
     for env_id in plan.envs:
         for other in ("random", "tpe"):
@@ -288,7 +287,7 @@ def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None) 
               "env steps to fitness >= threshold"]
     for env_id in plan.envs:
         md += ["", f"## {pub[env_id]['name']}{ENV_NOTES.get(env_id, '')}", ""]
-        md.append(_md_table(header, [method_row(env_id, m, bench.get((env_id, m), []), plan)
+        md.append(md_table(header, [method_row(env_id, m, bench.get((env_id, m), []), plan)
                                      for m in plan.methods]))
         rows = []
         for m in plan.methods:
@@ -310,7 +309,7 @@ def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None) 
                              where, held])
         md += ["", "Every search and its held-out runs (evaluation return per held-out seed; "
                "bold: the seed solves):", ""]
-        md.append(_md_table(["search", "state", "env steps (all)", "best fitness at N",
+        md.append(md_table(["search", "state", "env steps (all)", "best fitness at N",
                              "best wolf at N (iteration:wolf)", "held-out evaluation per seed"], rows))
     md += ["", "## Verdicts", ""] + poi_lines(bench, pub, plan) + ["", caveat(plan), ""]
     return "\n".join(md)
@@ -330,8 +329,6 @@ def write_tuners(results, out_dir=None, plan: TunerPlan = FULL, bench: dict | No
 
 def tuners_figure(results, out_dir: Path, plt, names: dict, plan: TunerPlan = FULL) -> Path | None:
     """tuners.png; None when no benchmark search is stored."""
-    from reproduce.artefacts.figures import save_figure
-
     bench = load_benchmark(results, plan)
     if not any_stored(bench):
         return None

@@ -170,3 +170,13 @@ def session_seconds(session: dict) -> float:
     except (KeyError, TypeError, ValueError):
         return 0.0
     return max((end - start).total_seconds(), 0.0)
+
+
+def completed_search(root: Path, env_id: str, name: str) -> bool:
+    """The search results/search/<env_id>/<name> under `root` has a search.json that says
+    `completed` (a missing or unreadable one: not completed)."""
+    try:
+        manifest = json.loads((root / "search" / env_id / name / "search.json").read_text())
+    except (OSError, json.JSONDecodeError):
+        return False
+    return manifest.get("status") == "completed"
