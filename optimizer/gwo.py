@@ -1,72 +1,63 @@
-"""Grey Wolf Optimizer and its uniform random-search baseline over a box.
+"""The Grey Wolf Optimizer (Mirjalili, Mirjalili and Lewis 2014; the paper's Eqs. 7-13),
+steppable (ask/tell, optimizer/box.py), following the reference MATLAB code ``GWO.m``.
 
-This module's one job is the search algorithm itself: a steppable (ask/tell)
-Grey Wolf Optimizer that follows the reference MATLAB code of Mirjalili,
-Mirjalili and Lewis (2014, "Grey Wolf Optimizer", ``GWO.m``), a random-search
-baseline with the same interface, and an exact JSON save/restore of either so a
-long search can be stopped and resumed bit-for-bit. It knows nothing about
-DDPG or hyperparameters; ``optimizer.space`` maps its unit cube to those.
+Per iteration t = 0, 1, ..., T-1 (T = ``iterations``), after the pack's positions X
+(wolves x dims) have been evaluated (scores s to minimise, s = -fitness when
+maximising):
 
-Algorithm (one iteration t = 0, 1, ..., T-1, with T = ``iterations``):
+1. Leaders, by the reference rule. Wolves are scanned in order and alpha, beta, delta are
+   updated with three independent tests (leader scores start at +inf, positions at zeros,
+   and persist across iterations)::
 
-1. The pack's positions X (wolves x dims) lie inside the box [lower, upper];
-   the initial ones are uniform in the box.
-2. All wolves are evaluated. Internally the search minimises a score
-   s = -fitness when ``maximize`` is true, s = fitness otherwise.
-3. Wolves are scanned in order and the three leaders alpha, beta, delta are
-   updated with the reference rule (leader scores start at +inf, positions at
-   zeros, and persist across iterations)::
+       if s < alpha:                              alpha = s
+       if s > alpha and s < beta:                 beta = s
+       if s > alpha and s > beta and s < delta:   delta = s
 
-       if s < alpha:                        alpha = s
-       if s > alpha and s < beta:           beta = s
-       if s > alpha and s > beta and s < delta:  delta = s
+   A new alpha does *not* demote the old alpha to beta; this is the rule the published
+   benchmark table was produced with (SPEC section 4). A NaN score never leads.
 
-   A new alpha does *not* demote the old alpha to beta; this is the rule the
-   published benchmark table was produced with. A NaN score never leads.
-4. Exploration factor (the ``a`` schedule): ``a = 2 - t * 2 / T``. It falls
-   linearly from 2 at t = 0 towards 0, reaching 2/T at the last iteration
-   (the reference code's ``a=2-l*((2)/Max_iter)`` with l counted from 0).
-   See :meth:`GWO.exploration_factor` and :attr:`GWO.a_schedule`.
-5. For every wolf, dimension and leader L, with r1, r2 ~ U(0, 1)::
+2. The exploration factor, Eq. 13 (the reference's ``a=2-l*((2)/Max_iter)``, l from 0)::
 
-       A = 2 a r1 - a,  C = 2 r2,  D = |C X_L - X|,  X_L' = X_L - A D
+       a = 2 - t * 2 / T
 
-   and the new position is (X_alpha' + X_beta' + X_delta') / 3, clipped to
-   the box (the reference clips at the top of its loop, before evaluation;
-   clipping right after the move gives the same evaluated positions and
-   makes every position handed out by :meth:`ask` lie in the box).
+   It falls linearly from 2 at t = 0 towards 0, reaching 2/T at the last iteration
+   (:meth:`GWO.exploration_factor`, :attr:`GWO.a_schedule`).
 
-After the last evaluation the pack is not moved again (the reference's final
-move is never evaluated, so nothing observable changes).
+3. The coefficients, Eqs. 9-10, drawn afresh per leader L, wolf and dimension, with
+   r1, r2 ~ U(0, 1)::
+
+       A_L = 2 a r1 - a,    C_L = 2 r2
+
+4. The moves towards each leader, Eqs. 12 and 11 (Eqs. 7-8 with the leader as the prey)::
+
+       D_alpha = |C_1 X_alpha - X|,    x_1 = X_alpha - A_1 D_alpha
+       D_beta  = |C_2 X_beta  - X|,    x_2 = X_beta  - A_2 D_beta
+       D_delta = |C_3 X_delta - X|,    x_3 = X_delta - A_3 D_delta
+
+5. The new position is their mean, clipped to the box::
+
+       X(t + 1) = clip((x_1 + x_2 + x_3) / 3, lower, upper)
+
+   The reference clips at the top of its loop, before evaluation; clipping right after
+   the move gives the same evaluated positions and makes every position handed out by
+   ``ask`` lie in the box.
+
+After the last evaluation the pack is not moved again (the reference's final move is
+never evaluated, so nothing observable changes). The paper's Eqs. 14-17 (an omega term)
+are not a consistent algorithm and are not implemented (docs/REPRODUCTION.md).
 """
 
 from __future__ import annotations
 
-import math
-import operator
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-__all__ = [
-    "GWO",
-    "RandomSearch",
-    "SearchResult",
-    "History",
-    "Leader",
-    "gwo",
-    "random_search",
-]
+from optimizer.box import BoxSearch, SearchResult, decode_array, encode_array
 
-STATE_VERSION = 1
-_BIT_GENERATORS = ("PCG64", "PCG64DXSM", "MT19937", "Philox", "SFC64")
-
-
-# --------------------------------------------------------------------------
-# result containers
-# --------------------------------------------------------------------------
+__all__ = ["GWO", "Leader", "gwo"]
 
 
 @dataclass(frozen=True)
@@ -77,433 +68,7 @@ class Leader:
     fitness: float
 
 
-@dataclass
-class History:
-    """Every evaluated position and fitness, in evaluation order.
-
-    ``positions`` has shape (iterations, wolves, dims) and ``fitness`` shape
-    (iterations, wolves); fitness is in the user's sign (not negated).
-    """
-
-    positions: np.ndarray
-    fitness: np.ndarray
-
-
-@dataclass
-class SearchResult:
-    """Outcome of a (possibly partial) search.
-
-    ``best_fitness`` is the best fitness ever evaluated (the maximum when
-    ``maximize``) and ``best_position`` where it was found;
-    ``best_per_iteration[t]`` is the best-so-far after iteration t.
-    """
-
-    best_position: np.ndarray
-    best_fitness: float
-    best_per_iteration: np.ndarray
-    history: History
-    maximize: bool
-    method: str
-    seed: int | None
-
-    @property
-    def evaluations(self) -> int:
-        """Number of fitness evaluations the search made."""
-        return int(self.history.fitness.size)
-
-
-# --------------------------------------------------------------------------
-# argument checking and JSON helpers
-# --------------------------------------------------------------------------
-
-
-def _as_count(value: Any, name: str) -> int:
-    if isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-    try:
-        n = operator.index(value)
-    except TypeError:
-        raise ValueError(f"{name} must be an integer >= 1, got {value!r}") from None
-    if n < 1:
-        raise ValueError(f"{name} must be an integer >= 1, got {n}")
-    return int(n)
-
-
-def _as_seed(seed: Any) -> int | None:
-    if seed is None:
-        return None
-    if isinstance(seed, (bool, np.bool_)):
-        raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
-    try:
-        s = operator.index(seed)
-    except TypeError:
-        raise ValueError(
-            f"seed must be a non-negative integer or None, got {seed!r}"
-        ) from None
-    if s < 0:
-        raise ValueError(f"seed must be a non-negative integer or None, got {s}")
-    return int(s)
-
-
-def _as_bounds(lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
-    try:
-        lo = np.asarray(lower, dtype=float)
-        hi = np.asarray(upper, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(
-            "lower and upper must be numbers or 1-D sequences of numbers"
-        ) from None
-    if lo.ndim > 1 or hi.ndim > 1:
-        raise ValueError(
-            f"lower and upper must be 1-D, got shapes {lo.shape} and {hi.shape}"
-        )
-    if lo.ndim == 0 and hi.ndim == 0:
-        lo, hi = lo.reshape(1), hi.reshape(1)
-    elif lo.ndim == 0:
-        lo = np.full(hi.shape, float(lo))
-    elif hi.ndim == 0:
-        hi = np.full(lo.shape, float(hi))
-    if lo.shape != hi.shape:
-        raise ValueError(
-            f"lower has {lo.size} dimensions but upper has {hi.size}"
-        )
-    if lo.size == 0:
-        raise ValueError("the box needs at least one dimension (lower is empty)")
-    if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
-        raise ValueError("lower and upper must be finite")
-    bad = np.flatnonzero(~(lo < hi))
-    if bad.size:
-        i = int(bad[0])
-        raise ValueError(
-            f"lower must be < upper in every dimension; dimension {i} has "
-            f"lower={lo[i]!r} >= upper={hi[i]!r}"
-        )
-    return lo.copy(), hi.copy()
-
-
-def _nonfinite_to_str(x: Any) -> Any:
-    if isinstance(x, list):
-        return [_nonfinite_to_str(v) for v in x]
-    if math.isfinite(x):
-        return x
-    if math.isnan(x):
-        return "nan"
-    return "inf" if x > 0 else "-inf"
-
-
-def _enc(values: Any) -> Any:
-    """Array -> nested lists of floats; inf/nan become the strings 'inf', '-inf', 'nan'.
-
-    Finite floats go through ``float.__repr__`` in ``json.dumps``, which
-    round-trips exactly, so a decoded array is bit-identical (NaN payloads
-    aside).
-    """
-    arr = np.asarray(values, dtype=float)
-    out = arr.tolist()
-    if np.isfinite(arr).all():
-        return out
-    return _nonfinite_to_str(out)
-
-
-def _dec(obj: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
-    try:
-        arr = np.array(obj, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"state: {what} is not an array of numbers") from None
-    if arr.size == 0 and int(np.prod(shape)) == 0:
-        return arr.reshape(shape)
-    if arr.shape != shape:
-        raise ValueError(f"state: {what} has shape {arr.shape}, expected {shape}")
-    return arr
-
-
-def _rng_from_state(st: Any) -> np.random.Generator:
-    if not isinstance(st, dict) or st.get("bit_generator") not in _BIT_GENERATORS:
-        raise ValueError("state: 'rng' is not a NumPy bit_generator state")
-    bg = getattr(np.random, st["bit_generator"])()
-    try:
-        bg.state = st
-    except (TypeError, ValueError, KeyError) as exc:
-        raise ValueError(f"state: bad 'rng' state ({exc})") from None
-    return np.random.Generator(bg)
-
-
-# --------------------------------------------------------------------------
-# shared ask/tell machinery
-# --------------------------------------------------------------------------
-
-
-class _BoxSearch:
-    """Ask/tell bookkeeping common to GWO and RandomSearch (not public)."""
-
-    _kind = "base"
-
-    def __init__(
-        self,
-        lower: Any,
-        upper: Any,
-        wolves: int = 20,
-        iterations: int = 100,
-        seed: int | None = 0,
-        maximize: bool = True,
-    ) -> None:
-        self.lower, self.upper = _as_bounds(lower, upper)
-        self.wolves = _as_count(wolves, "wolves")
-        self.iterations = _as_count(iterations, "iterations")
-        self.seed = _as_seed(seed)
-        if not isinstance(maximize, (bool, np.bool_)):
-            raise ValueError(f"maximize must be True or False, got {maximize!r}")
-        self.maximize = bool(maximize)
-        self._rng = np.random.default_rng(self.seed)
-        self._iteration = 0
-        self._asked = False
-        self._hist_positions: list[np.ndarray] = []
-        self._hist_fitness: list[np.ndarray] = []
-        self._hist_best: list[float] = []  # best-so-far *score* after each iteration
-        self._positions = self._uniform()
-
-    # -- public read-only state ------------------------------------------
-
-    @property
-    def dims(self) -> int:
-        """Number of dimensions of the box."""
-        return int(self.lower.size)
-
-    @property
-    def iteration(self) -> int:
-        """Index of the current iteration = number of iterations completed."""
-        return self._iteration
-
-    @property
-    def done(self) -> bool:
-        """True once all ``iterations`` have been evaluated."""
-        return self._iteration >= self.iterations
-
-    @property
-    def best_fitness(self) -> float:
-        """Best fitness seen so far (user's sign); -inf/+inf before any."""
-        return self._to_fitness(self._best_score())
-
-    @property
-    def best_position(self) -> np.ndarray:
-        """Position of the best fitness seen so far."""
-        return self._best_pos().copy()
-
-    # -- ask / tell -------------------------------------------------------
-
-    def ask(self) -> np.ndarray:
-        """Positions (wolves x dims, inside the box) to evaluate this iteration.
-
-        Asking again before :meth:`tell` returns the same positions.
-        """
-        if self.done:
-            raise ValueError(
-                f"ask() after the search is done ({self.iterations} iterations "
-                "completed)"
-            )
-        self._asked = True
-        return self._positions.copy()
-
-    def tell(self, fitness: Any) -> None:
-        """Report one fitness per wolf for the positions from :meth:`ask`.
-
-        Updates the best-so-far (and GWO's leaders), records history and,
-        unless this was the last iteration, moves to the next positions.
-        A rejected call leaves the search unchanged.
-        """
-        if self.done:
-            raise ValueError(
-                f"tell() after the search is done ({self.iterations} iterations "
-                "completed)"
-            )
-        if not self._asked:
-            raise ValueError(
-                "tell() without a matching ask(): call ask() first "
-                "(tell() may only be called once per iteration)"
-            )
-        f = self._check_fitness(fitness)
-        scores = -f if self.maximize else f.copy()
-        t = self._iteration
-        self._hist_positions.append(self._positions.copy())
-        self._hist_fitness.append(f)
-        self._update(scores)
-        self._hist_best.append(self._best_score())
-        if t + 1 < self.iterations:
-            moved = self._next_positions(t)
-            self._positions = np.clip(moved, self.lower, self.upper)
-        self._iteration = t + 1
-        self._asked = False
-
-    def run(
-        self,
-        fitness: Callable[[np.ndarray], Any],
-        callback: Callable[[_BoxSearch], Any] | None = None,
-    ) -> SearchResult:
-        """Ask/evaluate/tell until done (also resumes a restored search).
-
-        ``fitness`` takes the whole population (wolves x dims) and returns
-        one value per wolf; ``callback(search)`` runs after every tell (e.g.
-        to checkpoint ``search.state_dict()``).
-        """
-        if not callable(fitness):
-            raise ValueError(f"fitness must be callable, got {type(fitness).__name__}")
-        while not self.done:
-            self.tell(fitness(self.ask()))
-            if callback is not None:
-                callback(self)
-        return self.result()
-
-    def result(self) -> SearchResult:
-        """The search's outcome so far (complete once :attr:`done`)."""
-        n, d = self.wolves, self.dims
-        if self._hist_positions:
-            pos = np.stack(self._hist_positions)
-            fit = np.stack(self._hist_fitness)
-        else:
-            pos = np.empty((0, n, d))
-            fit = np.empty((0, n))
-        best = self._to_fitness(np.array(self._hist_best, dtype=float))
-        return SearchResult(
-            best_position=self.best_position,
-            best_fitness=self.best_fitness,
-            best_per_iteration=best,
-            history=History(positions=pos, fitness=fit),
-            maximize=self.maximize,
-            method=self._kind,
-            seed=self.seed,
-        )
-
-    # -- save / restore -----------------------------------------------------
-
-    def state_dict(self) -> dict[str, Any]:
-        """Full state as plain JSON data (dicts, lists, floats, ints, str, bool).
-
-        Non-finite floats are stored as the strings 'inf', '-inf', 'nan', so
-        ``json.dumps(state, allow_nan=False)`` works. ``from_state`` of it
-        continues bit-for-bit like the uninterrupted search.
-        """
-        res = self.result()
-        state: dict[str, Any] = {
-            "kind": self._kind,
-            "version": STATE_VERSION,
-            "lower": _enc(self.lower),
-            "upper": _enc(self.upper),
-            "wolves": self.wolves,
-            "iterations": self.iterations,
-            "seed": self.seed,
-            "maximize": self.maximize,
-            "iteration": self._iteration,
-            "asked": self._asked,
-            "rng": self._rng.bit_generator.state,
-            "positions": _enc(self._positions),
-            "history": {
-                "positions": _enc(res.history.positions),
-                "fitness": _enc(res.history.fitness),
-                "best_score": _enc(self._hist_best),
-            },
-        }
-        state.update(self._extra_state())
-        return state
-
-    @classmethod
-    def from_state(cls, state: dict[str, Any]):
-        """Rebuild a search from :meth:`state_dict` output (after a JSON round trip)."""
-        if not isinstance(state, dict):
-            raise ValueError("state must be a dict produced by state_dict()")
-        if state.get("kind") != cls._kind:
-            raise ValueError(
-                f"state is for {state.get('kind')!r}, not {cls._kind!r}"
-            )
-        if state.get("version") != STATE_VERSION:
-            raise ValueError(
-                f"state version {state.get('version')!r} is not supported "
-                f"(expected {STATE_VERSION})"
-            )
-        try:
-            obj = cls(
-                _dec(state["lower"], (len(state["lower"]),), "lower"),
-                _dec(state["upper"], (len(state["upper"]),), "upper"),
-                wolves=state["wolves"],
-                iterations=state["iterations"],
-                seed=state["seed"],
-                maximize=state["maximize"],
-            )
-            n, d, k = obj.wolves, obj.dims, state["iteration"]
-            if (
-                isinstance(k, bool)
-                or not isinstance(k, int)
-                or not 0 <= k <= obj.iterations
-            ):
-                raise ValueError(
-                    f"state: iteration must be an integer in 0..{obj.iterations}, "
-                    f"got {k!r}"
-                )
-            obj._iteration = k
-            obj._asked = bool(state["asked"])
-            obj._rng = _rng_from_state(state["rng"])
-            obj._positions = _dec(state["positions"], (n, d), "positions")
-            hist = state["history"]
-            pos = _dec(hist["positions"], (k, n, d), "history positions")
-            fit = _dec(hist["fitness"], (k, n), "history fitness")
-            obj._hist_positions = [p.copy() for p in pos]
-            obj._hist_fitness = [f.copy() for f in fit]
-            obj._hist_best = _dec(hist["best_score"], (k,), "history best").tolist()
-            obj._load_extra(state)
-        except KeyError as exc:
-            raise ValueError(f"state is missing the field {exc.args[0]!r}") from None
-        return obj
-
-    # -- helpers ---------------------------------------------------------
-
-    def _uniform(self) -> np.ndarray:
-        u = self._rng.random((self.wolves, self.dims))
-        return np.clip(self.lower + u * (self.upper - self.lower), self.lower, self.upper)
-
-    def _check_fitness(self, fitness: Any) -> np.ndarray:
-        try:
-            f = np.array(fitness, dtype=float)
-        except (TypeError, ValueError):
-            raise ValueError(
-                f"fitness must be numbers, one per wolf; got {type(fitness).__name__}"
-            ) from None
-        if f.shape != (self.wolves,):
-            raise ValueError(
-                f"fitness must give one value per wolf, shape ({self.wolves},); "
-                f"got shape {f.shape}"
-            )
-        return f
-
-    def _to_fitness(self, score: Any) -> Any:
-        if isinstance(score, np.ndarray):
-            return -score if self.maximize else score.copy()
-        return float(-score if self.maximize else score)
-
-    # subclass hooks
-    def _update(self, scores: np.ndarray) -> None:  # pragma: no cover
-        raise NotImplementedError
-
-    def _next_positions(self, t: int) -> np.ndarray:  # pragma: no cover
-        raise NotImplementedError
-
-    def _best_score(self) -> float:  # pragma: no cover
-        raise NotImplementedError
-
-    def _best_pos(self) -> np.ndarray:  # pragma: no cover
-        raise NotImplementedError
-
-    def _extra_state(self) -> dict[str, Any]:  # pragma: no cover
-        raise NotImplementedError
-
-    def _load_extra(self, state: dict[str, Any]) -> None:  # pragma: no cover
-        raise NotImplementedError
-
-
-# --------------------------------------------------------------------------
-# Grey Wolf Optimizer
-# --------------------------------------------------------------------------
-
-
-class GWO(_BoxSearch):
+class GWO(BoxSearch):
     """Steppable Grey Wolf Optimizer (reference ``GWO.m`` leader rule).
 
     ``lower``/``upper``: the box (scalars broadcast); ``wolves``: pack size
@@ -512,7 +77,7 @@ class GWO(_BoxSearch):
     ``np.random.default_rng``; ``maximize``: maximise fitness (else minimise).
 
     The exploration factor is ``a = 2 - t * 2 / T`` for iteration t = 0..T-1,
-    linear from 2 towards 0 (see the module docstring for the whole update).
+    linear from 2 towards 0 (the module docstring gives the whole update).
     """
 
     _kind = "GWO"
@@ -590,72 +155,15 @@ class GWO(_BoxSearch):
 
     def _extra_state(self) -> dict[str, Any]:
         return {
-            "leader_scores": _enc(self._leader_scores),
-            "leader_positions": _enc(self._leader_positions),
+            "leader_scores": encode_array(self._leader_scores),
+            "leader_positions": encode_array(self._leader_positions),
         }
 
     def _load_extra(self, state: dict[str, Any]) -> None:
-        self._leader_scores = _dec(state["leader_scores"], (3,), "leader_scores")
-        self._leader_positions = _dec(
+        self._leader_scores = decode_array(state["leader_scores"], (3,), "leader_scores")
+        self._leader_positions = decode_array(
             state["leader_positions"], (3, self.dims), "leader_positions"
         )
-
-
-# --------------------------------------------------------------------------
-# random-search baseline
-# --------------------------------------------------------------------------
-
-
-class RandomSearch(_BoxSearch):
-    """Baseline: every iteration samples ``wolves`` points uniformly in the box.
-
-    Same interface as :class:`GWO`. With the same seed and box, its first
-    iteration evaluates exactly GWO's initial pack. Tracks the best so far
-    (the first of equal bests wins; NaN never counts).
-    """
-
-    _kind = "RandomSearch"
-
-    def __init__(
-        self,
-        lower: Any,
-        upper: Any,
-        wolves: int = 20,
-        iterations: int = 100,
-        seed: int | None = 0,
-        maximize: bool = True,
-    ) -> None:
-        super().__init__(lower, upper, wolves, iterations, seed, maximize)
-        self._score = math.inf
-        self._pos = np.zeros(self.dims)
-
-    def _update(self, scores: np.ndarray) -> None:
-        s = np.where(np.isnan(scores), np.inf, scores)
-        i = int(np.argmin(s))
-        if s[i] < self._score:
-            self._score = float(s[i])
-            self._pos = self._positions[i].copy()
-
-    def _next_positions(self, t: int) -> np.ndarray:
-        return self._uniform()
-
-    def _best_score(self) -> float:
-        return self._score
-
-    def _best_pos(self) -> np.ndarray:
-        return self._pos
-
-    def _extra_state(self) -> dict[str, Any]:
-        return {"best_score": _enc(self._score), "best_position": _enc(self._pos)}
-
-    def _load_extra(self, state: dict[str, Any]) -> None:
-        self._score = float(_dec(state["best_score"], (), "best_score"))
-        self._pos = _dec(state["best_position"], (self.dims,), "best_position")
-
-
-# --------------------------------------------------------------------------
-# one-call drivers
-# --------------------------------------------------------------------------
 
 
 def gwo(
@@ -675,20 +183,3 @@ def gwo(
     iteration. Defaults follow the paper's Table 2 (20 wolves, 100 iterations).
     """
     return GWO(lower, upper, wolves, iterations, seed, maximize).run(fitness, callback)
-
-
-def random_search(
-    fitness: Callable[[np.ndarray], Any],
-    lower: Any,
-    upper: Any,
-    wolves: int = 20,
-    iterations: int = 100,
-    seed: int | None = 0,
-    maximize: bool = True,
-    *,
-    callback: Callable[[RandomSearch], Any] | None = None,
-) -> SearchResult:
-    """Run the uniform random-search baseline with the same budget as :func:`gwo`."""
-    return RandomSearch(lower, upper, wolves, iterations, seed, maximize).run(
-        fitness, callback
-    )

@@ -125,7 +125,7 @@ def build_parser() -> Parser:
     st.add_argument("--workers", type=int, metavar="N",
                     help="workers for the ETA (default: those of its last session)")
 
-    from reproduce.search.driver import add_arguments as add_search_arguments
+    from reproduce.search.settings import add_arguments as add_search_arguments
 
     add_search_arguments(sub.add_parser(
         "search", help="hyperparameter search (GWO, random or TPE): one DDPG training per wolf "

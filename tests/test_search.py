@@ -35,7 +35,8 @@ from reproduce.cli import main
 from reproduce.config import load_config_file, validate
 from reproduce.run.manifest import cpu, describe_cpu
 from reproduce.search.backends import LocalPool
-from reproduce.search.driver import budget, parse_faults
+from reproduce.search.budget import budget
+from reproduce.search.driver import parse_faults
 from reproduce.search.wolf import _apply_fault, base_config, wolf_config, wolf_seed
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -27,8 +27,9 @@ def search_mix(env_id: str, wolves: int = SEARCH_MIX_WOLVES, workers: int = SEAR
     """One row per hand-out order for `wolves` sample wolves (uncapped unless `caps`, the
     search's (max_episodes, max_time_steps), say otherwise: for tests) on `workers` workers."""
     from optimizer.space import SearchSpace
-    from reproduce.search.driver import DEFAULTS, WORKER_MAX_TASKS, search_backend
+    from reproduce.search.driver import WORKER_MAX_TASKS, search_backend
     from reproduce.search.estimate import paper_eta, prepare, train_sample
+    from reproduce.search.settings import DEFAULTS
     from reproduce.search.wolf import base_config, env_dims
 
     space = SearchSpace.load()

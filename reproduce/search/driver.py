@@ -1,7 +1,9 @@
 """`python -m reproduce search`: a GWO (random, or TPE) hyperparameter search into a search directory.
 
-This module's one job is driving a search: it checks the arguments, asks the optimizer
-(``optimizer.gwo``; for ``--method tpe`` ``optimizer.tpe``, a batch of Optuna trials,
+This module's one job is driving a search: with the settings of
+``reproduce.search.settings`` (the options, checked against a resumed search's own) and
+the budget of ``reproduce.search.budget``, it asks the optimizer (``optimizer.gwo``,
+``optimizer.random_search``; for ``--method tpe`` ``optimizer.tpe``, a batch of Optuna trials,
 with the median pruner's thresholds from earlier batches that each wolf applies to its own
 reports) for a pack of positions, decodes them (``optimizer.space``), has a
 backend (``reproduce.search.backends``) evaluate each wolf with ``reproduce.search.wolf.evaluate_wolf``
@@ -19,8 +21,9 @@ train``) and records everything in SEARCH_DIR (its schema and readers:
   plainly, progress and one entry per session (start or resume).
 
 ``--budget-env-steps N`` ends the search before the first iteration whose predecessors
-spent N env steps (:func:`budget_reached`); ``--set KEY=VALUE`` fixes config keys of the
-base config (:func:`apply_sets`), stored with it in search.json.
+spent N env steps (``reproduce.search.budget.budget_reached``); ``--set KEY=VALUE`` fixes
+config keys of the base config (``reproduce.search.settings.apply_sets``), stored with it in
+search.json.
 
 ``--resume`` rebuilds the optimizer from state.json and reuses every row of
 wolves.csv, so a search killed at any moment redoes only the evaluations it had not
@@ -36,7 +39,6 @@ die, die-once) injects faults into those wolves; see ``reproduce.search.wolf``.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import math
@@ -45,15 +47,13 @@ import signal
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
-from agents.engines import ENGINES, resolve_engine
-from optimizer.gwo import GWO, RandomSearch
+from optimizer.gwo import GWO
+from optimizer.random_search import RandomSearch
 from optimizer.tpe import TPESearch
-from reproduce import argtypes
-from reproduce.config import SCHEMA, ConfigError, to_toml
+from reproduce.config import ConfigError, to_toml
 from reproduce.run.manifest import (
     REPO_ROOT,
     base_manifest,
@@ -65,6 +65,7 @@ from reproduce.run.manifest import (
     write_text_atomic,
 )
 from reproduce.search.backends import make_backend, ray_working_dir_excludes
+from reproduce.search.budget import budget, budget_reached, budget_spent, search_done
 from reproduce.search.cost import SearchEta, fmt_duration, lpt_order
 from reproduce.search.searchdir import (
     BEST_TOML,
@@ -84,6 +85,7 @@ from reproduce.search.searchdir import (
     row_line,
     wolf_columns,
 )
+from reproduce.search.settings import apply_sets, resolve_settings
 from reproduce.search.wolf import (
     FAULTS,
     THREAD_ENV,
@@ -95,141 +97,11 @@ from reproduce.search.wolf import (
     wolf_seed,
 )
 
-METHODS = {"gwo": "GWO", "random": "RandomSearch", "tpe": "TPESearch"}
-DEFAULTS = {"wolves": 20, "iterations": 100, "seed": 0, "method": "gwo",
-            "max_episodes": None, "max_time_steps": None, "budget_env_steps": None}
 FAULTS_VAR = "REPRODUCE_SEARCH_FAULTS"
 
 #: Wolves a worker process trains before it is replaced by a fresh one: TensorFlow keeps
 #: each GraphTrainer's compiled program (about 45 MB measured) in its process until it exits.
 WORKER_MAX_TASKS = 25
-
-
-# ------------------------------------------------------------------ arguments
-
-
-
-
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The `search` subcommand's options (defaults None: a resumed search keeps its own)."""
-    p.add_argument("--env", required=True, metavar="ENV_ID", help="env id, e.g. RobotArm-v0")
-    p.add_argument("--space", metavar="FILE", help="search space TOML (default: optimizer/space.toml)")
-    p.add_argument("--wolves", type=argtypes.count, metavar="N", help="pack size (default 20)")
-    p.add_argument("--iterations", type=argtypes.count, metavar="N", help="iterations (default 100)")
-    p.add_argument("--max-episodes", type=argtypes.count, metavar="N",
-                   help="cap on each wolf's training episodes (default: none)")
-    p.add_argument("--max-time-steps", type=argtypes.count, metavar="T",
-                   help="cap on each wolf's time steps per episode (default: none)")
-    p.add_argument("--seed", type=argtypes.seed, metavar="S", help="search seed (default 0)")
-    p.add_argument("--workers", type=argtypes.count, metavar="N",
-                   help="parallel evaluations (default: the CPU count; ray with --address: "
-                        "the cluster's CPUs)")
-    p.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="local process pool (default) or Ray tasks")
-    p.add_argument("--address", metavar="ADDR", help="Ray cluster to join, e.g. HOST:6379")
-    p.add_argument("--method", choices=tuple(METHODS),
-                   help="gwo (default), random, or tpe (Optuna's multivariate TPE with a median "
-                        "pruner, a batch of --wolves trials per iteration)")
-    p.add_argument("--budget-env-steps", type=argtypes.count, metavar="N",
-                   help="stop before an iteration (batch) once the env steps of the evaluations "
-                        "of all earlier iterations reach N (default: no such budget)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="fix a config key of every wolf, as in `reproduce train`, e.g. --set "
-                        "env_options.scale_obs=true (not a key the space searches)")
-    p.add_argument("--engine", choices=ENGINES,
-                   help="how each wolf trains, as in `reproduce train`: graph (whole episodes "
-                        "per XLA call on the env's TF twin; the default where a twin exists) "
-                        "or gym (the gymnasium reference loop)")
-    p.add_argument("--out", required=True, metavar="SEARCH_DIR", help="search directory")
-    p.add_argument("--resume", action="store_true", help="continue the search in SEARCH_DIR")
-    p.add_argument("--quiet", action="store_true", help="no budget line, progress or summary")
-    p.add_argument("--estimate", type=argtypes.count, metavar="K",
-                   help="train K fixed sample wolves and print the ETA of the search the other "
-                        "flags describe; writes nothing into SEARCH_DIR")
-
-
-# ------------------------------------------------------------------ settings
-
-
-def _load_space(path):
-    from optimizer.space import SearchSpace
-
-    try:
-        space = SearchSpace.load(path)
-    except ValueError as exc:
-        raise ConfigError(" ".join(str(exc).split())) from None
-    unknown = [n for n in space.names if n not in SCHEMA]
-    if unknown:
-        raise ConfigError(f"{space.source}: {unknown[0]!r} is not a config key; a search space "
-                          f"may only name {', '.join(SCHEMA)}")
-    return space
-
-
-def _space_from_dict(data: dict):
-    from optimizer.space import SearchSpace
-
-    try:
-        return SearchSpace.from_dict(data, source="search.json")
-    except ValueError as exc:
-        raise ConfigError(" ".join(str(exc).split())) from None
-
-
-def _settings(args, stored: dict | None) -> tuple[dict, Any]:
-    """The search's settings and space: from the arguments, or (resume) the stored ones."""
-    given = {k: getattr(args, k) for k in DEFAULTS}
-    given["env_id"] = args.env
-    if stored is None:
-        settings = {k: (DEFAULTS[k] if v is None else v) for k, v in given.items()
-                    if k != "env_id"}
-        settings["env_id"] = args.env
-        settings["sets"] = list(args.set)
-        settings["engine"] = resolve_engine(args.env, args.engine)
-        space = _load_space(args.space)
-        settings["space_file"] = str(args.space) if args.space else "optimizer/space.toml"
-        settings["space"] = space.to_dict()
-        return settings, space
-    settings = dict(stored)
-    settings.setdefault("engine", "gym")  # searches from before --engine trained with gym
-    settings.setdefault("budget_env_steps", None)  # searches from before --budget-env-steps
-    settings.setdefault("sets", [])  # and before --set
-    given["engine"] = args.engine
-    if args.set and list(args.set) != settings["sets"]:
-        stored_sets = " ".join(f"--set {t}" for t in settings["sets"]) or "none"
-        raise ConfigError(f"--set {' '.join(args.set)} differs from the search being resumed "
-                          f"({stored_sets}); leave it out or start a new --out")
-    for key, value in given.items():
-        if value is not None and value != settings.get(key):
-            flag = "--env" if key == "env_id" else "--" + key.replace("_", "-")
-            raise ConfigError(f"{flag} {value} differs from the search being resumed "
-                              f"({settings.get(key)}); leave it out or start a new --out")
-    space = _space_from_dict(stored["space"])
-    if args.space is not None and _load_space(args.space).to_dict() != stored["space"]:
-        raise ConfigError(f"--space {args.space} differs from the space of the search being "
-                          "resumed (stored in search.json); leave it out or start a new --out")
-    return settings, space
-
-
-def apply_sets(base: dict, source: str | None, sets: list[str], space) -> tuple[dict, str | None]:
-    """(the base config with every ``--set KEY=VALUE`` applied, its source described).
-    A key the space searches is refused: the wolves' decoded values would override it."""
-    from reproduce.config import ENV_OPTIONS, parse_override
-
-    if not sets:
-        return base, source
-    raw = {k: (dict(v) if isinstance(v, dict) else v) for k, v in base.items()}
-    for text in sets:
-        key, value = parse_override(text)
-        if key in space.names:
-            raise ConfigError(f"--set {text}: {key} is searched (it is in the search space); "
-                              "fix it by removing it from a copy of the space (--space)")
-        if key.startswith(ENV_OPTIONS + "."):
-            raw.setdefault(ENV_OPTIONS, {})[key.split(".", 1)[1]] = value
-        else:
-            raw[key] = value
-    described = " ".join(f"--set {t}" for t in sets)
-    return raw, f"{source} with {described}" if source else described
 
 
 def parse_faults(text: str | None, out: Path) -> dict:
@@ -249,52 +121,6 @@ def parse_faults(text: str | None, out: Path) -> dict:
             kind = f"die-once:{(out / f'.fault-died-{it}-{w}').resolve()}"
         faults[(it, w)] = kind
     return faults
-
-
-# ------------------------------------------------------------------ budget
-
-
-def _capped(space, name: str, base: dict, cap: int | None) -> tuple[int, int, float]:
-    """(min, max, mean over the unit interval) of a budget key after the cap."""
-    if name in space.names:
-        p = space[name]
-        u = (np.arange(20000) + 0.5) / 20000
-        values = np.array([p.decode([x]) for x in u], dtype=float)
-    elif isinstance(base.get(name), int):
-        values = np.array([base[name]], dtype=float)
-    elif cap is not None:
-        values = np.array([cap], dtype=float)
-    else:
-        return 0, 0, 0.0
-    if cap is not None:
-        values = np.minimum(values, cap)
-    return int(values.min()), int(values.max()), float(values.mean())
-
-
-def budget(settings: dict, space, base: dict) -> dict:
-    """The budget a search implies, in numbers and in one plain sentence."""
-    wolves, iterations = settings["wolves"], settings["iterations"]
-    e_lo, e_hi, e_mean = _capped(space, "episodes", base, settings["max_episodes"])
-    t_lo, t_hi, t_mean = _capped(space, "time_steps", base, settings["max_time_steps"])
-    n = wolves * iterations
-    per_max, per_mean = e_hi * t_hi, e_mean * t_mean
-    caps = [f"--{k.replace('_', '-')} {settings[k]}" for k in ("max_episodes", "max_time_steps")
-            if settings[k] is not None]
-    text = (f"{wolves} wolves x {iterations} iterations = {n} DDPG trainings of "
-            f"{e_lo}..{e_hi} episodes x {t_lo}..{t_hi} steps"
-            f" ({'capped by ' + ', '.join(caps) if caps else 'uncapped'}): at most "
-            f"{n * per_max:,} env steps, about {n * per_mean:,.0f} for wolves spread "
-            "uniformly over the space")
-    limit = settings.get("budget_env_steps")
-    if limit is not None:
-        text += (f"; and no iteration starts once the iterations before it spent "
-                 f"{limit:,} env steps (--budget-env-steps)")
-    extra = {} if limit is None else {"budget_env_steps": limit}
-    return {**extra, "wolves": wolves, "iterations": iterations, "evaluations": n,
-            "max_episodes": settings["max_episodes"], "max_time_steps": settings["max_time_steps"],
-            "episodes_per_wolf": [e_lo, e_hi], "time_steps_per_episode": [t_lo, t_hi],
-            "env_steps_per_wolf_max": per_max, "env_steps_per_wolf_mean": per_mean,
-            "env_steps_max": n * per_max, "env_steps_expected": n * per_mean, "text": text}
 
 
 class _Progress:
@@ -379,7 +205,7 @@ def run_search(args, argv) -> int:
     check_env_id(args.env)
     out = Path(args.out)
     stored = _prepare(out, args.resume)
-    settings, space = _settings(args, stored["settings"] if stored else None)
+    settings, space = resolve_settings(args, stored["settings"] if stored else None)
     env_id = settings["env_id"]
     if stored is None:
         base, base_source = base_config(env_id)
@@ -467,23 +293,6 @@ def peek(opt) -> np.ndarray:
     """The current iteration's positions, without asking a TPE study for new trials (a
     batch not yet asked is estimated from uniform draws): for ETAs."""
     return opt.pending_positions() if hasattr(opt, "pending_positions") else opt.ask()
-
-
-def budget_spent(rows: dict, iteration: int) -> int:
-    """Env steps of the evaluations of the iterations before `iteration`."""
-    return sum(r["env_steps"] for (it, _), r in rows.items() if it < iteration)
-
-
-def budget_reached(settings: dict, rows: dict, iteration: int) -> bool:
-    """Whether --budget-env-steps stops the search before `iteration`: the evaluations of
-    all earlier iterations (complete, so in generation order) spent at least N env steps."""
-    limit = settings.get("budget_env_steps")
-    return limit is not None and budget_spent(rows, iteration) >= limit
-
-
-def search_done(opt, settings: dict, rows: dict) -> bool:
-    """Every iteration done, or the env-step budget reached."""
-    return opt.done or budget_reached(settings, rows, opt.iteration)
 
 
 def _check_unfinished_iteration(out, opt, space, rows, settings) -> None:

@@ -21,7 +21,8 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-from optimizer.gwo import GWO, RandomSearch
+from optimizer.gwo import GWO
+from optimizer.random_search import RandomSearch
 from reproduce.config import ConfigError
 
 WOLVES_CSV, STATE_JSON, BEST_TOML, SEARCH_JSON = ("wolves.csv", "state.json", "best.toml",

@@ -87,8 +87,9 @@ def budget_iterations_left(limit: int, spent_after_current: float, per_iteration
 
 def search_status(search_dir, workers: int | None = None) -> list[str]:
     """The status lines of the search in `search_dir`; ConfigError if it is not one."""
+    from reproduce.search.budget import budget_spent, search_done
     from reproduce.search.cost import RECENT_PACKS, SearchEta, fmt_duration
-    from reproduce.search.driver import WORKER_MAX_TASKS, budget_spent, peek, search_done
+    from reproduce.search.driver import WORKER_MAX_TASKS, peek
     from reproduce.search.searchdir import SEARCH_JSON, best_row, is_failed
     from reproduce.search.wolf import env_dims
 
