@@ -1,5 +1,5 @@
-# `make` sets up .venv on first use and runs the main job; `make test` runs the linter and
-# the test suite.
+# `make` sets up .venv on first use and runs the main job; `make test` runs the linters
+# (ruff, import-linter) and the test suite.
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
@@ -84,8 +84,11 @@ rerun: venv
 rerun-quick: venv
 	$(VENV)/bin/reproduce rerun --quick --results runs/rerun-quick
 
+# ruff, then the layering (import-linter's contracts in pyproject.toml: the layers, and no
+# import circle between sibling modules).
 lint: venv
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/lint-imports
 
 test: lint
 	$(PY) -m pytest -n 2 -q

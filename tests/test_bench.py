@@ -1,4 +1,5 @@
-"""Tests of reproduce.bench.bench and its baseline agents/kerasio_loop.py on a tiny budget:
+"""Tests of reproduce.bench (bench, paths, flops, threads, report) and its baseline
+reproduce/bench/kerasio_loop.py on a tiny budget:
 the structure and consistency of the report (rounds, medians, ratios, markdown rows,
 thread comparison, written files, the CLI), finite losses from every path, and the FLOP
 count of an update against a hand count. Speed itself is not tested."""
@@ -10,7 +11,7 @@ import statistics
 
 import pytest
 
-from reproduce.bench import bench
+from reproduce.bench import bench, flops, paths, report, threads
 
 MC = "MountainCarContinuous-v0"
 PRESETS = ("ddpg", "ddpg-gwo-paper")
@@ -27,8 +28,8 @@ def test_update_flops_hand_count():
     # backward 2*16, actor forward 9, critic forward 16, critic backward to the action 16,
     # actor backward 2*9: 132 MACs, 2 FLOPs each, 5 samples.
     cfg = {"actor_layers": [3], "critic_layers": [4], "batch_size": 5}
-    assert bench.update_flops(2, 1, cfg) == 1320
-    assert bench.dense_macs([2, 3, 1]) == 9
+    assert flops.update_flops(2, 1, cfg) == 1320
+    assert flops.dense_macs([2, 3, 1]) == 9
 
 
 def check_runs(result):
@@ -37,7 +38,7 @@ def check_runs(result):
     assert [(r["env_id"], r["preset"]) for r in result["runs"]] == [(MC, p) for p in PRESETS]
     for run in result["runs"]:
         assert run["time_steps"] == 60
-        assert list(run["engines"]) == list(bench.ENGINES)
+        assert list(run["engines"]) == list(paths.ENGINES)
         base = run["engines"]["kerasio"]
         base_rates = [r["steps"] / r["wall_s"] for r in base["rounds"]]
         for name, e in run["engines"].items():
@@ -66,7 +67,7 @@ def check_threads(result):
     """Each thread setting ran in its own process, which saw its TF_NUM_* settings."""
     (row,) = result["threads"]
     assert (row["env_id"], row["preset"], row["engine"]) == (MC, "ddpg", "kerasio")
-    for name, intra, inter in bench.THREAD_SETTINGS:
+    for name, intra, inter in threads.THREAD_SETTINGS:
         s = row["settings"][name]
         assert "error" not in s, s
         assert s["env_seen"] == {"TF_NUM_INTRAOP_THREADS": intra, "TF_NUM_INTEROP_THREADS": inter}
@@ -77,14 +78,14 @@ def check_threads(result):
 
 def check_markdown(result):
     """One row per env, preset and engine in the steps/s table."""
-    lines = bench.format_table(result).splitlines()
+    lines = report.format_table(result).splitlines()
     start = next(i for i, line in enumerate(lines) if line.startswith("| env | preset | engine | steps/s"))
     rows = []
     for line in lines[start + 2:]:
         if not line.startswith("|"):
             break
         rows.append(tuple(c.strip() for c in line.strip("|").split("|")[:3]))
-    assert sorted(rows) == sorted((MC, p, bench.ENGINE_LABELS[e]) for p in PRESETS for e in bench.ENGINES)
+    assert sorted(rows) == sorted((MC, p, paths.ENGINE_LABELS[e]) for p in PRESETS for e in paths.ENGINES)
     text = "\n".join(lines)
     assert "1 intra / 1 inter" in text and result["machine"]["cpu_model"] in text
 
