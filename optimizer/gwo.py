@@ -21,7 +21,10 @@ maximising):
        a = 2 - t * 2 / T
 
    It falls linearly from 2 at t = 0 towards 0, reaching 2/T at the last iteration
-   (:meth:`GWO.exploration_factor`, :attr:`GWO.a_schedule`).
+   (:meth:`GWO.exploration_factor`, :attr:`GWO.a_schedule`). Run against a budget
+   instead of an iteration count, the same fall is counted in cost spent:
+   ``a = 2 (1 - S / N)``, with S what the iterations before t cost out of the budget N
+   (:func:`budget_exploration_factor`, handed to :meth:`GWO.tell` as ``a``).
 
 3. The coefficients, Eqs. 9-10, drawn afresh per leader L, wolf and dimension, with
    r1, r2 ~ U(0, 1)::
@@ -49,6 +52,7 @@ are not a consistent algorithm and are not implemented (docs/REPRODUCTION.md).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -57,7 +61,7 @@ import numpy as np
 
 from optimizer.box import BoxSearch, SearchResult, decode_array, encode_array
 
-__all__ = ["GWO", "Leader", "gwo"]
+__all__ = ["GWO", "Leader", "budget_exploration_factor", "gwo"]
 
 
 @dataclass(frozen=True)
@@ -95,6 +99,7 @@ class GWO(BoxSearch):
         # rows: alpha, beta, delta; scores are minimised internally
         self._leader_scores = np.full(3, np.inf)
         self._leader_positions = np.zeros((3, self.dims))
+        self._a_given: float | None = None  # tell(..., a=): this iteration's move only
 
     def exploration_factor(self, iteration: int | None = None) -> float:
         """``a`` at ``iteration`` (default: the current one): 2 - iteration*2/iterations."""
@@ -136,8 +141,25 @@ class GWO(BoxSearch):
                 lp[2] = X[i]
         self._leader_scores[:] = (sa, sb, sd)
 
+    def tell(self, fitness: Any, a: float | None = None) -> None:
+        """Report one fitness per wolf (see BoxSearch.tell). ``a``: the exploration factor
+        of the move that follows, in [0, 2], instead of the iteration schedule's
+        2 - 2t/T (a budget schedule: :func:`budget_exploration_factor`)."""
+        if a is not None:
+            try:
+                a = float(a)
+            except (TypeError, ValueError):
+                raise ValueError(f"a must be a number in [0, 2], got {a!r}") from None
+            if not 0.0 <= a <= 2.0:
+                raise ValueError(f"a must be a number in [0, 2], got {a!r}")
+        self._a_given = a
+        try:
+            super().tell(fitness)
+        finally:
+            self._a_given = None
+
     def _next_positions(self, t: int) -> np.ndarray:
-        a = self.exploration_factor(t)
+        a = self.exploration_factor(t) if self._a_given is None else self._a_given
         n, d = self.wolves, self.dims
         r = self._rng.random((3, 2, n, d))  # leader x (r1, r2) x wolf x dim
         A = 2.0 * a * r[:, 0] - a
@@ -164,6 +186,18 @@ class GWO(BoxSearch):
         self._leader_positions = decode_array(
             state["leader_positions"], (3, self.dims), "leader_positions"
         )
+
+
+def budget_exploration_factor(spent: float, budget: float) -> float:
+    """Eq. 13 against a budget: a = 2 (1 - spent / budget), where ``spent`` is what the
+    iterations before this one cost (env steps, say) out of ``budget`` (> 0). It is 2
+    before anything is spent and falls linearly to 0 as the budget runs out (0 past it)."""
+    spent, budget = float(spent), float(budget)
+    if not (math.isfinite(budget) and budget > 0):
+        raise ValueError(f"budget must be a finite number > 0, got {budget!r}")
+    if not (math.isfinite(spent) and spent >= 0):
+        raise ValueError(f"spent must be a finite number >= 0, got {spent!r}")
+    return 2.0 * max(0.0, 1.0 - spent / budget)
 
 
 def gwo(

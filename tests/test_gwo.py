@@ -5,7 +5,7 @@ baseline. The ask/tell base both share is tested in test_box.py."""
 import numpy as np
 import pytest
 
-from optimizer.gwo import GWO, gwo
+from optimizer.gwo import GWO, budget_exploration_factor, gwo
 from optimizer.random_search import random_search
 
 # ---------------------------------------------------------------- benchmarks
@@ -112,17 +112,19 @@ def test_a_runs_linearly_from_2_towards_0():
     np.testing.assert_array_equal(seen, sched)
 
 
-def test_move_equations_match_hand_computation():
+@pytest.mark.parametrize("given", [None, (1.7, 0.25, 0.0)], ids=["schedule", "a given"])
+def test_move_equations_match_hand_computation(given):
     # one step, recomputed from a copy of the random generator with the documented
-    # formulas: A = 2a r1 - a, C = 2 r2, D = |C X_L - X|, X' = mean(X_L - A D)
+    # formulas: A = 2a r1 - a, C = 2 r2, D = |C X_L - X|, X' = mean(X_L - A D), with the
+    # schedule's a = 2 - 2t/T or the a handed to tell (a budget schedule's)
     opt = GWO(np.full(3, -5.0), np.full(3, 5.0), wolves=4, iterations=8, seed=11,
               maximize=False)
     for t in range(3):
         X = opt.ask()
         rng = np.random.Generator(np.random.PCG64())
         rng.bit_generator.state = opt.state_dict()["rng"]
-        opt.tell(np.sum(X**2, axis=1))
-        a = 2.0 - t * 2.0 / 8
+        a = 2.0 - t * 2.0 / 8 if given is None else given[t]
+        opt.tell(np.sum(X**2, axis=1), **({} if given is None else {"a": a}))
         L = np.array([ld.position for ld in opt.leaders])
         r = rng.random((3, 2, 4, 3))
         moves = []
@@ -132,6 +134,22 @@ def test_move_equations_match_hand_computation():
             moves.append(L[k] - A * np.abs(C * L[k] - X))
         expected = np.clip((moves[0] + moves[1] + moves[2]) / 3, -5.0, 5.0)
         np.testing.assert_array_equal(opt.ask(), expected)
+
+
+def test_budget_schedule_a_from_the_cost_spent_and_bad_a_is_refused():
+    assert budget_exploration_factor(0, 8) == 2.0
+    assert budget_exploration_factor(2, 8) == 1.5 and budget_exploration_factor(6, 8) == 0.5
+    assert budget_exploration_factor(9, 8) == 0.0
+    # with iterations of equal cost, 8 of them in the budget, it is the iteration schedule
+    opt = GWO(0.0, 1.0, wolves=3, iterations=8, seed=0)
+    np.testing.assert_allclose([budget_exploration_factor(t, 8) for t in range(8)], opt.a_schedule)
+    opt.ask()
+    for bad in (-0.1, 2.5, float("nan"), "x"):
+        with pytest.raises(ValueError, match="a must be a number in"):
+            opt.tell(np.zeros(3), a=bad)
+    assert opt.iteration == 0  # a refused tell changes nothing
+    opt.tell(np.zeros(3), a=0.0)
+    assert opt.iteration == 1
 
 
 # ---------------------------------------------------------------- leader rule

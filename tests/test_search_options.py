@@ -1,5 +1,6 @@
 """Tests of `reproduce search --budget-env-steps N` (every method stops at the first
-iteration boundary where the iterations before it spent N env steps) and `--set KEY=VALUE`
+iteration boundary where the iterations before it spent N env steps), GWO's `--schedule
+iterations|budget` (a = 2 - 2t/T, or a = 2(1 - S/N) from the env steps S spent) and `--set KEY=VALUE`
 (a fixed config key in search.json, every wolf's config, best.toml and `verify`), and of the
 bad input around them and `--method tpe`: one `error:` line, exit 2, nothing stored touched.
 
@@ -95,6 +96,97 @@ def test_a_search_without_budget_records_none_and_old_manifests_still_read(tmp_p
     assert search(out, "--resume") == 0
 
 
+# ------------------------------------------------------------------ --schedule (GWO's a)
+
+
+def test_budget_exploration_factor_by_hand():
+    from optimizer.gwo import budget_exploration_factor
+
+    assert budget_exploration_factor(0, 250) == 2.0
+    assert budget_exploration_factor(100, 250) == pytest.approx(1.2)
+    assert budget_exploration_factor(200, 250) == pytest.approx(0.4)
+    assert budget_exploration_factor(250, 250) == 0.0 and budget_exploration_factor(400, 250) == 0.0
+    for spent, budget in ((0, 0), (0, -5), (-1, 10), (float("nan"), 10)):
+        with pytest.raises(ValueError):
+            budget_exploration_factor(spent, budget)
+
+
+@pytest.fixture(scope="module")
+def schedules(tmp_path_factory):
+    """The same tiny GWO search (N = 250 env steps, at most 5 iterations of 100) under each
+    schedule, and the budget one again with one worker."""
+    root = tmp_path_factory.mktemp("schedule")
+    outs = {name: root / name for name in ("iterations", "budget", "budget-1")}
+    common = ["--iterations", "5", "--budget-env-steps", "250"]
+    assert search(outs["iterations"], *common) == 0
+    assert search(outs["budget"], *common, "--schedule", "budget") == 0
+    assert search(outs["budget-1"], *common, "--schedule", "budget", "--workers", "1") == 0
+    return outs
+
+
+def _positions(rows, names):
+    """Each wolf's decoded position, in (iteration, wolf) order (a file holds the rows in
+    finishing order)."""
+    rows = sorted(rows, key=lambda r: (int(r["iteration"]), int(r["wolf"])))
+    return [tuple(r[n] for n in names) for r in rows]
+
+
+def test_budget_schedule_moves_the_pack_with_a_from_the_env_steps_spent(schedules):
+    """Iterations of 100 env steps and N = 250: the budget schedule moves the pack after
+    iterations 0, 1, 2 with a = 2(1 - 0/250), 2(1 - 100/250), 2(1 - 200/250) = 2, 1.2, 0.4;
+    the iterations schedule with 2 - 2t/5 = 2, 1.6, 1.2. Both spend the same budget, so
+    both stop before iteration 3; iteration 0 and 1 (moved with a = 2 in both) are the same
+    wolves, iteration 2 is not."""
+    m_it, m_b = read_json(schedules["iterations"] / "search.json"), read_json(schedules["budget"] / "search.json")
+    assert m_it["settings"]["schedule"] == "iterations" and m_b["settings"]["schedule"] == "budget"
+    assert m_b["exploration_factors"] == pytest.approx([2.0, 1.2, 0.4])
+    assert m_it["exploration_factors"] == pytest.approx([2.0, 1.6, 1.2])
+    assert m_b["status"] == "completed" and m_b["iterations_done"] == 3
+    names = list(m_b["settings"]["space"])
+    it_rows, b_rows = read_rows(schedules["iterations"]), read_rows(schedules["budget"])
+    assert len(it_rows) == len(b_rows) == 6
+    assert _positions(it_rows[:4], names) == _positions(b_rows[:4], names)
+    assert _positions(it_rows[4:], names) != _positions(b_rows[4:], names)
+
+
+def _without_wall(rows):
+    """The rows in (iteration, wolf) order (a file holds them in finishing order), wall time aside."""
+    return sorted(({k: v for k, v in r.items() if k != "wall_s"} for r in rows),
+                  key=lambda r: (int(r["iteration"]), int(r["wolf"])))
+
+
+def test_budget_schedule_does_not_depend_on_workers_and_a_cut_search_resumes_to_it(schedules, tmp_path):
+    """One worker gives the same rows as two. A copy cut back to the middle of iteration 2
+    (its state.json rebuilt by hand with the hand-computed a of each move, 2 and 1.2, a
+    half-written row after it) resumes to the same rows, best.toml and a's."""
+    import numpy as np
+
+    from optimizer.gwo import GWO
+
+    ref = schedules["budget"]
+    assert _without_wall(read_rows(schedules["budget-1"])) == _without_wall(read_rows(ref))
+    out = tmp_path / "cut"
+    out.mkdir()
+    for p in ref.iterdir():
+        (out / p.name).write_bytes(p.read_bytes())
+    lines = (out / "wolves.csv").read_text().splitlines(keepends=True)
+    (out / "wolves.csv").write_text("".join(lines[:6]) + lines[6][:9])
+    rows = read_rows(ref)
+    fitness = {(int(r["iteration"]), int(r["wolf"])): float(r["fitness"]) for r in rows}
+    dims = len(read_json(ref / "state.json")["lower"])
+    opt = GWO(np.zeros(dims), np.ones(dims), wolves=2, iterations=5, seed=5)
+    for t, a in ((0, 2.0), (1, 1.2)):
+        opt.ask()
+        opt.tell([fitness[(t, w)] for w in range(2)], a=a)
+    (out / "state.json").write_text(json.dumps(opt.state_dict()))
+    (out / "best.toml").unlink()
+    assert search(out, "--resume") == 0
+    assert _without_wall(read_rows(out)) == _without_wall(rows)
+    assert (out / "best.toml").read_text() == (ref / "best.toml").read_text()
+    assert read_json(out / "search.json")["exploration_factors"] == pytest.approx([2.0, 1.2, 0.4])
+    assert read_json(out / "search.json")["sessions"][-1]["evaluations_run"] == 1
+
+
 # ------------------------------------------------------------------ --set
 
 
@@ -145,6 +237,10 @@ BAD = [
     (["--set", "batch_size=1000000"], r"batch_size is searched"),
     (["--set", "ou_theta=-1"], r"ou_theta = -1.0 .*out of range"),
     (["--set", "env_options.no_such_option=1"], r"has no env option 'no_such_option'"),
+    (["--schedule", "budget"], r"--schedule budget needs --budget-env-steps N"),
+    (["--method", "random", "--schedule", "iterations"], r"--schedule is GWO's .*--method random has no schedule"),
+    (["--method", "tpe", "--schedule", "budget", "--budget-env-steps", "100"], r"--method tpe has no schedule"),
+    (["--schedule", "steps"], r"--schedule: invalid choice"),
 ]
 
 
@@ -174,6 +270,10 @@ def test_resume_with_another_method_budget_or_set_touches_nothing(scaled, tmp_pa
          r"--set env_options.scale_obs=false differs from the search being resumed "
          r"\(--set env_options.scale_obs=true\)"),
         (tpe_dir, ["--method", "tpe", "--budget-env-steps", "0"], r"--budget-env-steps: must be"),
+        (gwo_dir, ["--schedule", "budget"],
+         r"--schedule budget differs from the search being resumed \(iterations\)"),
+        (tpe_dir, ["--schedule", "iterations"],
+         r"--schedule iterations differs from the search being resumed \(None\)"),
     ]
     for out, extra, message in cases:
         before = snapshot(out)

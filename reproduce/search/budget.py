@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from optimizer.gwo import budget_exploration_factor
+
 
 def _capped(space, name: str, base: dict, cap: int | None) -> tuple[int, int, float]:
     """(min, max, mean over the unit interval) of a budget key after the cap."""
@@ -66,3 +68,13 @@ def budget_reached(settings: dict, rows: dict, iteration: int) -> bool:
 def search_done(opt, settings: dict, rows: dict) -> bool:
     """Every iteration done, or the env-step budget reached."""
     return opt.done or budget_reached(settings, rows, opt.iteration)
+
+
+def exploration_factor(opt, settings: dict, rows: dict, iteration: int) -> float:
+    """GWO's a for the move after `iteration` under the search's schedule: the paper's
+    2 - 2t/T (``--schedule iterations``, the optimizer's own), or 2 (1 - S/N) with S the
+    env steps of the iterations before it and N ``--budget-env-steps`` (``--schedule
+    budget``)."""
+    if settings.get("schedule") == "budget":
+        return budget_exploration_factor(budget_spent(rows, iteration), settings["budget_env_steps"])
+    return opt.exploration_factor(iteration)

@@ -65,7 +65,7 @@ from reproduce.run.manifest import (
     write_text_atomic,
 )
 from reproduce.search.backends import make_backend, ray_working_dir_excludes
-from reproduce.search.budget import budget, budget_reached, budget_spent, search_done
+from reproduce.search.budget import budget, budget_reached, budget_spent, exploration_factor, search_done
 from reproduce.search.cost import SearchEta, fmt_duration, lpt_order
 from reproduce.search.searchdir import (
     BEST_TOML,
@@ -437,6 +437,8 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
                         it.t, it.busy_s, time.perf_counter() - started, concurrency, len(it.tasks)))
                 if tpe:
                     opt.tell(it.fitness, [rows[(it.t, w)]["status"] for w in range(opt.wolves)])
+                elif settings.get("schedule") == "budget":
+                    opt.tell(it.fitness, a=exploration_factor(opt, settings, rows, it.t))
                 else:
                     opt.tell(it.fitness)
                 write_json_atomic(out / STATE_JSON, opt.state_dict())
@@ -501,6 +503,9 @@ def _update_manifest(out, manifest, session, opt, rows, status: str) -> None:
             "iteration": best["iteration"], "wolf": best["wolf"], "seed": best["seed"],
             "fitness": best["fitness"], "config": BEST_TOML}})
     settings = manifest["settings"]
+    if settings.get("method") == "gwo":  # entry t: the a that moved iteration t's pack on
+        manifest["exploration_factors"] = [exploration_factor(opt, settings, rows, t)
+                                           for t in range(min(opt.iteration, opt.iterations - 1))]
     if settings.get("method") == "tpe":
         manifest["evaluations_pruned"] = sum(1 for r in rows.values()
                                              if r["status"] == PRUNED_STATUS)

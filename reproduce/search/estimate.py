@@ -129,8 +129,9 @@ def run_estimate(k: int, settings: dict, space, base: dict, backend, dims: tuple
               f"--budget-env-steps {limit:,}"
               + ("; --iterations " + str(settings["iterations"]) + " ends the search before that"
                  if settings["iterations"] < needed else
-                 f"; GWO's schedule (a from 2 to 0 over --iterations) ends with the budget for "
-                 f"--iterations {needed}"))
+                 f"; GWO's --schedule iterations (a from 2 to 0 over --iterations) ends with the "
+                 f"budget for --iterations {needed}, and --schedule budget (a from 2 to 0 over the "
+                 f"budget) runs about {needed} iterations with any --iterations >= {needed}"))
     print(f"ETA: {_fmt(seconds)} for {n} evaluations ({runs['wolves']} wolves x "
           f"{runs['iterations']} iterations, {caps_s or 'uncapped'}) with {workers} "
           f"{backend.name} worker(s) and the {settings['engine']} engine; workers busy "

@@ -14,7 +14,11 @@ from reproduce.config import SCHEMA, ConfigError
 
 METHODS = {"gwo": "GWO", "random": "RandomSearch", "tpe": "TPESearch"}
 DEFAULTS = {"wolves": 20, "iterations": 100, "seed": 0, "method": "gwo",
-            "max_episodes": None, "max_time_steps": None, "budget_env_steps": None}
+            "max_episodes": None, "max_time_steps": None, "budget_env_steps": None,
+            "schedule": None}
+#: GWO's exploration schedules: a = 2 - 2t/T over --iterations T (the paper's), or
+#: a = 2 (1 - S/N) over the env-step budget N (S: the env steps of the earlier iterations).
+SCHEDULES = ("iterations", "budget")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -40,6 +44,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--budget-env-steps", type=argtypes.count, metavar="N",
                    help="stop before an iteration (batch) once the env steps of the evaluations "
                         "of all earlier iterations reach N (default: no such budget)")
+    p.add_argument("--schedule", choices=SCHEDULES,
+                   help="GWO's exploration factor a: iterations (default, the paper's a = 2 - 2t/T "
+                        "over --iterations) or budget (a = 2(1 - S/N), S the env steps spent by the "
+                        "earlier iterations of the --budget-env-steps N; the budget ends the search)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="fix a config key of every wolf, as in `reproduce train`, e.g. --set "
                         "env_options.scale_obs=true (not a key the space searches)")
@@ -91,11 +99,13 @@ def resolve_settings(args, stored: dict | None) -> tuple[dict, Any]:
         space = _load_space(args.space)
         settings["space_file"] = str(args.space) if args.space else "optimizer/space.toml"
         settings["space"] = space.to_dict()
+        check_schedule(settings)
         return settings, space
     settings = dict(stored)
     settings.setdefault("engine", "gym")  # searches from before --engine trained with gym
     settings.setdefault("budget_env_steps", None)  # searches from before --budget-env-steps
     settings.setdefault("sets", [])  # and before --set
+    settings.setdefault("schedule", "iterations" if settings.get("method") == "gwo" else None)
     given["engine"] = args.engine
     if args.set and list(args.set) != settings["sets"]:
         stored_sets = " ".join(f"--set {t}" for t in settings["sets"]) or "none"
@@ -111,6 +121,20 @@ def resolve_settings(args, stored: dict | None) -> tuple[dict, Any]:
         raise ConfigError(f"--space {args.space} differs from the space of the search being "
                           "resumed (stored in search.json); leave it out or start a new --out")
     return settings, space
+
+
+def check_schedule(settings: dict) -> None:
+    """Fill in a new search's schedule (GWO: "iterations" unless given; other methods have
+    none) and refuse a schedule that cannot run (ConfigError)."""
+    if settings["method"] != "gwo":
+        if settings["schedule"] is not None:
+            raise ConfigError(f"--schedule is GWO's (its exploration factor a); --method "
+                              f"{settings['method']} has no schedule, leave it out")
+        return
+    settings["schedule"] = settings["schedule"] or "iterations"
+    if settings["schedule"] == "budget" and settings["budget_env_steps"] is None:
+        raise ConfigError("--schedule budget needs --budget-env-steps N: its a = 2(1 - S/N) "
+                          "falls with the env steps S spent out of N")
 
 
 def apply_sets(base: dict, source: str | None, sets: list[str], space) -> tuple[dict, str | None]:
