@@ -245,8 +245,8 @@ def summary_table(rows, tuner_rows=()) -> str:
     envs = list(dict.fromkeys(r[0] for r in body))
     body = [r for env in envs for r in body if r[0] == env]
     return md_table(["env", "comparison (A over B)", "verdict", "P(improvement) [95% CI]",
-                      "A solves (k of n) [95% CI]", "B solves (k of n) [95% CI]",
-                      "training env steps per seed (A vs B)"], body)
+                     "A solves (k of n) [95% CI]", "B solves (k of n) [95% CI]",
+                     "training env steps per seed (A vs B)"], body)
 
 
 TUNERS_HEADING = "Which tuner? GWO against random search and TPE at equal env steps"
@@ -412,10 +412,10 @@ def compare(results, out_path=None) -> str:
            "policies under the protocol, not equal training budgets, and give both "
            "budgets.\n\n")
     md += md_table(["env", "algorithm", "published reward", "rerun reward (min to max)",
-                     "episodes inside published range", "final-100 IQM [95% CI]",
-                     "final-100 per-step IQM [95% CI]", "evaluation return IQM [95% CI]",
-                     "evaluation success", "solves (k of n) [95% CI]",
-                     "training env steps per seed", "seeds"], body)
+                    "episodes inside published range", "final-100 IQM [95% CI]",
+                    "final-100 per-step IQM [95% CI]", "evaluation return IQM [95% CI]",
+                    "evaluation success", "solves (k of n) [95% CI]",
+                    "training env steps per seed", "seeds"], body)
     md += "\n## Every seed\n\n"
     md += ("Each cell is `final-100 mean / evaluation mean` of one training seed; the "
            "evaluation is in bold where the seed solves.\n")

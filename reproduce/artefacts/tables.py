@@ -126,10 +126,10 @@ def table3(results, out_dir) -> tuple[Path, Path]:
           "seed solves when at least half of its 30 protocol episodes succeed; k of n counts "
           "those seeds, with the 95% Wilson interval of the share.\n\n")
     md += md_table(["env", "algorithm", "published reward", "rerun reward (min to max)",
-                     "rerun reward (p5 to p95)", "rerun running avg 100", "episodes", "seeds",
-                     "final-100 IQM [95% CI]", "final-100 per-step IQM [95% CI]",
-                     "evaluation return IQM [95% CI]", "evaluation success",
-                     "solves (k of n) [95% CI]"], body)
+                    "rerun reward (p5 to p95)", "rerun running avg 100", "episodes", "seeds",
+                    "final-100 IQM [95% CI]", "final-100 per-step IQM [95% CI]",
+                    "evaluation return IQM [95% CI]", "evaluation success",
+                    "solves (k of n) [95% CI]"], body)
     md += ("\nEvery seed: `final-100 mean / evaluation mean`, the evaluation in bold where the "
            "seed solves.\n")
     md += per_seed_section(evals, pub)

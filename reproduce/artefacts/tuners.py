@@ -288,7 +288,7 @@ def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None) 
     for env_id in plan.envs:
         md += ["", f"## {pub[env_id]['name']}{ENV_NOTES.get(env_id, '')}", ""]
         md.append(md_table(header, [method_row(env_id, m, bench.get((env_id, m), []), plan)
-                                     for m in plan.methods]))
+                                    for m in plan.methods]))
         rows = []
         for m in plan.methods:
             for r in bench.get((env_id, m), []):
@@ -310,7 +310,7 @@ def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None) 
         md += ["", "Every search and its held-out runs (evaluation return per held-out seed; "
                "bold: the seed solves):", ""]
         md.append(md_table(["search", "state", "env steps (all)", "best fitness at N",
-                             "best wolf at N (iteration:wolf)", "held-out evaluation per seed"], rows))
+                            "best wolf at N (iteration:wolf)", "held-out evaluation per seed"], rows))
     md += ["", "## Verdicts", ""] + poi_lines(bench, pub, plan) + ["", caveat(plan), ""]
     return "\n".join(md)
 

@@ -1,7 +1,8 @@
 """A search's budget in env steps: what its settings imply before it starts (`budget`, the
 line `reproduce search` prints and search.json records), what its finished iterations
-have spent (`budget_spent`), and whether `--budget-env-steps` or the last iteration ends
-it (`budget_reached`, `search_done`)."""
+have spent (`budget_spent`), whether `--budget-env-steps` or the last iteration ends
+it (`budget_reached`, `search_done`), and GWO's exploration factor under the search's
+`--schedule`, which `budget` counts in the env steps spent (`exploration_factor`)."""
 
 from __future__ import annotations
 
