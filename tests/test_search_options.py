@@ -149,6 +149,16 @@ def test_budget_schedule_moves_the_pack_with_a_from_the_env_steps_spent(schedule
     assert _positions(it_rows[4:], names) != _positions(b_rows[4:], names)
 
 
+def test_status_names_the_schedule_and_the_a_of_the_last_move(schedules, capsys):
+    capsys.readouterr()
+    assert main(["status", str(schedules["budget"])]) == 0
+    assert "  schedule: budget (a = 2(1 - S/N)); iteration 2's pack came from a move with a = 1.200" \
+        in capsys.readouterr().out
+    assert main(["status", str(schedules["iterations"])]) == 0
+    assert "  schedule: iterations (a = 2 - 2t/T); iteration 2's pack came from a move with a = 1.600" \
+        in capsys.readouterr().out
+
+
 def _without_wall(rows):
     """The rows in (iteration, wolf) order (a file holds them in finishing order), wall time aside."""
     return sorted(({k: v for k, v in r.items() if k != "wall_s"} for r in rows),

@@ -87,7 +87,7 @@ def budget_iterations_left(limit: int, spent_after_current: float, per_iteration
 
 def search_status(search_dir, workers: int | None = None) -> list[str]:
     """The status lines of the search in `search_dir`; ConfigError if it is not one."""
-    from reproduce.search.budget import budget_spent, search_done
+    from reproduce.search.budget import budget_spent, exploration_factor, search_done
     from reproduce.search.cost import RECENT_PACKS, SearchEta, fmt_duration
     from reproduce.search.driver import WORKER_MAX_TASKS, peek
     from reproduce.search.searchdir import SEARCH_JSON, best_row, is_failed
@@ -119,6 +119,14 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
         lines.append(f"  env-step budget: {limit:,} (--budget-env-steps); the iterations done "
                      f"spent {spent:,}: " + ("reached, no iteration starts" if spent >= limit
                                              else f"{limit - spent:,} left"))
+    if settings.get("method") == "gwo":  # GWO's a (searches from before --schedule: iterations)
+        schedule = settings.get("schedule") or "iterations"
+        k = opt.iteration - 1  # the last evaluated pack: the move after iteration k - 1 made it
+        last = (f"iteration {k}'s pack came from a move with a = "
+                f"{exploration_factor(opt, {**settings, 'schedule': schedule}, rows, k - 1):.3f}"
+                if k >= 1 else "no pack has been moved yet")
+        lines.append(f"  schedule: {schedule} (a = " + ("2(1 - S/N)" if schedule == "budget" else "2 - 2t/T")
+                     + f"); {last}")
     if settings.get("sets"):
         lines.append("  fixed: " + " ".join(f"--set {t}" for t in settings["sets"]))
     done = search_done(opt, settings, rows)
