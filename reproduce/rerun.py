@@ -28,7 +28,6 @@ from pathlib import Path
 
 from reproduce import benchmark, benchmark_plan
 from reproduce.artefacts.results import ENVS, ResultsError, load_search
-from reproduce.benchmark_plan import TUNERS_DIR, searches
 from reproduce.config import SEARCHED_CONFIG, SEARCHED_PRESETS, SMALL_SEARCHES, ConfigError, to_toml, validate
 from reproduce.run.rundir import RUN_JSON
 from reproduce.search.searchdir import completed_search
@@ -193,7 +192,7 @@ def eval_jobs(root: Path) -> list[tuple[list[str], str, Path]]:
     """`reproduce evaluate` (the protocol) for every completed run of the tree that lacks it."""
     jobs = []
     runs = root / "runs"
-    for out in sorted([*runs.glob("*/*/seed*"), *runs.glob(f"*/{TUNERS_DIR}/*/seed*")]):
+    for out in sorted([*runs.glob("*/*/seed*"), *runs.glob(f"*/{benchmark_plan.TUNERS_DIR}/*/seed*")]):
         if _completed(out) and not _evaluated(out):
             label = f"evaluate {out.relative_to(runs)}"
             jobs.append(([*_python(), "evaluate", str(out), "--force", "--quiet"], label, out))
@@ -288,14 +287,14 @@ def tuner_search_jobs(root: Path, plan) -> list[tuple[list[str], str]]:
     """The benchmark's searches not yet completed, each with one worker (the pipeline runs
     `--workers` of them at once: no iteration barrier leaves a core idle)."""
     return [(benchmark.search_command(s, plan, root, workers=1),
-             f"search {s.env_id} {TUNERS_DIR}/{s.name}")
-            for s in searches(plan) if not benchmark.completed(s, root)]
+             f"search {s.env_id} {benchmark_plan.TUNERS_DIR}/{s.name}")
+            for s in benchmark_plan.searches(plan) if not benchmark.completed(s, root)]
 
 
 def tuner_run_jobs(root: Path, plan, log) -> list[tuple[list[str], str, Path]]:
     """Held-out training runs of every completed benchmark search's best config."""
     jobs = []
-    for s in searches(plan):
+    for s in benchmark_plan.searches(plan):
         if not benchmark.completed(s, root):
             _say(log, f"skip   held-out runs of {s.env_id} {s.key}: its search has not completed")
             continue

@@ -123,7 +123,7 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
         schedule = settings.get("schedule") or "iterations"
         k = opt.iteration - 1  # the last evaluated pack: the move after iteration k - 1 made it
         last = (f"iteration {k}'s pack came from a move with a = "
-                f"{exploration_factor(opt, {**settings, 'schedule': schedule}, rows, k - 1):.3f}"
+                f"{exploration_factor(opt, settings, rows, k - 1):.3f}"
                 if k >= 1 else "no pack has been moved yet")
         lines.append(f"  schedule: {schedule} (a = " + ("2(1 - S/N)" if schedule == "budget" else "2 - 2t/T")
                      + f"); {last}")
