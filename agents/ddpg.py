@@ -71,6 +71,8 @@ class DDPGAgent:
         self._half = tf.constant((self.high - self.low) / 2.0)
         self._update_fn = tf.function(self._update_graph)
         self._act_fn = tf.function(self._act_graph)
+        self._act_batch_fn = tf.function(
+            self.policy, input_signature=[tf.TensorSpec([None, self.obs_dim], tf.float32)])
         self._update_and_act_fn = tf.function(self._update_and_act_graph)
 
     # -- graph pieces (also usable inside a larger tf.function) -----------------------
@@ -122,6 +124,10 @@ class DDPGAgent:
     def act(self, obs) -> np.ndarray:
         """Deterministic action mu(s) (no noise)."""
         return self._act_fn(tf.constant(obs, tf.float32)).numpy()
+
+    def act_batch(self, obs) -> np.ndarray:
+        """Deterministic actions mu(s) of a batch of observations [n, obs_dim], in one call."""
+        return self._act_batch_fn(tf.constant(obs, tf.float32)).numpy()
 
     def update(self) -> tuple[float, float]:
         """One gradient step on a fresh minibatch; returns (critic_loss, actor_loss)."""

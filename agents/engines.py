@@ -5,7 +5,9 @@
 
 An engine has ``name``, ``agent`` (its DDPGAgent), ``compile()`` (seconds of set-up
 before the first episode), ``train(episodes)`` (yields agents.episode.EpisodeResult),
-``save(directory)`` and ``close()``. Callers (training runs, search wolves, benchmarks,
+``evaluate(episodes, seed, time_steps)`` (noiseless episodes of the current actor, rows
+with ``return`` and ``steps``; the training is not disturbed), ``save(directory)`` and
+``close()``. Callers (training runs, search wolves, benchmarks,
 evaluation) build engines here and never reach into an engine's internals.
 """
 
@@ -55,7 +57,8 @@ class GymEngine:
 
     def __init__(self, env_id: str, cfg: dict, seed: int):
         self.env, self.agent = build(env_id, cfg, seed)
-        self.seed = seed
+        self.env_id, self.cfg, self.seed = env_id, cfg, seed
+        self._eval_envs: dict = {}  # episode length -> the evaluation's own envs
 
     def compile(self) -> float:
         return 0.0
@@ -65,11 +68,27 @@ class GymEngine:
 
         return train(self.env, self.agent, episodes, self.seed)
 
+    def evaluate(self, episodes: int, seed: int, time_steps: int | None = None) -> list[dict]:
+        """Noiseless episodes, one on each of `episodes` envs of their own (`time_steps`
+        long, default the training's), env k reset with seed + k, stepped in lockstep
+        (agents.loop.evaluate)."""
+        import envs
+        from agents.loop import evaluate
+
+        length = self.cfg["time_steps"] if time_steps is None else int(time_steps)
+        pool = self._eval_envs.setdefault(length, [])
+        while len(pool) < int(episodes):
+            pool.append(envs.make_env(self.env_id, length, env_options=self.cfg["env_options"]))
+        return evaluate(pool[:int(episodes)], self.agent, seed)
+
     def save(self, directory) -> None:
         self.agent.save(directory)
 
     def close(self) -> None:
         self.env.close()
+        for pool in self._eval_envs.values():
+            for env in pool:
+                env.close()
 
 
 class GraphEngine:
@@ -91,6 +110,10 @@ class GraphEngine:
 
     def train(self, episodes: int):
         return self.trainer.train(episodes)
+
+    def evaluate(self, episodes: int, seed: int, time_steps: int | None = None) -> list[dict]:
+        """All episodes in one compiled call on the twin (GraphTrainer.evaluate)."""
+        return self.trainer.evaluate(episodes, seed, time_steps)
 
     def save(self, directory) -> None:
         self.trainer.save(directory)

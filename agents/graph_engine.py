@@ -93,7 +93,7 @@ class GraphTrainer:
         self.episode = 0  # episodes finished (the next episode's index)
         self._run_fn = tf.function(lambda n, e0: self._run_graph(n, e0, _NoRecord()), jit_compile=True)
         self._trace_fn = None
-        self._eval_fn = None
+        self._eval_fns: dict = {}  # episode length -> compiled evaluation
         self._update_fn = None
 
     # -- the algorithm, in graph form --------------------------------------------------------
@@ -276,8 +276,8 @@ class GraphTrainer:
         return out
 
     # -- evaluation and saving ------------------------------------------------------------------
-    def _eval_graph(self, n, base):
-        twin, T = self.twin, self.time_steps
+    def _eval_graph(self, twin, n, base):
+        T = twin.time_steps
 
         def episode(e, rets, steps, terms):
             state = twin.reset(tf.stack([tf.constant(EVAL_KEY, tf.int64), base + tf.cast(e, tf.int64)]))
@@ -298,15 +298,21 @@ class GraphTrainer:
         init = (tf.constant(0), tf.zeros([n], F64), tf.zeros([n], tf.int32), tf.zeros([n], tf.bool))
         return tf.while_loop(lambda e, *rest: e < n, episode, init)[1:]
 
-    def evaluate(self, episodes: int, seed: int) -> list[dict]:
+    def evaluate(self, episodes: int, seed: int, time_steps: int | None = None) -> list[dict]:
         """`episodes` noiseless episodes of the current actor on the twin, in one call.
         Episode k starts from the twin's reset drawn with key (EVAL_KEY, seed + k), the
         same for every run, but other start states than gymnasium's reset(seed=seed + k).
-        Rows have reproduce.run.evaluate's
+        Episodes are `time_steps` long (default: the training's length; another length is
+        a twin of its own, compiled once per length). Rows have reproduce.run.evaluate's
         EVAL_COLUMNS."""
-        if self._eval_fn is None:
-            self._eval_fn = tf.function(self._eval_graph, jit_compile=True)
-        rets, steps, terms = (x.numpy() for x in self._eval_fn(int(episodes), tf.constant(int(seed), tf.int64)))
+        length = self.time_steps if time_steps is None else int(time_steps)
+        if length not in self._eval_fns:
+            twin = self.twin if length == self.time_steps else make_twin(
+                self.env_id, length, self.cfg["env_options"])
+            self._eval_fns[length] = tf.function(lambda n, base: self._eval_graph(twin, n, base),
+                                                 jit_compile=True)
+        out = self._eval_fns[length](int(episodes), tf.constant(int(seed), tf.int64))
+        rets, steps, terms = (x.numpy() for x in out)
         return [{"episode": k, "seed": int(seed) + k, "return": float(rets[k]), "steps": int(steps[k]),
                  "terminated": int(terms[k])} for k in range(int(episodes))]
 

@@ -1,4 +1,5 @@
-"""The DDPG training loop on a gymnasium env: episodes of act, step, store, update."""
+"""The DDPG training loop on a gymnasium env: episodes of act, step, store, update; and
+noiseless evaluation episodes of its actor."""
 
 from __future__ import annotations
 
@@ -53,3 +54,30 @@ def train(env, agent, episodes: int, seed: int, start_episode: int = 0):
     at the first episode; later resets continue its generator."""
     for k in range(start_episode, episodes):
         yield run_episode(env, agent, k, seed=seed if k == start_episode else None)
+
+
+
+def evaluate(envs: list, agent, first_seed: int) -> list[dict]:
+    """One noiseless episode of the agent's actor (mu(s), no exploration) on each env of
+    `envs`, env k reset with seed first_seed + k; the episodes step in lockstep, the actor
+    acting on all running ones in one call per step. Rows: episode, seed, return, steps,
+    terminated. Nothing of the agent changes (no transition is stored, no update runs)."""
+    obs, rows = [], []
+    for k, env in enumerate(envs):
+        obs.append(np.asarray(env.reset(seed=int(first_seed) + k)[0], np.float32))
+        rows.append({"episode": k, "seed": int(first_seed) + k, "return": 0.0, "steps": 0,
+                     "terminated": 0})
+    running = list(range(len(envs)))
+    while running:
+        actions = agent.act_batch(np.stack([obs[k] for k in running]))
+        still = []
+        for k, action in zip(running, actions):
+            step_obs, reward, terminated, truncated, _ = envs[k].step(action)
+            obs[k] = np.asarray(step_obs, np.float32)
+            rows[k]["return"] += float(reward)
+            rows[k]["steps"] += 1
+            rows[k]["terminated"] = int(terminated)
+            if not (terminated or truncated):
+                still.append(k)
+        running = still
+    return rows

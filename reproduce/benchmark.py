@@ -28,6 +28,10 @@ def search_command(s: TunerSearch, plan: TunerPlan, root, workers: int = 1) -> l
            "--out", str(s.search_dir(root)), "--resume", "--quiet"]
     for option in ENV_SETS[s.env_id]:
         cmd += ["--set", option]
+    if s.schedule is not None:
+        cmd += ["--schedule", s.schedule]
+    if s.fitness != "train":
+        cmd += ["--fitness", s.fitness]
     if plan.engine is not None:
         cmd += ["--engine", plan.engine]
     for flag, value in (("--max-episodes", plan.max_episodes),

@@ -43,6 +43,12 @@ class TunerPlan:
     max_episodes: int | None = None   # uncapped in the benchmark
     max_time_steps: int | None = None
     engine: str | None = None         # None: the search's default (graph where a twin exists)
+    # (method, GWO schedule or None, fitness) of each search kind; None: every method of
+    # `methods` as the first round ran it (the iterations schedule, the training's fitness)
+    variants: tuple | None = None
+
+    def kinds(self) -> tuple:
+        return self.variants or tuple((m, None, "train") for m in self.methods)
 
 
 _BOUND = 1000  # random / TPE: the budget stops them long before (about 10-20 batches)
@@ -53,6 +59,16 @@ FULL = TunerPlan(
     # 20000000 [--set env_options.scale_obs=true] --workers 1 --estimate 4` (docs/REPRODUCTION.md)
     iterations={("gwo", "MountainCarContinuous-v0"): 13, ("gwo", "RobotArm-v0"): 13,
                 **{(m, e): _BOUND for m in ("random", "tpe") for e in ENV_SETS}})
+# The second round, on MountainCar only (issue 49): GWO on the budget schedule (a = 2(1 -
+# S/N), ended by the budget, so its --iterations is only a bound), and every method tuned
+# for the evaluation's return (--fitness eval) instead of the training's. Same space, pack,
+# budget, seeds and held-out seeds as the first round.
+ROUND2 = TunerPlan(
+    envs=("MountainCarContinuous-v0",), methods=METHODS, search_seeds=(0, 1, 2),
+    held_out_seeds=tuple(range(100, 105)), budget_env_steps=20_000_000, wolves=10,
+    iterations={(m, "MountainCarContinuous-v0"): _BOUND for m in METHODS},
+    variants=(("gwo", "budget", "train"), ("gwo", "budget", "eval"), ("random", None, "eval"),
+              ("tpe", None, "eval")))
 # A scratch-directory version: the same searches on a tiny budget (tests, `rerun --quick`).
 QUICK = TunerPlan(
     envs=tuple(ENV_SETS), methods=METHODS, search_seeds=(0,), held_out_seeds=(100,),
@@ -60,6 +76,12 @@ QUICK = TunerPlan(
     iterations={**{("gwo", e): 3 for e in ENV_SETS},
                 **{(m, e): 20 for m in ("random", "tpe") for e in ENV_SETS}},
     max_episodes=2, max_time_steps=40, engine="gym")
+QUICK2 = TunerPlan(
+    envs=("MountainCarContinuous-v0",), methods=METHODS, search_seeds=(0,), held_out_seeds=(100,),
+    budget_env_steps=300, wolves=3, iterations={(m, "MountainCarContinuous-v0"): 20 for m in METHODS},
+    max_episodes=2, max_time_steps=40, engine="gym", variants=ROUND2.variants)
+#: The benchmark's rounds, full and quick: what `reproduce rerun --stages tuners` runs.
+ROUNDS, QUICK_ROUNDS = (FULL, ROUND2), (QUICK, QUICK2)
 
 
 @dataclass(frozen=True)
@@ -69,10 +91,18 @@ class TunerSearch:
     env_id: str
     method: str
     seed: int
+    schedule: str | None = None  # GWO's --schedule (None: the default, iterations)
+    fitness: str = "train"       # --fitness
+
+    @property
+    def kind(self) -> str:
+        """gwo, gwo-budget, gwo-budget-eval, random-eval, ...: the method and what it ran with."""
+        return (self.method + ("-budget" if self.schedule == "budget" else "")
+                + ("-eval" if self.fitness == "eval" else ""))
 
     @property
     def name(self) -> str:
-        return f"{self.method}-s{self.seed}"
+        return f"{self.kind}-s{self.seed}"
 
     @property
     def key(self) -> str:
@@ -87,7 +117,7 @@ class TunerSearch:
 
 
 def searches(plan: TunerPlan = FULL) -> list[TunerSearch]:
-    """The plan's searches, seed by seed (every method and env of search seed 0, then of 1,
+    """The plan's searches, seed by seed (every kind and env of search seed 0, then of 1,
     ...), so that a benchmark stopped early holds whole search seeds."""
-    return [TunerSearch(env_id, method, seed) for seed in plan.search_seeds
-            for env_id in plan.envs for method in plan.methods]
+    return [TunerSearch(env_id, method, seed, schedule, fitness) for seed in plan.search_seeds
+            for env_id in plan.envs for method, schedule, fitness in plan.kinds()]

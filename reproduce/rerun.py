@@ -331,11 +331,13 @@ def rerun(root, quick: bool = False, workers: int | None = None, stages=DEFAULT_
             jobs += train_jobs(root, plan, (preset,), config_for=configs.__getitem__, envs=envs)
         run_parallel(jobs, workers, log)
     if "tuners" in stages or "tuner-runs" in stages:
-        tuners = benchmark_plan.QUICK if quick else benchmark_plan.FULL
+        rounds = benchmark_plan.QUICK_ROUNDS if quick else benchmark_plan.ROUNDS
     if "tuners" in stages:
-        run_parallel(tuner_search_jobs(root, tuners), workers, log, what="search(es)")
+        run_parallel([job for plan in rounds for job in tuner_search_jobs(root, plan)], workers,
+                     log, what="search(es)")
     if "tuner-runs" in stages:
-        run_parallel(tuner_run_jobs(root, tuners, log), workers, log)
+        run_parallel([job for plan in rounds for job in tuner_run_jobs(root, plan, log)],
+                     workers, log)
     if "evaluate" in stages:  # the protocol's eval.csv of every run, behind the verdicts
         run_evaluations(eval_jobs(root), workers, log)
     if "artefacts" in stages:

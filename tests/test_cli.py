@@ -71,7 +71,7 @@ def test_same_seed_gives_the_same_episodes_in_a_new_process(robot_run, tmp_path)
     done = run_cli("train", "--env", "RobotArm-v0", "--preset", "ddpg", *SHORT, "--seed", "7",
                    "--set", "batch_size=16", "--out", str(out))
     assert done.returncode == 0, done.stderr
-    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]  # noqa: E731
+    strip = lambda rows: [{k: v for k, v in r.items() if k not in ("wall_s", "eval_s")} for r in rows]  # noqa: E731
     assert strip(read_csv(out / "episodes.csv")) == strip(read_csv(robot_run / "episodes.csv"))
 
 

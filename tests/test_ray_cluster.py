@@ -30,7 +30,7 @@ def free_port() -> int:
 
 def rows(path: Path) -> list[dict]:
     with open(path / "wolves.csv", newline="") as fh:
-        found = [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(fh)]
+        found = [{k: v for k, v in r.items() if k not in ("wall_s", "eval_s")} for r in csv.DictReader(fh)]
     return sorted(found, key=lambda r: (int(r["iteration"]), int(r["wolf"])))  # finishing order varies
 
 

@@ -105,7 +105,7 @@ def by_key(rows):
 
 def without_wall(rows):
     """Every column except wall_s (the only one that may differ between runs), by wolf."""
-    return {k: {c: v for c, v in r.items() if c != "wall_s"} for k, r in by_key(rows).items()}
+    return {k: {c: v for c, v in r.items() if c not in ("wall_s", "eval_s")} for k, r in by_key(rows).items()}
 
 
 def read_json(path):
@@ -174,7 +174,8 @@ def test_tiny_search_writes_every_file_with_its_contents(reference, env_id):
     rows = read_rows(out)
     space = SearchSpace.load(SPACE_FILE)
     assert list(rows[0]) == ["iteration", "wolf", "seed", *space.names, "episodes_used",
-                             "time_steps_used", "env_steps", "fitness", "status", "wall_s"]
+                             "time_steps_used", "env_steps", "fitness", "status", "wall_s",
+                             "train_return", "eval_return", "eval_env_steps", "eval_s"]
     assert sorted(by_key(rows)) == [(i, w) for i in range(2) for w in range(4)]
     for r in rows:
         assert r["status"] == "ok"

@@ -161,7 +161,7 @@ def test_status_names_the_schedule_and_the_a_of_the_last_move(schedules, capsys)
 
 def _without_wall(rows):
     """The rows in (iteration, wolf) order (a file holds them in finishing order), wall time aside."""
-    return sorted(({k: v for k, v in r.items() if k != "wall_s"} for r in rows),
+    return sorted(({k: v for k, v in r.items() if k not in ("wall_s", "eval_s")} for r in rows),
                   key=lambda r: (int(r["iteration"]), int(r["wolf"])))
 
 
@@ -221,7 +221,8 @@ def test_set_fixes_a_key_of_every_wolf_best_toml_and_verify(scaled, capsys):
     # the same wolves (hyperparameters, seeds), trained on the scaled observation: other returns
     hyper = [c for c in read_rows(plain)[0] if c not in ("episodes_used", "time_steps_used",
                                                          "env_steps", "fitness", "status",
-                                                         "wall_s")]
+                                                         "wall_s", "train_return", "eval_return",
+                                                         "eval_env_steps", "eval_s")]
     a = {(r["iteration"], r["wolf"]): r for r in read_rows(plain)}
     b = {(r["iteration"], r["wolf"]): r for r in read_rows(fixed)}
     assert a.keys() == b.keys()

@@ -55,7 +55,7 @@ def read_rows(out):
 
 
 def without_wall(rows):
-    return {(int(r["iteration"]), int(r["wolf"])): {c: v for c, v in r.items() if c != "wall_s"}
+    return {(int(r["iteration"]), int(r["wolf"])): {c: v for c, v in r.items() if c not in ("wall_s", "eval_s")}
             for r in rows}
 
 

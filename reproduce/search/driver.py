@@ -88,6 +88,8 @@ from reproduce.search.searchdir import (
 from reproduce.search.settings import apply_sets, resolve_settings
 from reproduce.search.wolf import (
     FAULTS,
+    FITNESS_SEED,
+    FITNESS_TIME_STEPS,
     THREAD_ENV,
     WORST_FITNESS,
     base_config,
@@ -240,10 +242,19 @@ def run_search(args, argv) -> int:
         backend.close()
 
 
+def fitness_text(settings: dict) -> str:
+    """What the search's fitness is, in words (search.json, best.toml)."""
+    if settings.get("fitness") == "eval":
+        return (f"mean return of {settings['fitness_episodes']} noiseless episodes of "
+                f"{FITNESS_TIME_STEPS} steps after the wolf's DDPG training, from start seeds "
+                f"{FITNESS_SEED} + k; a failed wolf gets -inf")
+    return "mean episode return over the wolf's whole DDPG training; a failed wolf gets -inf"
+
+
 def _open(out, stored, settings, space, base, base_source, plan, argv):
     """(manifest, optimizer, rows, cut) of a new search (its files created) or of the
     stored one being resumed (checked against its optimizer state)."""
-    columns = wolf_columns(space)
+    columns = wolf_columns(space, settings)
     if stored is not None:
         manifest = stored
         manifest["settings"] = settings  # as stored, with the engine of an older search
@@ -268,8 +279,7 @@ def _open(out, stored, settings, space, base, base_source, plan, argv):
     manifest.update({"kind": "search", "status": "starting", "settings": settings,
                      "base_config": {"source": base_source, "values": base},
                      "budget": plan,
-                     "fitness": "mean episode return over the wolf's whole DDPG training; "
-                                "a failed wolf gets -inf", "sessions": [], "iterations": []})
+                     "fitness": fitness_text(settings), "sessions": [], "iterations": []})
     write_json_atomic(out / SEARCH_JSON, manifest)
     write_json_atomic(out / STATE_JSON, opt.state_dict())
     with open(out / WOLVES_CSV, "w") as fh:
@@ -332,12 +342,14 @@ class _Iteration:
             except ConfigError as exc:
                 row.update({"episodes_used": 0, "time_steps_used": 0, "env_steps": 0,
                             "fitness": WORST_FITNESS, "status": f"{INVALID_CONFIG_STATUS}: {exc}",
-                            "wall_s": 0.0})
+                            "wall_s": 0.0, "train_return": math.nan, "eval_return": math.nan,
+                            "eval_env_steps": 0, "eval_s": 0.0})
                 self.fitness[w] = WORST_FITNESS
                 self.invalid.append(row)
                 continue
             tasks.append({"env_id": settings["env_id"], "engine": settings["engine"], "config": cfg,
-                          "seed": seed, "fault": faults.get((t, w)), **(pruning or {})})
+                          "seed": seed, "fault": faults.get((t, w)), "fitness": settings["fitness"],
+                          "fitness_episodes": settings["fitness_episodes"], **(pruning or {})})
             meta.append(row)
             work.append(eta.work(hp))
         order = lpt_order([eta.cost(x) for x in work])
@@ -354,10 +366,15 @@ class _Iteration:
             res = outcome.value
         else:
             res = {"status": f"failed: {outcome.error}", "fitness": WORST_FITNESS,
-                   "episodes": 0, "env_steps": 0, "wall_s": math.nan}
+                   "episodes": 0, "env_steps": 0, "wall_s": math.nan, "train_return": math.nan,
+                   "eval_return": math.nan, "eval_env_steps": 0, "eval_s": 0.0}
         row.update({"episodes_used": res["episodes"], "time_steps_used": cfg["time_steps"],
                     "env_steps": res["env_steps"], "fitness": float(res["fitness"]),
-                    "status": res["status"], "wall_s": round(res["wall_s"], 4)})
+                    "status": res["status"], "wall_s": round(res["wall_s"], 4),
+                    "train_return": float(res["train_return"]),
+                    "eval_return": float(res["eval_return"]),
+                    "eval_env_steps": int(res["eval_env_steps"]),
+                    "eval_s": round(res["eval_s"], 4)})
         self.fitness[row["wolf"]] = row["fitness"]
         self.pending.discard(i)
         if math.isfinite(res["wall_s"]):
@@ -376,7 +393,7 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
     """The search loop proper, on a checked SEARCH_DIR and a started backend."""
     quiet = args.quiet
     caps = (settings["max_episodes"], settings["max_time_steps"])
-    columns = wolf_columns(space)
+    columns = wolf_columns(space, settings)
     env_id = settings["env_id"]
     manifest, opt, rows, cut = _open(out, stored, settings, space, base, base_source, plan, argv)
     _check_unfinished_iteration(out, opt, space, rows, settings)
@@ -575,7 +592,7 @@ def _write_best(out, rows, opt, space, base, caps, env_id, settings) -> None:
     cfg = wolf_config(decoded, base, *caps)
     header = (f"best wolf of this {settings['method']} search on {env_id}: iteration "
               f"{best['iteration']}, wolf {best['wolf']}, seed {best['seed']}\n"
-              f"fitness {best['fitness']!r} = mean episode return over its training\n"
+              f"fitness {best['fitness']!r} = {fitness_text(settings)}\n"
               f"decoded episodes {decoded.get('episodes')}, time_steps "
               f"{decoded.get('time_steps')}; search caps --max-episodes {caps[0]}, "
               f"--max-time-steps {caps[1]} (the values below are the ones it trained with)\n"

@@ -31,6 +31,10 @@ WOLVES_CSV, STATE_JSON, BEST_TOML, SEARCH_JSON = ("wolves.csv", "state.json", "b
 TPE_JOURNAL = "optuna.journal"
 #: What an evaluation used and scored, after its hyperparameters, in wolves.csv.
 USED_COLUMNS = ("episodes_used", "time_steps_used", "env_steps", "fitness", "status", "wall_s")
+#: Both fitnesses of every wolf, whatever the search's --fitness, and what the evaluation
+#: cost (its env steps are not counted in env_steps or the budget; its seconds, compile
+#: included, are in wall_s): in the wolves.csv of every search made since --fitness.
+FITNESS_COLUMNS = ("train_return", "eval_return", "eval_env_steps", "eval_s")
 # The status of a row whose wolf was never trained (its config is invalid), followed by the error.
 INVALID_CONFIG_STATUS = "failed: ConfigError"
 # The status of a TPE wolf that the median pruner stopped (reproduce.search.wolf); its
@@ -49,9 +53,12 @@ def is_failed(row: dict) -> bool:
     return row["status"].startswith("failed")
 
 
-def wolf_columns(space) -> list[str]:
-    """wolves.csv's header for a search over `space`."""
-    return ["iteration", "wolf", "seed", *space.names, *USED_COLUMNS]
+def wolf_columns(space, settings: dict | None = None) -> list[str]:
+    """wolves.csv's header for a search over `space` with `settings`: FITNESS_COLUMNS at the
+    end unless the search is from before --fitness (its settings have no fitness_episodes)."""
+    both = settings is not None and settings.get("fitness_episodes") is not None
+    return ["iteration", "wolf", "seed", *space.names, *USED_COLUMNS,
+            *(FITNESS_COLUMNS if both else ())]
 
 
 def fmt_value(value) -> str:
@@ -92,8 +99,12 @@ def read_rows(path: Path, columns: list[str]) -> tuple[dict, int | None]:
             row["seed"] = int(raw["seed"])
             row["fitness"] = float(raw["fitness"])
             row["wall_s"] = float(raw["wall_s"])
-            for key in ("episodes_used", "time_steps_used", "env_steps"):
-                row[key] = int(raw[key])
+            for key in ("episodes_used", "time_steps_used", "env_steps", "eval_env_steps"):
+                if key in raw:
+                    row[key] = int(raw[key])
+            for key in ("train_return", "eval_return", "eval_s"):
+                if key in raw:
+                    row[key] = float(raw[key])
         except (TypeError, ValueError):
             raise ConfigError(f"{path} line {n} is malformed; cannot resume") from None
         key = (row["iteration"], row["wolf"])

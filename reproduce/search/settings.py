@@ -11,11 +11,12 @@ from typing import Any
 from agents.engines import ENGINES, resolve_engine
 from reproduce import argtypes
 from reproduce.config import SCHEMA, ConfigError
+from reproduce.search.wolf import FITNESS_EPISODES, FITNESSES
 
 METHODS = {"gwo": "GWO", "random": "RandomSearch", "tpe": "TPESearch"}
 DEFAULTS = {"wolves": 20, "iterations": 100, "seed": 0, "method": "gwo",
             "max_episodes": None, "max_time_steps": None, "budget_env_steps": None,
-            "schedule": None}
+            "schedule": None, "fitness": "train", "fitness_episodes": FITNESS_EPISODES}
 #: GWO's exploration schedules: a = 2 - 2t/T over --iterations T (the paper's), or
 #: a = 2 (1 - S/N) over the env-step budget N (S: the env steps of the earlier iterations).
 SCHEDULES = ("iterations", "budget")
@@ -48,6 +49,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="GWO's exploration factor a: iterations (default, the paper's a = 2 - 2t/T "
                         "over --iterations) or budget (a = 2(1 - S/N), S the env steps spent by the "
                         "earlier iterations of the --budget-env-steps N; the budget ends the search)")
+    p.add_argument("--fitness", choices=FITNESSES,
+                   help="what a wolf is scored by: train (default, the paper's: the mean episode "
+                        "return of its training) or eval (the mean return of --fitness-episodes "
+                        "noiseless episodes of 500 steps after its training, from fixed start "
+                        "seeds that are not the protocol's); wolves.csv records both either way")
+    p.add_argument("--fitness-episodes", type=argtypes.count, metavar="E",
+                   help=f"evaluation episodes per wolf (default {FITNESS_EPISODES})")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="fix a config key of every wolf, as in `reproduce train`, e.g. --set "
                         "env_options.scale_obs=true (not a key the space searches)")
@@ -106,6 +114,8 @@ def resolve_settings(args, stored: dict | None) -> tuple[dict, Any]:
     settings.setdefault("budget_env_steps", None)  # searches from before --budget-env-steps
     settings.setdefault("sets", [])  # and before --set
     settings.setdefault("schedule", "iterations" if settings.get("method") == "gwo" else None)
+    settings.setdefault("fitness", "train")  # searches from before --fitness: the paper's,
+    settings.setdefault("fitness_episodes", None)  # and no evaluation of their wolves
     given["engine"] = args.engine
     if args.set and list(args.set) != settings["sets"]:
         stored_sets = " ".join(f"--set {t}" for t in settings["sets"]) or "none"

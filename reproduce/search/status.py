@@ -41,7 +41,7 @@ def read_search(search_dir):
     except (OSError, json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise ConfigError(f"malformed {out / SEARCH_JSON}: {exc}") from None
     try:
-        rows, _ = read_rows(out / WOLVES_CSV, wolf_columns(space))
+        rows, _ = read_rows(out / WOLVES_CSV, wolf_columns(space, settings))
         opt = load_optimizer(out, settings, space)
     except OSError as exc:
         raise ConfigError(f"incomplete search directory {out}: {exc.strerror}: {exc.filename}") from None
@@ -127,6 +127,12 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
                 if k >= 1 else "no pack has been moved yet")
         lines.append(f"  schedule: {schedule} (a = " + ("2(1 - S/N)" if schedule == "budget" else "2 - 2t/T")
                      + f"); {last}")
+    episodes_e = settings.get("fitness_episodes")
+    lines.append(f"  fitness: {settings.get('fitness', 'train')} (" + (
+        "the mean return of the wolf's training" if settings.get("fitness", "train") == "train"
+        else f"the mean return of {episodes_e} noiseless evaluation episodes") + "); " + (
+        "searches from before --fitness record no evaluation" if episodes_e is None else
+        f"wolves.csv records train_return and eval_return ({episodes_e} episodes) of every wolf"))
     if settings.get("sets"):
         lines.append("  fixed: " + " ".join(f"--set {t}" for t in settings["sets"]))
     done = search_done(opt, settings, rows)

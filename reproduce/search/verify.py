@@ -90,7 +90,7 @@ def verify_wolf(search_dir, which: str = "random", log=None,
         space = SearchSpace.from_dict(settings["space"], source=str(out / SEARCH_JSON))
     except (json.JSONDecodeError, KeyError, TypeError, ValueError) as exc:
         raise ConfigError(f"{out / SEARCH_JSON} is not a search manifest ({exc})") from None
-    rows, _ = read_rows(out / WOLVES_CSV, wolf_columns(space))
+    rows, _ = read_rows(out / WOLVES_CSV, wolf_columns(space, settings))
     made, here = wolf_cpus(manifest, rows), cpu()
     (it, w), drawn = _pick(rows, which, out / WOLVES_CSV, made, here)
     row = rows[(it, w)]
@@ -109,7 +109,8 @@ def verify_wolf(search_dir, which: str = "random", log=None,
               f"steps on the {engine} engine (it took {row['wall_s']:.0f} s in the search) ...",
               file=log, flush=True)
     res = evaluate_wolf({"env_id": settings["env_id"], "engine": engine, "config": cfg,
-                         "seed": row["seed"]})
+                         "seed": row["seed"], "fitness": settings.get("fitness", "train"),
+                         "fitness_episodes": settings.get("fitness_episodes")})
     ok, message = _judge(row, res, where, engine, [made[(it, w)]] if made[(it, w)] else [],
                          here, exact)
     return ok, message + tail
@@ -117,8 +118,14 @@ def verify_wolf(search_dir, which: str = "random", log=None,
 
 def _judge(row: dict, res: dict, where: str, engine: str, recorded: list, here: dict,
            exact: bool) -> tuple[bool, str]:
-    """Compare a re-trained wolf `res` with its stored `row`; `recorded` is [the CPU record
-    of its session] or [] where unknown."""
+    """Compare a re-trained wolf `res` with its stored `row` (its fitness, and where the row
+    records them its train_return and eval_return too); `recorded` is [the CPU record of
+    its session] or [] where unknown."""
+    for key in ("train_return", "eval_return"):  # both numbers of a search since --fitness
+        if key in row and relative_difference(repr(row[key]), repr(float(res[key]))) != 0.0:
+            row, res = {**row, "fitness": row[key]}, {**res, "fitness": res[key]}
+            where = f"{where} ({key})"
+            break
     stored, fresh = row["fitness"], float(res["fitness"])
     same_cpu, cpus = cpu_context(recorded, here)
     grown = ("" if same_cpu or exact else "; on another CPU type float32 rounding differences "

@@ -4,12 +4,17 @@ This module's one job is evaluating a single wolf, the same way in every backend
 worker process: the decoded hyperparameters are merged into a base config, capped by
 the search's budget and validated (:func:`wolf_config`); then :func:`evaluate_wolf`
 trains DDPG with the task's engine, built by ``agents.engines.make_engine`` -- the code
-of ``reproduce train --engine graph|gym`` -- and returns the fitness, the mean episode
-return over the whole training (docs/REPRODUCTION.md section 4), and the seconds its set-up took
-(building the agent and, for the graph engine, compiling its XLA program). A TPE
-wolf also reports its fitness so far every 10% of its episodes and stops training when
-the median pruner's rule, applied to thresholds the driver computed from earlier
-batches (``optimizer.tpe``), prunes it.
+of ``reproduce train --engine graph|gym`` -- runs E noiseless evaluation episodes of its
+actor on the same engine (:func:`fitness_evaluation`: protocol length, fixed start
+seeds of their own), and returns both numbers: ``train_return``, the mean episode
+return over the whole training (the paper's fitness, docs/REPRODUCTION.md section 4),
+and ``eval_return``, the evaluation's mean return; the search's ``--fitness`` says
+which of the two is the fitness. It also returns the seconds its set-up took (building
+the agent and, for the graph engine, compiling its XLA program) and those of the
+evaluation. A TPE wolf also reports its fitness so far every 10% of its episodes (under
+``--fitness eval`` an evaluation of the actor then) and stops training when the median
+pruner's rule, applied to thresholds the driver computed from earlier batches
+(``optimizer.tpe``), prunes it.
 
 A training that raises, or whose losses turn NaN/inf (``TrainingDiverged``), or whose
 mean return is not finite, is a failed evaluation: ``status`` is ``"failed: <reason>"``
@@ -41,6 +46,7 @@ import numpy as np
 from agents import TF_ENV_DEFAULTS
 from optimizer.tpe import pruned_at, report_episodes
 from reproduce.config import ConfigError, load_preset, preset_names, validate
+from reproduce.run.evaluate import PROTOCOL_TIME_STEPS
 from reproduce.search.searchdir import PRUNED_STATUS
 
 #: Environment of every search worker, applied before TensorFlow loads: one thread
@@ -57,6 +63,15 @@ THREAD_ENV = {
 }
 
 BASE_PRESET = "ddpg"
+#: A wolf's fitness: "train", its training's mean episode return (the paper's), or
+#: "eval", the mean return of FITNESS_EPISODES noiseless episodes after its training.
+FITNESSES = ("train", "eval")
+FITNESS_EPISODES = 10
+#: The evaluation's episode length: the protocol's, whatever length the wolf trained with.
+FITNESS_TIME_STEPS = PROTOCOL_TIME_STEPS
+#: The evaluation's first start seed (episode k: FITNESS_SEED + k), for every env; the
+#: protocol's seeds start at 1,000,000, 2,000,000 or 3,000,000 and run for 30 episodes.
+FITNESS_SEED = 4_000_000
 FAULTS = ("raise", "nan", "die", "die-once")
 WORST_FITNESS = -math.inf
 
@@ -149,18 +164,27 @@ def _poison_critic(engine) -> None:
 
 
 def evaluate_wolf(task: Mapping[str, Any]) -> dict:
-    """Train DDPG for one wolf and return its fitness and the budget it used.
+    """Train DDPG for one wolf, evaluate its actor, and return its fitness and the budget used.
 
     ``task``: ``env_id``, ``engine`` ("graph" or "gym", see ``agents.engines.resolve_engine``),
-    ``config`` (validated, from :func:`wolf_config`), ``seed``, optional ``fault`` (test
-    hook), and for a TPE wolf ``reports`` (how many intermediate reports, one every
-    1/reports of its episodes; optuna's steps 1..reports) and ``thresholds`` (the median
-    pruner's threshold per step, ``optimizer.tpe.median_thresholds``; None: never pruned).
-    Returns a dict with ``status`` ("ok", "pruned" or "failed: ..."), ``fitness`` (mean
-    episode return, of the episodes trained when pruned, -inf when failed), ``episodes``
-    (completed), ``env_steps`` (total), ``wall_s`` (everything), ``setup_s`` (of that, the
-    time before the first episode: building the engine and compiling it) and, with
-    ``reports``, ``reports``: the fitness so far at each step reached.
+    ``config`` (validated, from :func:`wolf_config`), ``seed``, ``fitness`` ("train", the
+    default, or "eval", :data:`FITNESSES`), ``fitness_episodes`` (E, the noiseless
+    episodes of :func:`fitness_evaluation`; None: no evaluation, as searches made before
+    ``--fitness``), optional ``fault`` (test hook), and for a TPE wolf ``reports`` (how many
+    intermediate reports, one every 1/reports of its episodes; optuna's steps 1..reports)
+    and ``thresholds`` (the median pruner's threshold per step,
+    ``optimizer.tpe.median_thresholds``; None: never pruned).
+
+    Returns a dict with ``status`` ("ok", "pruned" or "failed: ..."), ``fitness`` (-inf when
+    failed; else ``train_return`` or ``eval_return``, by ``fitness``), ``train_return`` (the
+    mean episode return of the training, of the episodes trained when pruned),
+    ``eval_return`` (the mean return of the E evaluation episodes after the training, or
+    where it was pruned; nan without an evaluation), ``eval_env_steps`` and ``eval_s`` (their
+    env steps and seconds, compile included; not in ``env_steps`` or the budget),
+    ``episodes`` (completed), ``env_steps`` (of the training), ``wall_s`` (everything),
+    ``setup_s`` (of that, the time before the first episode: building the engine and
+    compiling it) and, with ``reports``, ``reports``: the fitness so far at each step
+    reached (the training's mean return so far, or under "eval" an evaluation then).
     """
     import keras
 
@@ -169,11 +193,20 @@ def evaluate_wolf(task: Mapping[str, Any]) -> dict:
     started = time.perf_counter()
     cfg, seed, fault = task["config"], int(task["seed"]), task.get("fault")
     reports, thresholds = task.get("reports"), task.get("thresholds")
+    fitness_kind, eval_episodes = task.get("fitness", "train"), task.get("fitness_episodes")
     episodes, steps, total, setup_s = 0, 0, 0.0, math.nan
+    evals: dict[int, tuple[float, int, float]] = {}  # episodes trained -> (mean, steps, s)
     values: list[float] = []
     pruned = False
     status = "ok"
     engine = None
+
+    def evaluated() -> float:
+        """The evaluation of the actor as it is now, after `episodes` episodes (once each)."""
+        if episodes not in evals:
+            evals[episodes] = fitness_evaluation(engine, eval_episodes)
+        return evals[episodes][0]
+
     try:
         _apply_fault(fault)
         keras.backend.clear_session()  # free the previous wolf's models in this worker
@@ -194,30 +227,48 @@ def evaluate_wolf(task: Mapping[str, Any]) -> dict:
                 steps += result.steps
                 total += float(result.ret)
                 while len(values) < len(stops) and stops[len(values)] == episodes:
-                    values.append(total / episodes)
+                    values.append(evaluated() if fitness_kind == "eval" else total / episodes)
                     if pruned_at(values, thresholds) is not None:
                         break
                 if pruned_at(values, thresholds) is not None:
                     pruned = True
                     break
-        fitness = total / episodes if episodes else math.nan
+        train_return = total / episodes if episodes else math.nan
+        eval_return = evaluated() if eval_episodes is not None and episodes else math.nan
+        fitness = eval_return if fitness_kind == "eval" else train_return
         if not math.isfinite(fitness):
-            status = f"failed: non-finite mean return ({fitness})"
+            status = f"failed: non-finite mean {'evaluation ' if fitness_kind == 'eval' else ''}return ({fitness})"
         elif pruned:
             status = PRUNED_STATUS
     except Exception as exc:  # recorded as a failed wolf; the search goes on
         status = "failed: " + " ".join(f"{type(exc).__name__}: {exc}".split())
+        train_return = total / episodes if episodes else math.nan
+        eval_return = math.nan
     finally:
         if engine is not None:
             engine.close()
     if status.startswith("failed"):
         fitness = WORST_FITNESS
-    out = {"status": status, "fitness": float(fitness), "episodes": episodes,
+    out = {"status": status, "fitness": float(fitness), "train_return": float(train_return),
+           "eval_return": float(eval_return),
+           "eval_env_steps": sum(e[1] for e in evals.values()),
+           "eval_s": sum(e[2] for e in evals.values()), "episodes": episodes,
            "env_steps": steps, "wall_s": time.perf_counter() - started,
            "setup_s": setup_s}
     if reports is not None:
         out["reports"] = values
     return out
+
+
+def fitness_evaluation(engine, episodes: int) -> tuple[float, int, float]:
+    """(mean return, env steps, seconds) of `episodes` noiseless episodes of the engine's
+    actor, each FITNESS_TIME_STEPS long (MountainCar still ends at the goal), from the fixed
+    start seeds FITNESS_SEED + k: the same for every wolf of every search, and never the
+    protocol's (reproduce.run.evaluate). On the graph engine all episodes are one call."""
+    start = time.perf_counter()
+    rows = engine.evaluate(int(episodes), FITNESS_SEED, FITNESS_TIME_STEPS)
+    mean = sum(r["return"] for r in rows) / len(rows)
+    return mean, sum(int(r["steps"]) for r in rows), time.perf_counter() - start
 
 
 def _train_to_stops(engine, episodes: int, stops: list[int]):
