@@ -46,9 +46,15 @@ class TunerPlan:
     # (method, GWO schedule or None, fitness) of each search kind; None: every method of
     # `methods` as the first round ran it (the iterations schedule, the training's fitness)
     variants: tuple | None = None
+    # the verdicts: (kind, kind it is compared with), on held-out evaluation
+    comparisons: tuple = (("gwo", "random"), ("gwo", "tpe"))
 
     def kinds(self) -> tuple:
         return self.variants or tuple((m, None, "train") for m in self.methods)
+
+    def kind_names(self) -> list[str]:
+        """Each search kind's name (TunerSearch.kind): gwo, gwo-budget-eval, ..."""
+        return [TunerSearch("", m, 0, schedule, fitness).kind for m, schedule, fitness in self.kinds()]
 
 
 _BOUND = 1000  # random / TPE: the budget stops them long before (about 10-20 batches)
@@ -68,7 +74,12 @@ ROUND2 = TunerPlan(
     held_out_seeds=tuple(range(100, 105)), budget_env_steps=20_000_000, wolves=10,
     iterations={(m, "MountainCarContinuous-v0"): _BOUND for m in METHODS},
     variants=(("gwo", "budget", "train"), ("gwo", "budget", "eval"), ("random", None, "eval"),
-              ("tpe", None, "eval")))
+              ("tpe", None, "eval")),
+    # under eval fitness, each method against the others; the schedule (budget against the
+    # first round's iterations, train fitness); the fitness (eval against train, per method)
+    comparisons=(("gwo-budget-eval", "random-eval"), ("gwo-budget-eval", "tpe-eval"),
+                 ("tpe-eval", "random-eval"), ("gwo-budget", "gwo"),
+                 ("gwo-budget-eval", "gwo-budget"), ("random-eval", "random"), ("tpe-eval", "tpe")))
 # A scratch-directory version: the same searches on a tiny budget (tests, `rerun --quick`).
 QUICK = TunerPlan(
     envs=tuple(ENV_SETS), methods=METHODS, search_seeds=(0,), held_out_seeds=(100,),
@@ -79,7 +90,8 @@ QUICK = TunerPlan(
 QUICK2 = TunerPlan(
     envs=("MountainCarContinuous-v0",), methods=METHODS, search_seeds=(0,), held_out_seeds=(100,),
     budget_env_steps=300, wolves=3, iterations={(m, "MountainCarContinuous-v0"): 20 for m in METHODS},
-    max_episodes=2, max_time_steps=40, engine="gym", variants=ROUND2.variants)
+    max_episodes=2, max_time_steps=40, engine="gym", variants=ROUND2.variants,
+    comparisons=ROUND2.comparisons)
 #: The benchmark's rounds, full and quick: what `reproduce rerun --stages tuners` runs.
 ROUNDS, QUICK_ROUNDS = (FULL, ROUND2), (QUICK, QUICK2)
 

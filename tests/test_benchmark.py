@@ -9,10 +9,21 @@ import sys
 import tomllib
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from reproduce import benchmark
-from reproduce.benchmark_plan import BEST_AT_BUDGET, ENV_SETS, FULL, QUICK, TunerSearch, searches
+from reproduce.benchmark_plan import (
+    BEST_AT_BUDGET,
+    ENV_SETS,
+    FULL,
+    QUICK,
+    QUICK2,
+    ROUND2,
+    ROUNDS,
+    TunerSearch,
+    searches,
+)
 from reproduce.config import ConfigError
 from reproduce.search.searchdir import fmt_value
 
@@ -49,6 +60,100 @@ def test_search_commands_share_budget_pack_and_space_and_fix_the_scaled_observat
     no_gwo = replace(FULL, iterations={**FULL.iterations, ("gwo", "RobotArm-v0"): 0})
     with pytest.raises(ValueError, match="no --iterations chosen for gwo on RobotArm-v0"):
         benchmark.search_command(TunerSearch("RobotArm-v0", "gwo", 0), no_gwo, tmp_path)
+
+
+def test_the_second_round_is_four_kinds_on_mountaincar_with_the_first_rounds_budget(tmp_path):
+    """Issue 49's round: GWO on the budget schedule (train and eval fitness), random search
+    and TPE on the eval fitness; 3 search seeds each, the first round's budget, pack and
+    held-out seeds; no name shared with the first round."""
+    plan = searches(ROUND2)
+    assert [s.name for s in plan[:4]] == ["gwo-budget-s0", "gwo-budget-eval-s0", "random-eval-s0",
+                                          "tpe-eval-s0"]
+    assert len(plan) == 12 and {s.env_id for s in plan} == {"MountainCarContinuous-v0"}
+    assert [s.seed for s in plan] == [0] * 4 + [1] * 4 + [2] * 4
+    assert not {s.name for s in plan} & {s.name for s in searches(FULL)}
+    assert (ROUND2.budget_env_steps, ROUND2.wolves, ROUND2.held_out_seeds) == (
+        FULL.budget_env_steps, FULL.wolves, FULL.held_out_seeds)
+    assert ROUNDS == (FULL, ROUND2)
+    for s in plan:
+        cmd = benchmark.search_command(s, ROUND2, tmp_path)
+        assert _flag(cmd, "--schedule") == (["budget"] if s.method == "gwo" else [])
+        assert _flag(cmd, "--fitness") == ([] if s.name.startswith("gwo-budget-s") else ["eval"])
+        assert _flag(cmd, "--budget-env-steps") == ["20000000"] and _flag(cmd, "--set") == []
+        assert int(_flag(cmd, "--iterations")[0]) >= 100  # the budget ends every search
+    first = benchmark.search_command(TunerSearch("MountainCarContinuous-v0", "gwo", 0), FULL, tmp_path)
+    assert "--schedule" not in first and "--fitness" not in first
+
+
+def test_the_quick_second_round_runs_each_kind_with_its_fitness_and_schedule(tmp_path):
+    from reproduce import rerun as pipeline
+
+    root = tmp_path / "results"
+    with open(tmp_path / "log.txt", "w") as log:
+        pipeline.run_parallel(pipeline.tuner_search_jobs(root, QUICK2), 2, log, what="search(es)")
+    for s in searches(QUICK2):
+        manifest = json.loads((s.search_dir(root) / "search.json").read_text())
+        settings = manifest["settings"]
+        assert manifest["status"] == "completed" and manifest["evaluations_failed"] == 0
+        assert (settings["method"], settings["schedule"], settings["fitness"]) == (
+            s.method, s.schedule, s.fitness)
+        with open(s.search_dir(root) / "wolves.csv", newline="") as fh:
+            rows = list(csv.DictReader(fh))
+        column = "eval_return" if s.fitness == "eval" else "train_return"
+        assert rows and all(r["fitness"] == r[column] for r in rows if r["status"] == "ok")
+    # tuners.md's second part: the distinct wolves behind the Spearman line, counted here
+    from reproduce.artefacts import tuners
+    from reproduce.artefacts.fitness_proxy import spearman
+    from reproduce.artefacts.plotting import pyplot
+
+    distinct = {}
+    for s in searches(QUICK2):
+        with open(s.search_dir(root) / "wolves.csv", newline="") as fh:
+            for r in csv.DictReader(fh):
+                names = list(json.loads((s.search_dir(root) / "search.json").read_text())["settings"]["space"])
+                key = (r["seed"], *(r[n] for n in names))
+                if r["status"] == "ok":
+                    distinct.setdefault(key, (float(r["train_return"]), float(r["eval_return"])))
+    x, y = (np.array([v[i] for v in distinct.values()]) for i in (0, 1))
+    md = tuners.tuners_markdown(root, QUICK, round2=QUICK2)
+    assert "# Second round: GWO on the budget schedule" in md
+    assert f"over the {len(distinct)} distinct finished wolves that record both" in md
+    assert f"): {spearman(x, y):.2f} (`figures/fitness_proxy.png`)" in md
+    assert "- `tuners/random-eval-s0`'s `train_return` against `tuners/random-s0`'s fitness: " \
+           "no wolf in common yet" in md  # no first-round search in this tree
+    path = tuners.fitness_proxy_figure(root, tmp_path, pyplot(), {"MountainCarContinuous-v0": "MC"}, QUICK2)
+    assert path == tmp_path / "fitness_proxy.png" and path.stat().st_size > 10_000
+
+
+def test_spearman_same_draws_and_gwo_last_a_by_hand():
+    """Spearman of a hand-ranked sample (one swapped pair of 4: 1 - 6 x 2 / (4 x 15) = 0.8);
+    two searches compared wolf by wolf; GWO's last a under either schedule."""
+    from pathlib import Path
+
+    from reproduce.artefacts.fitness_proxy import same_draws, spearman
+    from reproduce.artefacts.results import SearchLog
+    from reproduce.artefacts.tuners import last_move_a
+
+    assert spearman(np.array([1.0, 2, 3, 4]), np.array([1.0, 3, 2, 4])) == pytest.approx(0.8)
+    assert np.isnan(spearman(np.array([1.0, 2]), np.array([2.0, 1])))
+
+    def log(rows, settings, columns):
+        return SearchLog("E", "x", Path("."), {"settings": settings},
+                         np.array([int(r["iteration"]) for r in rows]),
+                         np.array([float(r.get("fitness", "nan")) for r in rows]), rows, columns)
+
+    ev = log([{"iteration": "0", "wolf": str(w), "status": "ok", "train_return": str(v),
+               "env_steps": "100"} for w, v in enumerate([1.5, -2.0, 3.0])], {}, ("train_return",))
+    tr = log([{"iteration": "0", "wolf": str(w), "status": "ok", "fitness": str(v)}
+              for w, v in enumerate([1.5, -2.5])], {}, ("fitness",))
+    check = same_draws(ev, tr)
+    assert (check.compared, check.identical) == (2, 1) and check.max_relative == pytest.approx(0.2)
+    assert check.text() == "identical for 1 of 2 wolves in common; the others differ by at most 2.0e-01 relative"
+    rows = [{"iteration": str(t), "wolf": "0", "env_steps": "100", "status": "ok"} for t in range(4)]
+    assert last_move_a(log(rows, {"method": "gwo", "iterations": 13}, ())) == (3, pytest.approx(2 - 2 * 2 / 13))
+    budget = {"method": "gwo", "schedule": "budget", "budget_env_steps": 1000}
+    assert last_move_a(log(rows, budget, ())) == (3, pytest.approx(2 * (1 - 200 / 1000)))
+    assert last_move_a(log(rows[:1], budget, ())) is None  # no pack moved yet
 
 
 def _search(tmp_path, rows, budget):
@@ -177,8 +282,6 @@ class _HeldOut:
         self.complete = True
 
     def scores(self):
-        import numpy as np
-
         return np.array(self._scores, dtype=float)
 
     def solved_seeds(self):

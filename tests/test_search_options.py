@@ -252,6 +252,8 @@ BAD = [
     (["--method", "random", "--schedule", "iterations"], r"--schedule is GWO's .*--method random has no schedule"),
     (["--method", "tpe", "--schedule", "budget", "--budget-env-steps", "100"], r"--method tpe has no schedule"),
     (["--schedule", "steps"], r"--schedule: invalid choice"),
+    (["--fitness-episodes", "0"], r"--fitness-episodes: must be an integer >= 1, got 0"),
+    (["--fitness", "protocol"], r"--fitness: invalid choice: 'protocol'"),
 ]
 
 
@@ -265,9 +267,10 @@ def test_bad_options_exit_2_with_one_line_and_write_nothing(tmp_path, capsys, ex
     assert not out.exists()
 
 
-def test_resume_with_another_method_budget_or_set_touches_nothing(scaled, tmp_path, capsys):
-    """A GWO directory resumed as TPE (and a TPE one as GWO), or with another budget or
-    --set: one line, exit 2, every stored file byte for byte as before."""
+def test_resume_with_another_method_budget_set_or_fitness_touches_nothing(scaled, tmp_path, capsys):
+    """A GWO directory resumed as TPE (and a TPE one as GWO), or with another budget,
+    --set, schedule, fitness or number of fitness episodes: one line, exit 2, every stored
+    file byte for byte as before."""
     _, gwo_dir = scaled
     tpe_dir = tmp_path / "tpe"
     assert search(tpe_dir, "--method", "tpe", "--iterations", "1") == 0
@@ -285,6 +288,9 @@ def test_resume_with_another_method_budget_or_set_touches_nothing(scaled, tmp_pa
          r"--schedule budget differs from the search being resumed \(iterations\)"),
         (tpe_dir, ["--schedule", "iterations"],
          r"--schedule iterations differs from the search being resumed \(None\)"),
+        (gwo_dir, ["--fitness", "eval"], r"--fitness eval differs from the search being resumed \(train\)"),
+        (tpe_dir, ["--fitness-episodes", "3"],
+         r"--fitness-episodes 3 differs from the search being resumed \(10\)"),
     ]
     for out, extra, message in cases:
         before = snapshot(out)

@@ -98,7 +98,8 @@ def draw_profiles(ax, env_id: str, runs: dict) -> int:
 def figures(results, out_dir) -> list[Path]:
     """Write fig4.png .. fig8.png, eval_profiles.png, fig_scaled.png (with scaled runs), the
     search figures of the stored searches (search_figures.py) and, with a stored tuner
-    benchmark, tuners.png (tuners.py)."""
+    benchmark, tuners.png and, from the wolves that record both fitnesses,
+    fitness_proxy.png (tuners.py)."""
     plt = pyplot()
     runs = load_all_runs(results)
     pub = published()
@@ -163,10 +164,11 @@ def figures(results, out_dir) -> list[Path]:
         hyperparameter_figure,
         small_search_figure,
     )
-    from reproduce.artefacts.tuners import tuners_figure
+    from reproduce.artefacts.tuners import fitness_proxy_figure, tuners_figure
 
     names = {e: pub[e]["name"] for e in ENVS}
-    for make in (small_search_figure, convergence_figure, hyperparameter_figure, tuners_figure):
+    for make in (small_search_figure, convergence_figure, hyperparameter_figure, tuners_figure,
+                 fitness_proxy_figure):
         path = make(results, out_dir, plt, names)
         if path is not None:
             written.append(path)

@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from reproduce.artefacts.evals import EvalSet, load_evals
+from reproduce.artefacts.fitness_proxy import both_returns, proxy_figure, same_draws, spearman
 from reproduce.artefacts.markdown import md_table
 from reproduce.artefacts.plotting import save_figure
 from reproduce.artefacts.results import ResultsError, SearchLog, load_runs, load_search, published
@@ -41,7 +42,7 @@ from reproduce.artefacts.stats import (
     stratified_bootstrap_ci,
     wilson_interval,
 )
-from reproduce.benchmark_plan import FULL, TunerPlan, TunerSearch, searches
+from reproduce.benchmark_plan import FULL, ROUND2, TunerPlan, TunerSearch, searches
 from reproduce.search.searchdir import PRUNED_STATUS
 
 # The fitness a wolf must reach to count as "found": about half the best fitness of the
@@ -49,8 +50,14 @@ from reproduce.search.searchdir import PRUNED_STATUS
 # observation), i.e. a wolf whose training learned for most of its episodes. Stated before
 # the benchmark ran.
 THRESHOLDS = {"MountainCarContinuous-v0": 50.0, "RobotArm-v0": 150.0}
-METHOD_NAMES = {"gwo": "GWO", "random": "random search", "tpe": "TPE (median pruning)"}
-COLOURS = {"gwo": "tab:red", "random": "tab:grey", "tpe": "tab:blue"}
+#: Each search kind (benchmark_plan.TunerSearch.kind) by name, and its colour in the figures.
+METHOD_NAMES = {"gwo": "GWO", "random": "random search", "tpe": "TPE (median pruning)",
+                "gwo-budget": "GWO (budget schedule)",
+                "gwo-budget-eval": "GWO (budget schedule, eval fitness)",
+                "random-eval": "random search (eval fitness)",
+                "tpe-eval": "TPE (median pruning, eval fitness)"}
+COLOURS = {"gwo": "tab:red", "random": "tab:grey", "tpe": "tab:blue", "gwo-budget": "tab:orange",
+           "gwo-budget-eval": "tab:purple", "random-eval": "black", "tpe-eval": "tab:cyan"}
 ENV_NOTES = {"RobotArm-v0": " (scaled observation)"}
 
 
@@ -103,13 +110,15 @@ class TunerResult:
 
 
 def load_benchmark(results, plan: TunerPlan = FULL) -> dict[tuple[str, str], list[TunerResult]]:
-    """(env, method) -> the plan's searches in seed order, as stored (missing ones as None)."""
+    """(env, kind) -> the plan's searches in seed order, as stored (missing ones as None);
+    a search's kind is its method and what it ran with (TunerSearch.kind: gwo, random and
+    tpe in the first round)."""
     found: dict[tuple[str, str], list[TunerResult]] = {}
     for s in searches(plan):
         log = load_search(results, s.env_id, s.key)
         runs = load_runs(results, s.env_id, s.key)
         held = load_evals(runs) if runs is not None else None
-        found.setdefault((s.env_id, s.method), []).append(TunerResult(s, log, held))
+        found.setdefault((s.env_id, s.kind), []).append(TunerResult(s, log, held))
     return found
 
 
@@ -178,14 +187,14 @@ def method_row(env_id: str, method: str, results_: list[TunerResult], plan: Tune
             " / ".join(_steps_text(r.steps_to(THRESHOLDS[env_id], n)) for r in results_)]
 
 
-def comparison(bench: dict, env_id: str, other: str) -> dict:
-    """GWO against `other` on one env, on the held-out evaluations: "missing" (the searches
+def comparison(bench: dict, env_id: str, mine: str, other: str) -> dict:
+    """Kind `mine` against `other` on one env, on the held-out evaluations: "missing" (the searches
     without evaluated held-out runs, named; empty when the verdict can be given), and when
     nothing is missing the run-level P(improvement) ("poi"), both IQMs, both methods' held-out
     runs that solve, and the search-seed level: each config's mean held-out return
     ("means") and the exact rank test over them, both ways ("rank": U, pairs and one-sided p
-    for GWO ahead; "rank_other": the same for `other` ahead)."""
-    gwo_results, their_results = bench.get((env_id, "gwo"), []), bench.get((env_id, other), [])
+    for `mine` ahead; "rank_other": the same for `other` ahead)."""
+    gwo_results, their_results = bench.get((env_id, mine), []), bench.get((env_id, other), [])
     gwo, gwo_missing = held_out_scores(gwo_results)
     theirs, their_missing = held_out_scores(their_results)
     missing = gwo_missing + their_missing
@@ -199,13 +208,15 @@ def comparison(bench: dict, env_id: str, other: str) -> dict:
 
 
 def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
-    """"GWO against random" and "GWO against TPE" per env, on the held-out evaluations."""
+    """The plan's comparisons per env (first round: "GWO against random" and "GWO against
+    TPE"), on the held-out evaluations."""
     lines = []
     for env_id in plan.envs:
         name = pub[env_id]["name"] + ENV_NOTES.get(env_id, "")
-        for other in ("random", "tpe"):
-            head = f"- {name}, GWO against {METHOD_NAMES[other]}, on held-out evaluation return: "
-            c = comparison(bench, env_id, other)
+        for mine, other in plan.comparisons:
+            head = (f"- {name}, {METHOD_NAMES[mine]} against {METHOD_NAMES[other]}, on held-out "
+                    "evaluation return: ")
+            c = comparison(bench, env_id, mine, other)
             if c["missing"]:
                 lines.append(head + "no verdict yet (" + "; ".join(c["missing"]) + ")")
                 continue
@@ -214,7 +225,8 @@ def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
                          f"IQM {c['iqm'][0]:.2f} vs {c['iqm'][1]:.2f}; solves {kg} of {ng} "
                          f"vs {ko} of {no} held-out runs. By search seed (each config's mean "
                          f"held-out return): {_per_seed(c['means'][0])} vs {_per_seed(c['means'][1])}; "
-                         f"GWO's config ahead in {u:g} of {pairs} pairs, exact one-sided p = {p:.2f} "
+                         f"{METHOD_NAMES[mine]}'s config ahead in {u:g} of {pairs} pairs, exact "
+                         f"one-sided p = {p:.2f} "
                          f"({METHOD_NAMES[other]} ahead, the other way: p = {c['rank_other'][2]:.2f})")
     return lines
 
@@ -226,14 +238,15 @@ def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[st
     methods' searches all have evaluated held-out runs."""
     rows = []
     for env_id in plan.envs:
-        for other in ("random", "tpe"):
-            what = f"tuners: GWO over {METHOD_NAMES[other]}" + (", scaled observation" if env_id in ENV_NOTES else "")
+        for mine, other in plan.comparisons:
+            what = (f"tuners: {METHOD_NAMES[mine]} over {METHOD_NAMES[other]}"
+                    + (", scaled observation" if env_id in ENV_NOTES else ""))
             budget = f"search: {plan.budget_env_steps:,} each"
-            c = comparison(bench, env_id, other)
+            c = comparison(bench, env_id, mine, other)
             if c["missing"]:
                 done = sum(r.held_out is not None and r.held_out.complete
-                           for m in ("gwo", other) for r in bench.get((env_id, m), []))
-                total = sum(len(bench.get((env_id, m), [])) for m in ("gwo", other))
+                           for m in (mine, other) for r in bench.get((env_id, m), []))
+                total = sum(len(bench.get((env_id, m), [])) for m in (mine, other))
                 rows.append([pub[env_id]["name"], what, f"not evaluated ({done} of {total} searches retested)",
                              "n/a", "n/a", "n/a", budget])
                 continue
@@ -262,8 +275,10 @@ def caveat(plan: TunerPlan = FULL) -> str:
             "its exact permutation p).")
 
 
-def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None) -> str:
-    """tuners.md; `bench`: the benchmark as load_benchmark read it (read here if None)."""
+def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None,
+                    round2: TunerPlan = ROUND2) -> str:
+    """tuners.md; `bench`: the benchmark as load_benchmark read it (read here if None); the
+    `round2` plan's part follows once any of its searches is stored."""
     pub = published()
     bench = load_benchmark(results, plan) if bench is None else bench
     n = plan.budget_env_steps
@@ -282,15 +297,28 @@ def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None) 
           + " (about half the paper-scale GWO search's best fitness). Per-seed values are "
           "s" + " / s".join(map(str, plan.search_seeds)) + "; returns and fitnesses to 2 "
           "decimals (a MountainCar policy that barely moves scores a few hundredths below 0)."]
+    md += env_sections(bench, plan, pub, "##")
+    md += ["", "## Verdicts", ""] + poi_lines(bench, pub, plan) + ["", caveat(plan), ""]
+    second = load_benchmark(results, round2)
+    if any_stored(second):
+        md += round2_markdown({**bench, **second}, pub, round2)
+    return "\n".join(md)
+
+
+def env_sections(bench: dict, plan: TunerPlan, pub: dict, level: str) -> list[str]:
+    """Per env of the plan: the table of its search kinds, then every search and its
+    held-out runs (headings at `level`)."""
+    n = plan.budget_env_steps
+    md: list[str] = []
     header = ["method", "searches", "best fitness at N", "held-out evaluation IQM [95% CI]",
               "held-out solves (k of n) [95% CI]", "evaluations within N (pruned)",
               "env steps to fitness >= threshold"]
     for env_id in plan.envs:
-        md += ["", f"## {pub[env_id]['name']}{ENV_NOTES.get(env_id, '')}", ""]
+        md += ["", f"{level} {pub[env_id]['name']}{ENV_NOTES.get(env_id, '')}", ""]
         md.append(md_table(header, [method_row(env_id, m, bench.get((env_id, m), []), plan)
-                                    for m in plan.methods]))
+                                    for m in plan.kind_names()]))
         rows = []
-        for m in plan.methods:
+        for m in plan.kind_names():
             for r in bench.get((env_id, m), []):
                 best, _ = r.best_at(n)
                 k = r.log.best_index_within(n) if r.log is not None else None
@@ -311,8 +339,103 @@ def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None) 
                "bold: the seed solves):", ""]
         md.append(md_table(["search", "state", "env steps (all)", "best fitness at N",
                             "best wolf at N (iteration:wolf)", "held-out evaluation per seed"], rows))
-    md += ["", "## Verdicts", ""] + poi_lines(bench, pub, plan) + ["", caveat(plan), ""]
-    return "\n".join(md)
+    return md
+
+
+def last_move_a(log: SearchLog) -> tuple[int, float] | None:
+    """(k, a): a GWO search's last evaluated pack, iteration k, and the exploration factor
+    of the move that made it (the move after iteration k - 1): 2 - 2(k - 1)/T under the
+    iterations schedule, 2(1 - S/N) under the budget schedule (S: the env steps of
+    iterations 0 .. k - 2); None before a pack was moved or without rows."""
+    from optimizer.gwo import budget_exploration_factor
+
+    settings = log.settings if log is not None else {}
+    if settings.get("method") != "gwo" or not len(log.rows):
+        return None
+    k = int(max(log.iterations))
+    if k < 1:
+        return None
+    if settings.get("schedule") == "budget":
+        spent = sum(float(r["env_steps"] or 0) for r in log.rows if int(r["iteration"]) < k - 1)
+        return k, budget_exploration_factor(spent, settings["budget_env_steps"])
+    return k, 2.0 - (k - 1) * 2.0 / settings["iterations"]
+
+
+def round2_markdown(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> list[str]:
+    """The second round's part of tuners.md: its searches, GWO's last a in both rounds, how
+    well the paper's fitness ranks wolves by evaluation (Spearman), the random-search check
+    (the same wolves under either fitness) and the second round's verdicts."""
+    md = ["", "# Second round: GWO on the budget schedule, and every method tuned for evaluation "
+          "return", "", f"The same space, packs of {plan.wolves}, N = {plan.budget_env_steps:,} env "
+          f"steps, search seeds and held-out seeds as the first round, on "
+          + ", ".join(pub[e]["name"] for e in plan.envs) + ". `gwo-budget` runs GWO's exploration "
+          "factor a = 2(1 - S/N) over the env steps S spent (`--schedule budget`), the budget "
+          "ending the search; the `-eval` kinds score a wolf by the mean return of 10 noiseless "
+          "episodes of 500 steps after its training (`--fitness eval`; start seeds 4,000,000 + k, "
+          "not the protocol's), so their \"best fitness\" is that return. Every wolf of these "
+          "searches records both returns."]
+    md += env_sections(bench, plan, pub, "##")
+    for env_id in plan.envs:
+        name = pub[env_id]["name"]
+        md += ["", f"## {name}: GWO's exploration factor at its last evaluated pack", ""]
+        for kind in ("gwo", *[k for k in plan.kind_names() if k.startswith("gwo")]):
+            for r in bench.get((env_id, kind), []):
+                got = last_move_a(r.log) if r.log is not None else None
+                md.append(f"- `{r.search.key}` ({r.search.schedule or 'iterations'} schedule): " + ("no pack moved yet" if got is None else
+                                           f"iteration {got[0]}'s pack, moved with a = {got[1]:.2f}")
+                          + ("" if r.completed else f" ({r.state(plan.budget_env_steps)})"))
+        points = proxy_points(bench, env_id, plan)
+        x = np.concatenate([v[0] for v in points.values()]) if points else np.zeros(0)
+        y = np.concatenate([v[1] for v in points.values()]) if points else np.zeros(0)
+        md += ["", f"## {name}: the paper's fitness as a proxy for evaluation", "",
+               f"Spearman rank correlation between `train_return` and `eval_return` over the "
+               f"{len(x)} distinct finished wolves that record both (a wolf two searches share, "
+               "such as a first pack, counted once: " + ", ".join(
+                   f"{METHOD_NAMES[k]}: {len(v[0])}" for k, v in points.items()) + "): "
+               + (f"{spearman(x, y):.2f}" if len(x) >= 3 else "n/a (fewer than 3 wolves)")
+               + " (`figures/fitness_proxy.png`). Searches still running are included as far as "
+                 "they have gone."]
+        md += ["", f"## {name}: random search draws the same wolves under either fitness", ""]
+        for r in bench.get((env_id, "random-eval"), []):
+            first = next((t for t in bench.get((env_id, "random"), []) if t.search.seed == r.search.seed), None)
+            check = same_draws(r.log, first.log if first is not None else None)
+            md.append(f"- `{r.search.key}`'s `train_return` against `tuners/random-s{r.search.seed}`'s "
+                      f"fitness: {check.text()}")
+    md += ["", "## Verdicts (second round)", ""] + poi_lines(bench, pub, plan) + ["", caveat(plan), ""]
+    return md
+
+
+def proxy_points(bench: dict, env_id: str, plan: TunerPlan = ROUND2) -> dict:
+    """{kind: (train_return, eval_return)} of the distinct finished wolves of the plan's
+    searches on `env_id` that record both, each wolf once (with the first kind that trained
+    it, in the plan's order); kinds without any left out."""
+    seen: set = set()
+    points = {}
+    for kind in plan.kind_names():
+        pairs = []
+        for r in bench.get((env_id, kind), []):
+            for key, pair in both_returns(r.log).items():
+                if key not in seen:
+                    seen.add(key)
+                    pairs.append(pair)
+        if pairs:
+            arr = np.array(pairs, dtype=float)
+            points[kind] = (arr[:, 0], arr[:, 1])
+    return points
+
+
+def fitness_proxy_figure(results, out_dir: Path, plt, names: dict, plan: TunerPlan = ROUND2) -> Path | None:
+    """fitness_proxy.png: eval_return against train_return of every wolf that records both;
+    None when no such wolf is stored."""
+    bench = load_benchmark(results, plan)
+    points = {names[e]: proxy_points(bench, e, plan) for e in plan.envs}
+    points = {e: p for e, p in points.items() if p}
+    if not points:
+        return None
+    fig = proxy_figure(points, plt, METHOD_NAMES, COLOURS)
+    return save_figure(fig, plt, Path(out_dir) / "fitness_proxy.png",
+                       "The paper's fitness against the evaluation's, one point per wolf",
+                       title_size=10)
 
 
 def write_tuners(results, out_dir=None, plan: TunerPlan = FULL, bench: dict | None = None) -> Path:

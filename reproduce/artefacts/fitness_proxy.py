@@ -1,0 +1,113 @@
+"""How good a proxy the paper's fitness is for what is tested: every wolf of a search made
+since `reproduce search --fitness` records both its training's mean return
+(`train_return`, the paper's fitness) and the mean return of a noiseless evaluation after
+it (`eval_return`). This module reads those pairs from stored searches, their Spearman
+rank correlation, and the figure of one against the other (`figures/fitness_proxy.png`,
+drawn by `reproduce figures` through reproduce.artefacts.tuners); and it checks that two
+random searches of one seed, one per fitness, trained the same wolves (random search's
+draws do not depend on the fitness).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from reproduce.artefacts.results import SearchLog
+
+BOTH = ("train_return", "eval_return")
+
+
+def both_returns(log: SearchLog) -> dict[tuple, tuple[float, float]]:
+    """{wolf: (train_return, eval_return)} of the search's finished wolves (status ok, both
+    finite; empty for a search that does not record both). A wolf is its training seed and
+    hyperparameters: searches of one seed share wolves (GWO's first pack is random search's
+    first batch, under either fitness), and such a wolf trains to the same returns."""
+    if log is None or not all(c in log.columns for c in BOTH):
+        return {}
+    names = list(log.settings.get("space") or ())
+    found = {}
+    for r in log.rows:
+        try:
+            x, y = float(r["train_return"]), float(r["eval_return"])
+        except (TypeError, ValueError):
+            continue
+        if r.get("status") == "ok" and math.isfinite(x) and math.isfinite(y):
+            found.setdefault((r["seed"], *(r.get(n) for n in names)), (x, y))
+    return found
+
+
+def spearman(x: np.ndarray, y: np.ndarray) -> float:
+    """Spearman's rank correlation (ties get their mean rank); nan for fewer than 3 pairs
+    or a constant sample."""
+    from scipy.stats import spearmanr
+
+    if len(x) < 3 or np.all(x == x[0]) or np.all(y == y[0]):
+        return math.nan
+    return float(spearmanr(x, y).statistic)
+
+
+@dataclass
+class SameDraws:
+    """Rows of two searches of one seed, compared wolf by wolf (iteration, wolf): how many
+    both have, how many of the first's `train_return` equal the second's fitness exactly,
+    and the largest relative difference of the others."""
+
+    compared: int
+    identical: int
+    max_relative: float
+
+    def text(self) -> str:
+        if not self.compared:
+            return "no wolf in common yet"
+        if self.identical == self.compared:
+            return f"identical for all {self.compared} wolves in common"
+        return (f"identical for {self.identical} of {self.compared} wolves in common; the others "
+                f"differ by at most {self.max_relative:.1e} relative")
+
+
+def same_draws(evaluated: SearchLog, trained: SearchLog) -> SameDraws:
+    """`evaluated` (a --fitness eval search)'s train_return against `trained` (the same
+    method and seed under the paper's fitness, maybe stored before --fitness)'s fitness."""
+    if evaluated is None or trained is None or "train_return" not in evaluated.columns:
+        return SameDraws(0, 0, math.nan)
+    theirs = {(r["iteration"], r["wolf"]): r for r in trained.rows if r.get("status") == "ok"}
+    compared = identical = 0
+    worst = 0.0
+    for r in evaluated.rows:
+        other = theirs.get((r["iteration"], r["wolf"]))
+        if other is None or r.get("status") != "ok":
+            continue
+        a, b = float(r["train_return"]), float(other["fitness"])
+        compared += 1
+        if a == b:
+            identical += 1
+        else:
+            worst = max(worst, abs(a - b) / max(abs(a), abs(b)))
+    return SameDraws(compared, identical, worst)
+
+
+def proxy_figure(points: dict, plt, names: dict, colours: dict):
+    """The figure of eval_return against train_return, one panel per env and one colour per
+    search kind. `points`: {env name: {kind: (train, eval)}}. Returns the figure (unsaved)."""
+    fig, axes = plt.subplots(1, max(len(points), 1), figsize=(6.5 * max(len(points), 1), 5.0),
+                             squeeze=False)
+    for ax, (env_name, kinds) in zip(axes[0], points.items()):
+        xs, ys = [], []
+        for kind, (x, y) in kinds.items():
+            if not len(x):
+                continue
+            ax.scatter(x, y, s=9, alpha=0.6, color=colours.get(kind), label=f"{names.get(kind, kind)} ({len(x)})")
+            xs.append(x)
+            ys.append(y)
+        if xs:
+            x, y = np.concatenate(xs), np.concatenate(ys)
+            ax.set_title(f"{env_name}: Spearman {spearman(x, y):.2f} over {len(x)} distinct wolves",
+                         fontsize=10)
+            ax.legend(fontsize=7, loc="best")
+        ax.set(xlabel="train_return: mean return of the training (the paper's fitness)",
+               ylabel="eval_return: mean noiseless evaluation return")
+        ax.grid(alpha=0.3)
+    return fig
