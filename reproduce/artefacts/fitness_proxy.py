@@ -39,6 +39,27 @@ def both_returns(log: SearchLog) -> dict[tuple, tuple[float, float]]:
     return found
 
 
+def evaluation_share(logs) -> tuple[int, float, float]:
+    """(wolves, the evaluations' share of their wall time in all, the largest share of one
+    wolf) over the finished wolves of `logs` that record eval_s: what the evaluation, compile
+    included, adds to a wolf."""
+    shares, total_eval, total_wall = [], 0.0, 0.0
+    for log in logs:
+        if log is None or "eval_s" not in log.columns:
+            continue
+        for r in log.rows:
+            try:
+                e, w = float(r["eval_s"]), float(r["wall_s"])
+            except (TypeError, ValueError):
+                continue
+            if r.get("status") in ("ok", "pruned") and math.isfinite(e) and math.isfinite(w) and w > 0:
+                shares.append(e / w)
+                total_eval, total_wall = total_eval + e, total_wall + w
+    if not shares:
+        return 0, math.nan, math.nan
+    return len(shares), total_eval / total_wall, max(shares)
+
+
 def spearman(x: np.ndarray, y: np.ndarray) -> float:
     """Spearman's rank correlation (ties get their mean rank); nan for fewer than 3 pairs
     or a constant sample."""

@@ -29,7 +29,13 @@ from pathlib import Path
 import numpy as np
 
 from reproduce.artefacts.evals import EvalSet, load_evals
-from reproduce.artefacts.fitness_proxy import both_returns, proxy_figure, same_draws, spearman
+from reproduce.artefacts.fitness_proxy import (
+    both_returns,
+    evaluation_share,
+    proxy_figure,
+    same_draws,
+    spearman,
+)
 from reproduce.artefacts.markdown import md_table
 from reproduce.artefacts.plotting import save_figure
 from reproduce.artefacts.results import ResultsError, SearchLog, load_runs, load_search, published
@@ -381,8 +387,9 @@ def round2_markdown(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> list[st
         for kind in ("gwo", *[k for k in plan.kind_names() if k.startswith("gwo")]):
             for r in bench.get((env_id, kind), []):
                 got = last_move_a(r.log) if r.log is not None else None
-                md.append(f"- `{r.search.key}` ({r.search.schedule or 'iterations'} schedule): " + ("no pack moved yet" if got is None else
-                                           f"iteration {got[0]}'s pack, moved with a = {got[1]:.2f}")
+                moved = ("no pack moved yet" if got is None else
+                         f"iteration {got[0]}'s pack, moved with a = {got[1]:.2f}")
+                md.append(f"- `{r.search.key}` ({r.search.schedule or 'iterations'} schedule): {moved}"
                           + ("" if r.completed else f" ({r.state(plan.budget_env_steps)})"))
         points = proxy_points(bench, env_id, plan)
         x = np.concatenate([v[0] for v in points.values()]) if points else np.zeros(0)
@@ -395,6 +402,12 @@ def round2_markdown(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> list[st
                + (f"{spearman(x, y):.2f}" if len(x) >= 3 else "n/a (fewer than 3 wolves)")
                + " (`figures/fitness_proxy.png`). Searches still running are included as far as "
                  "they have gone."]
+        wolves, share, most = evaluation_share(r.log for k in plan.kind_names()
+                                               for r in bench.get((env_id, k), []))
+        if wolves:
+            md += ["", f"The evaluation (10 episodes, compile included) took {100 * share:.1f}% of "
+                   f"the wall time of the {wolves} finished wolves of these searches, at most "
+                   f"{100 * most:.1f}% of one wolf's."]
         md += ["", f"## {name}: random search draws the same wolves under either fitness", ""]
         for r in bench.get((env_id, "random-eval"), []):
             first = next((t for t in bench.get((env_id, "random"), []) if t.search.seed == r.search.seed), None)
