@@ -48,7 +48,10 @@ def prepare(k: int, settings: dict, space, base: dict, dims: tuple[int, int], wo
         except ConfigError:
             continue
         tasks.append({"env_id": settings["env_id"], "engine": settings["engine"], "config": cfg,
-                      "seed": wolf_seed(settings["seed"], ESTIMATE_ITERATION, j)})
+                      "seed": wolf_seed(settings["seed"], ESTIMATE_ITERATION, j),
+                      # the search's evaluation too, so its cost is in the sample's wall times
+                      "fitness": settings.get("fitness", "train"),
+                      "fitness_episodes": settings.get("fitness_episodes")})
         works.append(eta.work(hp))
     if not tasks:
         raise ConfigError("no sample wolf makes a valid config with this space and base config")
