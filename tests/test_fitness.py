@@ -127,35 +127,16 @@ def test_an_eval_fitness_budget_schedule_search_killed_mid_iteration_resumes_to_
     iteration and resumed with two workers ends with the uninterrupted one-worker search's
     rows (timings aside), best.toml and a of every move."""
     import json
-    import os
-    import signal
-    import subprocess
-    import sys
-    import time
-    from pathlib import Path
 
-    root = Path(__file__).resolve().parents[1]
+    from searchproc import kill_after_rows
+
     args = ["search", "--env", "RobotArm-v0", "--wolves", "2", "--iterations", "5",
             "--max-episodes", "2", "--max-time-steps", "25", "--seed", "8", "--engine", "gym",
             "--fitness", "eval", "--fitness-episodes", "2", "--schedule", "budget",
             "--budget-env-steps", "300", "--quiet"]
     reference, out = tmp_path / "reference", tmp_path / "killed"
     assert main([*args, "--workers", "1", "--out", str(reference)]) == 0
-    proc = subprocess.Popen([sys.executable, "-m", "reproduce", *args, "--workers", "1",
-                             "--out", str(out)], cwd=root,
-                            env={**os.environ, "PYTHONPATH": str(root)},
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    done, deadline = 0, time.monotonic() + 180
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if (out / "wolves.csv").exists():
-                done = len((out / "wolves.csv").read_text().splitlines()) - 1
-                if done >= 3:  # iteration 1 has begun
-                    break
-            time.sleep(0.02)
-        proc.send_signal(signal.SIGKILL)
-    finally:
-        _, err = proc.communicate(timeout=60)
+    done, err = kill_after_rows([*args, "--workers", "1", "--out", str(out)], out, rows=3)
     assert 3 <= done < 6, f"the kill missed the middle of the search ({done} rows)\n{err}"
     assert main([*args, "--workers", "2", "--out", str(out), "--resume"]) == 0
     timing = ("wall_s", "eval_s")

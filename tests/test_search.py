@@ -20,14 +20,11 @@ import json
 import math
 import os
 import shutil
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from searchproc import kill_after_rows
 
 from optimizer.gwo import GWO
 from optimizer.space import DEFAULT_SPACE_PATH, SearchSpace
@@ -289,23 +286,8 @@ def test_random_search_baseline_runs_with_the_same_budget(reference, tmp_path):
 def test_search_killed_mid_iteration_resumes_to_the_same_result(reference, tmp_path):
     env_id = "RobotArm-v0"
     out = tmp_path / "s"
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    cmd = [sys.executable, "-m", "reproduce", "search", "--env", env_id, *TINY, "--space",
-           str(SPACE_FILE), "--workers", "1", "--out", str(out)]
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 180
-    done = 0
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if (out / "wolves.csv").exists():
-                done = len((out / "wolves.csv").read_text().splitlines()) - 1
-                if done >= 5:  # the second iteration has begun
-                    break
-            time.sleep(0.02)
-        proc.send_signal(signal.SIGKILL)
-    finally:
-        _, err = proc.communicate(timeout=60)
+    done, err = kill_after_rows(["search", "--env", env_id, *TINY, "--space", str(SPACE_FILE),
+                                 "--workers", "1", "--out", str(out)], out, rows=5)  # iteration 1 began
     assert 5 <= done < 8, f"the kill missed the middle of the search ({done} rows)\n{err}"
     # what the killed run printed before its evaluations: the budget and an ETA
     assert "at most 800 env steps" in err and "ETA: about" in err

@@ -16,16 +16,13 @@ import json
 import math
 import os
 import shutil
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import optuna
 import pytest
 from optuna.trial import TrialState
+from searchproc import kill_after_rows
 
 from optimizer.tpe import (
     N_STARTUP_TRIALS,
@@ -227,23 +224,8 @@ def test_tpe_search_with_1_worker_gives_the_same_wolves_csv(reference, tmp_path)
 
 def test_tpe_search_killed_mid_batch_resumes_to_the_same_wolves_csv(reference, tmp_path):
     out = tmp_path / "killed"
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    cmd = [sys.executable, "-m", "reproduce", "search", "--env", ENV, *TINY, "--workers", "1",
-           "--out", str(out), "--quiet"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 240
-    done = 0
-    try:
-        while time.monotonic() < deadline and proc.poll() is None:
-            if (out / "wolves.csv").exists():
-                done = len((out / "wolves.csv").read_text().splitlines()) - 1
-                if done >= 7:  # inside batch 1
-                    break
-            time.sleep(0.02)
-        proc.send_signal(signal.SIGKILL)
-    finally:
-        _, err = proc.communicate(timeout=60)
+    done, err = kill_after_rows(["search", "--env", ENV, *TINY, "--workers", "1", "--out", str(out),
+                                 "--quiet"], out, rows=7, timeout=240)  # inside batch 1
     assert 7 <= done < 10, f"the kill missed batch 1 ({done} rows)\n{err}"
     assert json.loads((out / "state.json").read_text())["iteration"] == 1
     assert tpe_search(out, "--resume", "--workers", "2") == 0
