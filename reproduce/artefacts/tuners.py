@@ -9,7 +9,12 @@ held-out seeds):
   fitness >= THRESHOLDS; then every search and every held-out run; then the verdicts;
 * ``figures/tuners.png``: best fitness so far against env steps, a line per search seed,
   a colour per method (drawn by `reproduce figures`);
-* the verdict lines that compare.md quotes (:func:`verdict_lines`).
+* the verdict lines that compare.md quotes (:func:`poi_lines`);
+* once any search of the second round (benchmark_plan.ROUND2: GWO on the budget schedule,
+  and the `--fitness eval` kinds, on MountainCar) is stored: its part of tuners.md (its
+  searches, verdicts, GWO's a at its last pack, the Spearman of the two fitnesses, the
+  random-search check), its panel of tuners.png, and ``figures/fitness_proxy.png``
+  (reproduce.artefacts.fitness_proxy).
 
 Every search is read at exactly N env steps: its evaluations in generation order
 ((iteration, wolf)) that fit in N, as compare.md reads the small searches. A search that
@@ -463,41 +468,53 @@ def write_tuners(results, out_dir=None, plan: TunerPlan = FULL, bench: dict | No
     return path
 
 
-def tuners_figure(results, out_dir: Path, plt, names: dict, plan: TunerPlan = FULL) -> Path | None:
-    """tuners.png; None when no benchmark search is stored."""
+def tuners_figure(results, out_dir: Path, plt, names: dict, plan: TunerPlan = FULL,
+                  round2: TunerPlan = ROUND2) -> Path | None:
+    """tuners.png: a panel per env of `plan`, then, once any of its searches is stored, a
+    panel per env of the `round2` plan; None when no benchmark search is stored."""
     bench = load_benchmark(results, plan)
     if not any_stored(bench):
         return None
+    second = load_benchmark(results, round2)
+    panels = [(env_id, plan, bench, "") for env_id in plan.envs]
+    if any_stored(second):
+        panels += [(env_id, round2, second, ", second round") for env_id in round2.envs]
     n = plan.budget_env_steps
-    fig, axes = plt.subplots(1, len(plan.envs), figsize=(6.5 * len(plan.envs), 4.6), squeeze=False)
-    for ax, env_id in zip(axes[0], plan.envs):
-        for m in plan.methods:
-            for j, r in enumerate(bench.get((env_id, m), [])):
-                spent = r.log.spending() if r.log is not None else None
-                if spent is None or not len(spent[0]):
-                    continue
-                ok = np.isfinite(spent[1])
-                ax.step(spent[0][ok] / 1e6, spent[1][ok], where="post", color=COLOURS[m], lw=1.1,
-                        alpha=0.85, label=METHOD_NAMES[m] if j == 0 else None)
-                end = spent[0][ok][-1] / 1e6 if ok.any() else None
-                if end is not None:
-                    unfinished = f" ({r.log.manifest.get('status') or 'running'})"
-                    ax.annotate(f"s{r.search.seed}" + ("" if r.completed else unfinished),
-                                (end, spent[1][ok][-1]), fontsize=7, color=COLOURS[m],
-                                xytext=(2, 0), textcoords="offset points")
-        if not ax.lines:
-            ax.text(0.5, 0.5, "no search stored yet", transform=ax.transAxes, ha="center")
-        ax.set_xlim(0, n / 1e6 * 1.08)
-        ax.axvline(n / 1e6, color="k", lw=0.8, ls="--")
-        ax.axhline(THRESHOLDS[env_id], color="k", lw=0.5, ls=":")
-        ax.set(title=names[env_id] + ENV_NOTES.get(env_id, ""), xlabel="env steps spent (millions)",
-               ylabel="best fitness so far")
-        ax.grid(alpha=0.3)
-        if ax.get_legend_handles_labels()[0]:
-            ax.legend(fontsize=8, loc="best")  # where it hides the fewest lines
+    fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 4.6), squeeze=False)
+    for ax, (env_id, p, found, note) in zip(axes[0], panels):
+        _draw_panel(ax, found, env_id, p)
+        ax.set(title=names[env_id] + ENV_NOTES.get(env_id, "") + note)
     return save_figure(fig, plt, Path(out_dir) / "tuners.png",
                        f"Tuners at equal env steps: best fitness so far, one line per search seed "
                        f"(dashed: the budget, {n:,} env steps; dotted: the threshold)")
+
+
+def _draw_panel(ax, bench: dict, env_id: str, plan: TunerPlan) -> None:
+    """One env's best fitness so far against env steps, a line per search, a colour per kind."""
+    n = plan.budget_env_steps
+    for m in plan.kind_names():
+        for j, r in enumerate(bench.get((env_id, m), [])):
+            spent = r.log.spending() if r.log is not None else None
+            if spent is None or not len(spent[0]):
+                continue
+            ok = np.isfinite(spent[1])
+            ax.step(spent[0][ok] / 1e6, spent[1][ok], where="post", color=COLOURS[m], lw=1.1,
+                    alpha=0.85, label=METHOD_NAMES[m] if j == 0 else None)
+            end = spent[0][ok][-1] / 1e6 if ok.any() else None
+            if end is not None:
+                unfinished = f" ({r.log.manifest.get('status') or 'running'})"
+                ax.annotate(f"s{r.search.seed}" + ("" if r.completed else unfinished),
+                            (end, spent[1][ok][-1]), fontsize=7, color=COLOURS[m],
+                            xytext=(2, 0), textcoords="offset points")
+    if not ax.lines:
+        ax.text(0.5, 0.5, "no search stored yet", transform=ax.transAxes, ha="center")
+    ax.set_xlim(0, n / 1e6 * 1.08)
+    ax.axvline(n / 1e6, color="k", lw=0.8, ls="--")
+    ax.axhline(THRESHOLDS[env_id], color="k", lw=0.5, ls=":")
+    ax.set(xlabel="env steps spent (millions)", ylabel="best fitness so far")
+    ax.grid(alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=8, loc="best")  # where it hides the fewest lines
 
 
 def main(argv=None) -> int:
