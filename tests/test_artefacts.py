@@ -560,12 +560,13 @@ def test_every_stored_run_is_completed_and_evaluated_under_the_protocol():
     stored = {(d.parent.name, d.name) for d in (RESULTS_DIR / "runs").glob("*/*") if d.is_dir()}
     assert stored - {(e, benchmark_plan.TUNERS_DIR) for e in benchmark_plan.ENV_SETS} == expected
     assert len(expected) == 10
-    planned = {(s.env_id, s.name): s for s in benchmark_plan.searches(benchmark_plan.FULL)}
+    planned = {(s.env_id, s.name): (s, plan) for plan in benchmark_plan.ROUNDS
+               for s in benchmark_plan.searches(plan)}
     for d in (RESULTS_DIR / "runs").glob(f"*/{benchmark_plan.TUNERS_DIR}/*"):
-        s = planned.get((d.parent.parent.name, d.name))
+        s, plan = planned.get((d.parent.parent.name, d.name), (None, None))
         assert s is not None and benchmark.completed(s, RESULTS_DIR), d
         seeds = {int(r.name[4:]) for r in d.iterdir()}
-        assert seeds <= set(benchmark_plan.FULL.held_out_seeds), d
+        assert seeds <= set(plan.held_out_seeds), d
         for k in seeds:
             assert _completed(d / f"seed{k}") and _evaluated(d / f"seed{k}"), d / f"seed{k}"
     assert FULL.seeds == tuple(range(20))
