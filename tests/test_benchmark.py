@@ -314,7 +314,7 @@ def test_verdict_lines_rank_the_search_seeds_configs_exactly():
     assert ("By search seed (each config's mean held-out return): 90.00 / 80.00 / 10.00 vs "
             "20.00 / 30.00 / 40.00; GWO's config ahead in 6 of 9 pairs, exact one-sided p = 0.35 "
             "(random search ahead, the other way: p = 0.80)") in gwo_random
-    assert "no verdict yet (tpe-s1: no held-out runs)" in gwo_tpe
+    assert "no verdict yet (no held-out runs: tpe-s1)" in gwo_tpe
     # the same comparison as compare.md's (and README's) summary rows
     (env_name, what, verdict, poi, a, b, budget), tpe_row = tuners.summary_rows(bench, published(), plan)
     assert (env_name, what) == ("MountainCarContinuous", "tuners: GWO over random search")

@@ -269,7 +269,26 @@ def tuner_section(results, pub, bench: dict | None = None) -> str:
             f"is retested on held-out seeds {FULL.held_out_seeds[0]}-{FULL.held_out_seeds[-1]}. "
             f"{done} of {total} searches completed. Every method and search: "
             "`tables/tuners.md` (`make tuners`).\n\n"
-            + "\n".join(tuners.poi_lines(bench, pub, FULL)) + "\n\n" + tuners.caveat(FULL) + "\n")
+            + "\n".join(tuners.poi_lines(bench, pub, FULL)) + "\n\n" + tuners.caveat(FULL) + "\n"
+            + round2_section(results, pub, bench))
+
+
+def round2_section(results, pub, first: dict) -> str:
+    """The second round's verdicts (tuners.md's second part), once any of its searches is
+    stored; else nothing."""
+    from reproduce.artefacts import tuners
+    from reproduce.benchmark_plan import ROUND2
+
+    second = tuners.load_benchmark(results, ROUND2)
+    if not tuners.any_stored(second):
+        return ""
+    done = sum(r.completed for rs in second.values() for r in rs)
+    total = sum(len(rs) for rs in second.values())
+    return ("\nSecond round, on " + ", ".join(pub[e]["name"] for e in ROUND2.envs) + ": GWO on the "
+            "budget schedule (`--schedule budget`), and GWO, random search and TPE tuned for the "
+            "mean return of 10 noiseless episodes after training (`--fitness eval`), with the "
+            f"first round's budget, packs and seeds. {done} of {total} searches completed.\n\n"
+            + "\n".join(tuners.poi_lines({**first, **second}, pub, ROUND2)) + "\n")
 
 
 CLAIMS_HEADING = "Claims checked"

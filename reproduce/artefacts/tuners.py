@@ -229,7 +229,7 @@ def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
                     "evaluation return: ")
             c = comparison(bench, env_id, mine, other)
             if c["missing"]:
-                lines.append(head + "no verdict yet (" + "; ".join(c["missing"]) + ")")
+                lines.append(head + "no verdict yet (" + _missing_text(c["missing"]) + ")")
                 continue
             poi, ((kg, ng), (ko, no)), (u, pairs, p) = c["poi"], c["solves"], c["rank"]
             lines.append(head + f"{poi_verdict(poi)}; P(improvement) {poi_text(poi)}; "
@@ -240,6 +240,16 @@ def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
                          f"one-sided p = {p:.2f} "
                          f"({METHOD_NAMES[other]} ahead, the other way: p = {c['rank_other'][2]:.2f})")
     return lines
+
+
+def _missing_text(missing: list[str]) -> str:
+    """held_out_scores' "search: reason" entries, the searches grouped by reason."""
+    by_reason: dict[str, list[str]] = {}
+    for entry in missing:
+        name, _, reason = entry.partition(": ")
+        by_reason.setdefault(reason or name, []).append(name if reason else "")
+    return "; ".join(f"{reason}: {', '.join(n for n in names if n)}" if any(names) else reason
+                     for reason, names in by_reason.items())
 
 
 def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[str]]:
