@@ -56,7 +56,6 @@ def train(env, agent, episodes: int, seed: int, start_episode: int = 0):
         yield run_episode(env, agent, k, seed=seed if k == start_episode else None)
 
 
-
 def evaluate(envs: list, agent, first_seed: int) -> list[dict]:
     """One noiseless episode of the agent's actor (mu(s), no exploration) on each env of
     `envs`, env k reset with seed first_seed + k; the episodes step in lockstep, the actor
