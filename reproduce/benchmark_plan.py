@@ -54,7 +54,12 @@ class TunerPlan:
 
     def kind_names(self) -> list[str]:
         """Each search kind's name (TunerSearch.kind): gwo, gwo-budget-eval, ..."""
-        return [TunerSearch("", m, 0, schedule, fitness).kind for m, schedule, fitness in self.kinds()]
+        return [kind_name(*kind) for kind in self.kinds()]
+
+
+def kind_name(method: str, schedule: str | None, fitness: str) -> str:
+    """gwo, gwo-budget, gwo-budget-eval, random-eval, ...: a method and what it ran with."""
+    return method + ("-budget" if schedule == "budget" else "") + ("-eval" if fitness == "eval" else "")
 
 
 _BOUND = 1000  # random / TPE: the budget stops them long before (about 10-20 batches)
@@ -108,9 +113,7 @@ class TunerSearch:
 
     @property
     def kind(self) -> str:
-        """gwo, gwo-budget, gwo-budget-eval, random-eval, ...: the method and what it ran with."""
-        return (self.method + ("-budget" if self.schedule == "budget" else "")
-                + ("-eval" if self.fitness == "eval" else ""))
+        return kind_name(self.method, self.schedule, self.fitness)
 
     @property
     def name(self) -> str:

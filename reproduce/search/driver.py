@@ -91,6 +91,7 @@ from reproduce.search.wolf import (
     FITNESS_SEED,
     FITNESS_TIME_STEPS,
     THREAD_ENV,
+    UNEVALUATED,
     WORST_FITNESS,
     base_config,
     env_dims,
@@ -342,8 +343,7 @@ class _Iteration:
             except ConfigError as exc:
                 row.update({"episodes_used": 0, "time_steps_used": 0, "env_steps": 0,
                             "fitness": WORST_FITNESS, "status": f"{INVALID_CONFIG_STATUS}: {exc}",
-                            "wall_s": 0.0, "train_return": math.nan, "eval_return": math.nan,
-                            "eval_env_steps": 0, "eval_s": 0.0})
+                            "wall_s": 0.0, **UNEVALUATED})
                 self.fitness[w] = WORST_FITNESS
                 self.invalid.append(row)
                 continue
@@ -366,8 +366,7 @@ class _Iteration:
             res = outcome.value
         else:
             res = {"status": f"failed: {outcome.error}", "fitness": WORST_FITNESS,
-                   "episodes": 0, "env_steps": 0, "wall_s": math.nan, "train_return": math.nan,
-                   "eval_return": math.nan, "eval_env_steps": 0, "eval_s": 0.0}
+                   "episodes": 0, "env_steps": 0, "wall_s": math.nan, **UNEVALUATED}
         row.update({"episodes_used": res["episodes"], "time_steps_used": cfg["time_steps"],
                     "env_steps": res["env_steps"], "fitness": float(res["fitness"]),
                     "status": res["status"], "wall_s": round(res["wall_s"], 4),

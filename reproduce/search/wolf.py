@@ -74,6 +74,8 @@ FITNESS_TIME_STEPS = PROTOCOL_TIME_STEPS
 FITNESS_SEED = 4_000_000
 FAULTS = ("raise", "nan", "die", "die-once")
 WORST_FITNESS = -math.inf
+#: The returns and evaluation cost of a wolf that never trained or whose worker died.
+UNEVALUATED = {"train_return": math.nan, "eval_return": math.nan, "eval_env_steps": 0, "eval_s": 0.0}
 
 
 def init_worker() -> None:
