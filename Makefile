@@ -13,7 +13,7 @@ SEARCH_DEMO_DIR ?= runs/search-demo
 # The main job: the paper's tables and figures and the comparison, from the stored CSVs.
 all: artefacts
 
-artefacts: table3 table4 figures compare tuners
+artefacts: table3 table4 figures compare tuners importance
 
 venv: $(VENV)/.installed
 
@@ -61,6 +61,14 @@ compare: venv
 .PHONY: tuners
 tuners: venv
 	$(PY) -m reproduce.artefacts.tuners --results $(RESULTS) --if-stored
+
+# Which hyperparameters matter: importances from the stored searches' wolves (PED-ANOVA with
+# bootstrap intervals, fANOVA beside; about a minute): results/tables/importance.md and
+# figures/importance.png. For the stored tree it also refreshes README's and
+# docs/REPRODUCTION.md's excerpts of importance.md.
+.PHONY: importance
+importance: venv
+	$(VENV)/bin/reproduce importance --results $(RESULTS) $(if $(filter results,$(RESULTS)),--readme README.md --readme docs/REPRODUCTION.md)
 
 # 2DRobot: what blocks learning -- joint limits, tanh saturation and success of the stored
 # RobotArm-v0 actors under the evaluation protocol (minutes: it runs 100 actors, 2 at a time).

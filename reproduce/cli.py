@@ -1,5 +1,5 @@
 """The command line: `python -m reproduce train | evaluate | search | table3 | table4 |
-figures | compare | verify ...`.
+figures | compare | importance | verify ...`.
 
 Bad input exits 2 with one line on stderr; a failed training exits 1; Ctrl-C exits 130.
 """
@@ -84,6 +84,17 @@ def build_parser() -> Parser:
                              help="also refresh FILE's '<!-- compare.md: ... -->' excerpts from "
                                   "the comparison; repeatable (make compare passes README.md and "
                                   "docs/REPRODUCTION.md)")
+
+    imp = sub.add_parser("importance", help="which hyperparameters matter: importances from "
+                                            "the stored searches' wolves (trains nothing)")
+    imp.add_argument("--results", default="results", metavar="DIR",
+                     help="results tree to read (default: results)")
+    imp.add_argument("--out", metavar="DIR", help="where importance.md goes (default: DIR/tables)")
+    imp.add_argument("--figures", default="figures", metavar="DIR",
+                     help="where importance.png goes (default: figures)")
+    imp.add_argument("--readme", metavar="FILE", action="append",
+                     help="also refresh FILE's '<!-- importance.md: ... -->' excerpts; "
+                          "repeatable (make importance passes README.md and docs/REPRODUCTION.md)")
 
     bench = sub.add_parser("bench", help="steps/s of the keras.io-style loop, gym and graph engines")
     bench.add_argument("--repeats", type=int, default=3, metavar="N", help="repetitions (default 3)")
@@ -210,6 +221,24 @@ def cmd_artefact(args, argv) -> int:
     return 0
 
 
+def cmd_importance(args, argv) -> int:
+    from pathlib import Path
+
+    from reproduce.artefacts.importance import write_importance
+
+    results = Path(args.results)
+    if not results.is_dir():
+        raise ConfigError(f"results directory not found: {results}")
+    table, figure, md = write_importance(results, args.out, args.figures)
+    print(f"wrote {table}\nwrote {figure}")
+    if args.readme:
+        from reproduce.artefacts.readme import refresh_all
+
+        for path, changed in refresh_all(args.readme, md, source="importance.md"):
+            print(f"{'refreshed' if changed else 'unchanged'}: {path}'s excerpts of {table}")
+    return 0
+
+
 def cmd_bench(args, argv) -> int:
     from reproduce.bench.bench import bench_command
 
@@ -268,7 +297,7 @@ def cmd_status(args, argv) -> int:
 COMMANDS = {"train": cmd_train, "evaluate": cmd_evaluate, "search": cmd_search,
             "table3": cmd_artefact, "table4": cmd_artefact, "figures": cmd_artefact,
             "compare": cmd_artefact, "verify": cmd_verify, "bench": cmd_bench,
-            "rerun": cmd_rerun, "status": cmd_status}
+            "rerun": cmd_rerun, "status": cmd_status, "importance": cmd_importance}
 
 
 def main(argv=None) -> int:

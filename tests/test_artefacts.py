@@ -474,7 +474,7 @@ def test_stored_readme_quotes_the_stored_compare_md_exactly():
 
 
 def test_readmes_results_fit_in_one_screen_before_the_links():
-    """README's Results section: the summary table (at most 12 rows), then at most 5 short
+    """README's Results section: the summary table (at most 12 rows), then at most 6 short
     bullets, then the links, within about one screen (45 lines)."""
     repo = Path(__file__).resolve().parents[1]
     text = (repo / "README.md").read_text()
@@ -483,7 +483,7 @@ def test_readmes_results_fit_in_one_screen_before_the_links():
     assert len(before_links) <= 45, len(before_links)
     rows = [ln for ln in before_links if ln.startswith("| ") and not ln.startswith("| env")]
     bullets = [ln for ln in before_links if ln.startswith("- ")]
-    assert 1 <= len(rows) <= 12 and 1 <= len(bullets) <= 5
+    assert 1 <= len(rows) <= 12 and 1 <= len(bullets) <= 6
     assert all(len(b.split()) <= 80 for b in bullets)
     assert "results/tables/compare.md" in section and "![" not in "\n".join(before_links)
 

@@ -1,0 +1,602 @@
+"""Which hyperparameters matter: an importance for every searched dimension of
+`optimizer/space.toml`, from the wolves of stored searches, with Optuna's evaluators
+(`reproduce importance`, `make importance`). It trains nothing.
+
+* **The samples** (:data:`SAMPLES`). The primary sample of an env is random-search wolves,
+  which are iid uniform draws of the space, the sample an importance analysis assumes: the
+  tuner benchmark's random searches, 3 search seeds pooled, each read at its budget N
+  (its evaluations in generation order that fit in N), on MountainCar and on 2DRobot with
+  the scaled observation; and the random search on the paper's own 2DRobot once it is
+  stored (issue 50). The paper-scale GWO searches' 2,000 wolves per env are reported
+  beside them, labelled as a clustered sample: GWO's wolves gather round its leaders.
+* **The fitnesses.** `train` is the paper's fitness, the training's mean return (wolves.csv's
+  `train_return`, or `fitness` in a search older than `--fitness`); `eval` is the mean
+  return of the noiseless evaluation after training (`eval_return`), which only searches
+  made with `--fitness` record. Each sample is ranked under every fitness it records, side
+  by side. A wolf counts if it finished (status `ok`): pruned TPE wolves and failed ones
+  are left out.
+* **The evaluator** (:func:`ped_anova`): PED-ANOVA (Watanabe et al., IJCAI 2023; Optuna's
+  default), with its top quantile 0.1: how much each dimension's distribution among the
+  sample's best 10% of wolves differs from its distribution over the whole sample. The
+  outcomes here are all-or-nothing (a wolf learns or does not), so the question a user
+  tuning DDPG asks is what sets the best wolves apart, which is the question PED-ANOVA
+  answers. It fits no model and draws nothing, so it needs no seed, and it takes about
+  0.1 s on 400 wolves, which makes a bootstrap affordable.
+* **The interval**: a percentile bootstrap over wolves (:data:`BOOTSTRAP` resamples with
+  replacement, generator seed :data:`BOOTSTRAP_SEED`), each resample ranked afresh, so a
+  dimension's interval says how much its importance depends on which wolves were drawn.
+  It assumes iid wolves, so the clustered samples get a point estimate only. Each
+  resample is a new in-memory study, and Optuna copies every trial into it (about 0.5 ms
+  a trial), which is what bounds the resamples.
+* **A second opinion** (:func:`fanova`): fANOVA (Hutter et al., ICML 2014) on the uniform
+  samples, the share of the fitness's variance over the whole space that each dimension
+  explains, from a random forest (Optuna's defaults: 64 trees, seed 0; scikit-learn). It
+  costs about 5 s per fit on 400 wolves and 100 s on 2,000, so it gets a point estimate
+  only, and not on the clustered samples.
+
+Importances are normalised to sum to 1 over the 14 dimensions, so an even share is 1/14 =
+0.07; a dimension *stands out* when its interval's lower end lies above that share.
+
+    reproduce importance [--results DIR] [--out DIR] [--figures DIR] [--readme FILE ...]
+        -> DIR/tables/importance.md, figures/importance.png
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from reproduce.artefacts.markdown import md_table
+from reproduce.artefacts.plotting import pyplot, save_figure
+from reproduce.artefacts.results import ResultsError, SearchLog, load_search
+from reproduce.benchmark_plan import FULL, ROUND2, searches
+
+TOP_QUANTILE = 0.1      # PED-ANOVA's target quantile: the sample's best 10% of wolves
+BOOTSTRAP = 100         # resamples of the wolves behind each interval (about 30 s per 400 wolves)
+BOOTSTRAP_SEED = 0
+CONFIDENCE = 0.95
+FANOVA_SEED = 0
+MIN_WOLVES = 50         # fewer finished wolves: no importance (the best 10% would be < 5)
+FITNESSES = ("train", "eval")
+FITNESS_TEXT = {"train": "train fitness (training's mean return, the paper's)",
+                "eval": "eval fitness (noiseless evaluation's mean return)"}
+ENV_NAMES = {"MountainCarContinuous-v0": "MountainCarContinuous", "RobotArm-v0": "2DRobot"}
+PAPER_OBS_DIR = "paper-obs"  # issue 50's searches on the paper's own 2DRobot
+
+
+@dataclass(frozen=True)
+class Sample:
+    """A set of stored searches whose wolves are ranked together, per fitness: `searches`
+    maps a fitness to the searches (folders under results/search/<env>/) read for it."""
+
+    env_id: str
+    name: str     # a column's name in importance.md, e.g. "random search"
+    label: str    # what the sample is, in its line of importance.md's list of samples
+    searches: dict
+    clustered: bool = False
+
+
+def _benchmark_random(plan, env_id: str) -> tuple[str, ...]:
+    """The random searches of one round of the tuner benchmark on one env."""
+    return tuple(s.key for s in searches(plan) if s.env_id == env_id and s.method == "random")
+
+
+def _samples() -> tuple[Sample, ...]:
+    mc, ra = "MountainCarContinuous-v0", "RobotArm-v0"
+    return (
+        Sample(mc, "random search", "the tuner benchmark's random searches, 3 search seeds "
+               "pooled, each at N = 20 M env steps",
+               {"train": _benchmark_random(FULL, mc), "eval": _benchmark_random(ROUND2, mc)}),
+        Sample(mc, "GWO (clustered)", "the paper-scale GWO search (20 x 100), a clustered sample",
+               {"train": ("gwo-paper",)}, clustered=True),
+        Sample(ra, "random search, scaled obs", "the tuner benchmark's random searches, 3 "
+               "search seeds pooled, each at N = 20 M env steps",
+               {"train": _benchmark_random(FULL, ra)}),
+        Sample(ra, "random search, paper's obs", "the random search on the paper's own "
+               "2DRobot at N = 160 M env steps (issue 50)",
+               {f: (f"{PAPER_OBS_DIR}/random-s0",) for f in FITNESSES}),
+        Sample(ra, "GWO (clustered), paper's obs", "the paper-scale GWO search (20 x 100), a "
+               "clustered sample", {"train": ("gwo-paper",)}, clustered=True),
+    )
+
+
+SAMPLES = _samples()
+
+
+# -- reading wolves ---------------------------------------------------------------------
+
+
+def observation(log: SearchLog) -> str:
+    """The observation a search trained on, as a label: 2DRobot's scaled one (a deviation)
+    or the paper's; MountainCar has only gymnasium's."""
+    if log.env_id != "RobotArm-v0":
+        return "gymnasium's observation"
+    sets = log.settings.get("sets") or []
+    return "scaled observation" if "env_options.scale_obs=true" in sets else "paper's observation"
+
+
+def search_space(log: SearchLog):
+    """The search space the search recorded (search.json's settings.space)."""
+    from optimizer.space import SearchSpace
+
+    space = log.settings.get("space")
+    if not space:
+        raise ResultsError(f"malformed {log.path / 'search.json'}: no settings.space")
+    try:
+        return SearchSpace.from_dict(space, source=str(log.path / "search.json"))
+    except ValueError as exc:
+        raise ResultsError(str(exc)) from None
+
+
+def fitness_column(log: SearchLog, fitness: str) -> str | None:
+    """wolves.csv's column holding `fitness` for this search; None if it does not record it
+    (a search older than `--fitness` records only the train fitness, as `fitness`)."""
+    if fitness == "eval":
+        return "eval_return" if "eval_return" in log.columns else None
+    if "train_return" in log.columns:
+        return "train_return"
+    return "fitness" if log.settings.get("fitness") in (None, "train") else None
+
+
+def _status(log: SearchLog) -> str:
+    """"completed", or how far a search still running or stopped has come."""
+    if log.completed:
+        return "completed"
+    budget = log.settings.get("budget_env_steps")
+    steps = f", {log.env_steps or 0:,} of {budget:,} env steps" if budget else ""
+    return f"{log.manifest.get('status') or 'in progress'}: {len(log.rows)} evaluations{steps}"
+
+
+def rows_at_budget(log: SearchLog) -> list[int]:
+    """The rows of the search read at its budget N (settings.budget_env_steps): its
+    evaluations in (iteration, wolf) order that fit in N; all rows without a budget."""
+    order = sorted(range(len(log.rows)), key=lambda i: (log.iterations[i], int(log.rows[i]["wolf"])))
+    budget = log.settings.get("budget_env_steps")
+    if not budget:
+        return order
+    steps = np.cumsum([float(log.rows[i].get("env_steps") or 0) for i in order])
+    return order[:int(np.searchsorted(steps, float(budget), side="right"))]
+
+
+def _dim_values(row: dict, space, path: Path) -> list[float]:
+    """A row's value in every dimension of the space, as searched (an int-pair split)."""
+    out = []
+    try:
+        for p in space.params:
+            text = row[p.name]
+            parts = [int(v) for v in text.split(",")] if p.width == 2 else [float(text)]
+            if len(parts) != p.width:
+                raise ValueError(f"{p.name} = {text!r}")
+            out += parts
+    except (KeyError, ValueError, TypeError, AttributeError) as exc:
+        raise ResultsError(f"malformed {path}: wolf {row.get('iteration')}:{row.get('wolf')}: "
+                           f"{exc}") from None
+    return out
+
+
+@dataclass
+class Wolves:
+    """The finished wolves of one sample under one fitness: a row of dimension values and a
+    fitness per wolf, and what they were read from."""
+
+    space: object
+    X: np.ndarray            # (wolves, dims), in dim order
+    y: np.ndarray            # (wolves,)
+    searches: list[str] = field(default_factory=list)  # "name (status)" of each search read
+    observation: str = ""
+
+    @property
+    def n(self) -> int:
+        return len(self.y)
+
+
+def sample_wolves(log: SearchLog, fitness: str, space=None) -> tuple[np.ndarray, np.ndarray]:
+    """(X, y) of the search's finished wolves (status `ok`, finite fitness) at its budget:
+    pruned and failed wolves are left out. Empty arrays if it does not record `fitness`."""
+    space = space or search_space(log)
+    column = fitness_column(log, fitness)
+    X, y = [], []
+    if column is not None:
+        for i in rows_at_budget(log):
+            row = log.rows[i]
+            try:
+                value = float(row[column])
+            except (KeyError, TypeError, ValueError):
+                raise ResultsError(f"malformed {log.path / 'wolves.csv'}: wolf "
+                                   f"{row.get('iteration')}:{row.get('wolf')}: {column} = "
+                                   f"{row.get(column)!r}") from None
+            if row.get("status") == "ok" and math.isfinite(value):
+                X.append(_dim_values(row, space, log.path / "wolves.csv"))
+                y.append(value)
+    return np.array(X, dtype=float).reshape(-1, space.dims), np.array(y, dtype=float)
+
+
+def load_sample(results, sample: Sample, fitness: str) -> Wolves | None:
+    """The sample's wolves under `fitness`, pooled over its stored searches that record it;
+    None if none of them is stored or records it. Pooled searches must share a space."""
+    found, space, obs = [], None, ""
+    for name in sample.searches.get(fitness, ()):
+        log = load_search(results, sample.env_id, name)
+        if log is None or fitness_column(log, fitness) is None:
+            continue
+        this = search_space(log)
+        if space is not None and this.to_dict() != space.to_dict():
+            raise ResultsError(f"{log.path}: another search space than the sample's other "
+                               f"searches ({', '.join(n for n, *_ in found)})")
+        space, obs = this, observation(log)
+        found.append((name, _status(log), *sample_wolves(log, fitness, this)))
+    if not found:
+        return None
+    return Wolves(space, np.concatenate([f[2] for f in found]), np.concatenate([f[3] for f in found]),
+                  [f"`{n}` ({p})" for n, p, *_ in found], obs)
+
+
+# -- the evaluators -----------------------------------------------------------------------
+
+
+def distributions(space) -> dict:
+    """Optuna's distribution of every dimension, as the space draws it (log kinds as log)."""
+    from optuna.distributions import FloatDistribution, IntDistribution
+
+    out = {}
+    for p in space.params:
+        if p.kind in ("float", "log"):
+            dist = FloatDistribution(float(p.low), float(p.high), log=p.kind == "log")
+        else:
+            dist = IntDistribution(int(p.low), int(p.high), log=p.kind == "log-int")
+        for name in ([f"{p.name}[{i}]" for i in range(2)] if p.width == 2 else [p.name]):
+            out[name] = dist
+    return out
+
+
+def _trials(space, X: np.ndarray, y: np.ndarray) -> list:
+    """One COMPLETE Optuna trial per wolf, with the space's distributions."""
+    import optuna
+
+    dists = distributions(space)
+    names = list(dists)
+    ints = [not isinstance(d, optuna.distributions.FloatDistribution) for d in dists.values()]
+    return [optuna.trial.create_trial(
+        params={n: (int(v) if is_int else float(v)) for n, v, is_int in zip(names, x, ints)},
+        distributions=dists, value=float(v)) for x, v in zip(X, y)]
+
+
+def _importances(trials: list, names: list[str], evaluator) -> np.ndarray:
+    """The evaluator's normalised importances (sum 1) of an in-memory study of `trials`
+    (the fitness maximised), in the order of `names`."""
+    import optuna
+
+    optuna.logging.set_verbosity(optuna.logging.ERROR)
+    study = optuna.create_study(direction="maximize")
+    study.add_trials(trials)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # Optuna's experimental-feature warnings
+        found = optuna.importance.get_param_importances(study, evaluator=evaluator, params=names)
+    return np.array([float(found[n]) for n in names])
+
+
+def ped_anova(space, X, y) -> np.ndarray:
+    """PED-ANOVA's importance of each dimension for reaching the best TOP_QUANTILE of wolves."""
+    from optuna.importance import PedAnovaImportanceEvaluator
+
+    return _importances(_trials(space, X, y), space.dim_names,
+                        PedAnovaImportanceEvaluator(target_quantile=TOP_QUANTILE))
+
+
+def fanova(space, X, y, seed: int = FANOVA_SEED) -> np.ndarray:
+    """fANOVA's importance of each dimension (its share of the fitness's variance)."""
+    from optuna.importance import FanovaImportanceEvaluator
+
+    return _importances(_trials(space, X, y), space.dim_names, FanovaImportanceEvaluator(seed=seed))
+
+
+def bootstrap_interval(space, X, y, reps: int = BOOTSTRAP, seed: int = BOOTSTRAP_SEED,
+                       confidence: float = CONFIDENCE) -> tuple[np.ndarray, np.ndarray]:
+    """Percentile interval of each dimension's PED-ANOVA importance over `reps` resamples
+    of the wolves with replacement."""
+    from optuna.importance import PedAnovaImportanceEvaluator
+
+    trials, names = _trials(space, X, y), space.dim_names
+    rng = np.random.default_rng(seed)
+    draws = np.array([
+        _importances([trials[i] for i in rng.integers(0, len(trials), len(trials))], names,
+                     PedAnovaImportanceEvaluator(target_quantile=TOP_QUANTILE))
+        for _ in range(reps)])
+    tail = 100 * (1 - confidence) / 2
+    return np.percentile(draws, tail, axis=0), np.percentile(draws, 100 - tail, axis=0)
+
+
+@dataclass
+class Ranking:
+    """One sample's importances under one fitness."""
+
+    sample: Sample
+    fitness: str
+    wolves: Wolves
+    point: np.ndarray | None = None   # PED-ANOVA on all wolves
+    low: np.ndarray | None = None     # its bootstrap interval
+    high: np.ndarray | None = None
+    fanova: np.ndarray | None = None  # uniform samples only, like the interval
+
+    @property
+    def ranked(self) -> bool:
+        return self.point is not None
+
+    def rank(self) -> np.ndarray:
+        """Each dimension's rank by PED-ANOVA importance (1 = most important; ties share
+        the first place of their order by dimension)."""
+        order = np.argsort(-self.point, kind="stable")
+        ranks = np.empty(len(order), dtype=int)
+        ranks[order] = np.arange(1, len(order) + 1)
+        return ranks
+
+    def top(self, k: int = 3) -> list[int]:
+        return [int(i) for i in np.argsort(-self.point, kind="stable")[:k]]
+
+    def stands_out(self) -> list[int]:
+        """Dimensions whose interval lies above an even share (1/dims), most important
+        first; none without an interval."""
+        if self.low is None:
+            return []
+        even = 1.0 / len(self.point)
+        return [i for i in self.top(len(self.point)) if self.low[i] > even]
+
+
+def rank_sample(results, sample: Sample, fitness: str, reps: int = BOOTSTRAP) -> Ranking | None:
+    """The sample's ranking under `fitness`; None if it has no stored search for it, and
+    unranked (point None) with fewer than MIN_WOLVES finished wolves."""
+    wolves = load_sample(results, sample, fitness)
+    if wolves is None:
+        return None
+    ranking = Ranking(sample, fitness, wolves)
+    if wolves.n >= MIN_WOLVES:
+        ranking.point = ped_anova(wolves.space, wolves.X, wolves.y)
+        if not sample.clustered:  # a bootstrap and a forest per sample of iid draws only
+            ranking.low, ranking.high = bootstrap_interval(wolves.space, wolves.X, wolves.y, reps)
+            ranking.fanova = fanova(wolves.space, wolves.X, wolves.y)
+    return ranking
+
+
+def rank_all(results, samples=SAMPLES, reps: int = BOOTSTRAP) -> list[Ranking]:
+    """Every stored sample's ranking under every fitness it records."""
+    found = [r for s in samples for f in FITNESSES if (r := rank_sample(results, s, f, reps))]
+    if not found:
+        wanted = sorted({f"{s.env_id}/{n}" for s in samples for names in s.searches.values()
+                         for n in names})
+        raise ResultsError(f"no stored searches to rank importances from under "
+                           f"{Path(results) / 'search'} (expected any of: {', '.join(wanted)})")
+    return found
+
+
+# -- artefacts ------------------------------------------------------------------------------
+
+
+def _column(r: Ranking) -> str:
+    return f"{r.sample.name}, {r.fitness} fitness"
+
+
+def _wolves(n: int) -> str:
+    return f"{n} wolf" if n == 1 else f"{n} wolves"
+
+
+def _env(r: Ranking) -> str:
+    return ENV_NAMES.get(r.sample.env_id, r.sample.env_id)
+
+
+def _cell(r: Ranking, i: int) -> str:
+    if not r.ranked:
+        return "n/a"
+    interval = "" if r.low is None else f" [{r.low[i]:.2f}, {r.high[i]:.2f}]"
+    return f"{r.point[i]:.2f}{interval} ({r.rank()[i]})"
+
+
+def _names(r: Ranking, dims: list[int]) -> str:
+    return ", ".join(f"{r.wolves.space.dim_names[i]} {r.point[i]:.2f}"
+                     + ("" if r.low is None else f" [{r.low[i]:.2f}, {r.high[i]:.2f}]") for i in dims)
+
+
+def _fmt_value(v: float) -> str:
+    return f"{v:.3g}" if abs(v) < 1000 else f"{v:,.0f}"
+
+
+def published_values(env_id: str, space) -> list[float] | None:
+    """Table 4's published DDPG-GWO value of every dimension (the ddpg-gwo-paper preset)."""
+    from reproduce.config import load_preset
+
+    try:
+        preset = load_preset("ddpg-gwo-paper", env_id)
+    except Exception:  # noqa: BLE001  (an env without published values)
+        return None
+    out = []
+    for p in space.params:
+        v = preset.get(p.name)
+        if v is None:
+            return None
+        out += [float(x) for x in v] if p.width == 2 else [float(v)]
+    return out
+
+
+def best_region(r: Ranking, i: int) -> tuple[float, float, float]:
+    """(median, lower quartile, upper quartile) of dimension i among the ranking's best
+    TOP_QUANTILE of wolves, the ones PED-ANOVA sets against the whole sample."""
+    k = max(1, math.ceil(TOP_QUANTILE * r.wolves.n))
+    best = r.wolves.X[np.argsort(-r.wolves.y, kind="stable")[:k], i]
+    q25, q50, q75 = np.percentile(best, [25, 50, 75])
+    return float(q50), float(q25), float(q75)
+
+
+def _where(v: float, low: float, high: float) -> str:
+    return "inside" if low <= v <= high else ("below" if v < low else "above")
+
+
+def region_rows(env_rankings: list[Ranking], k: int = 3) -> tuple[list[str], list[list[str]]]:
+    """The table of where the best wolves sit in the top-k dimensions of each uniform
+    ranking of one env, beside Table 4's published value."""
+    uniform = [r for r in env_rankings if r.ranked and not r.sample.clustered]
+    if not uniform:
+        return [], []
+    space = uniform[0].wolves.space
+    dims = sorted({i for r in uniform for i in r.top(k)})
+    pub = published_values(uniform[0].sample.env_id, space)
+    header = ["hyperparameter", "searched"] + [f"best 10%: {_column(r)}" for r in uniform]
+    header += ["Table 4 (paper)"] if pub else []
+    bounds = {}
+    for p in space.params:
+        for name in ([f"{p.name}[{j}]" for j in range(2)] if p.width == 2 else [p.name]):
+            bounds[name] = f"{p.low} to {p.high}" + (" (log)" if "log" in p.kind else "")
+    body = []
+    for i in dims:
+        name = space.dim_names[i]
+        row = [name, bounds[name]]
+        for r in uniform:
+            med, q25, q75 = best_region(r, i)
+            row.append(f"{_fmt_value(med)} [{_fmt_value(q25)}, {_fmt_value(q75)}]")
+        if pub:
+            where = ", ".join(f"{_where(pub[i], *best_region(r, i)[1:])}" for r in uniform)
+            row.append(f"{_fmt_value(pub[i])} ({where})")
+        body.append(row)
+    return header, body
+
+
+def findings(rankings: list[Ranking]) -> list[str]:
+    """The bullet lines README and docs/REPRODUCTION.md quote: per uniform ranking what
+    stands out and the top three of both evaluators, then whether the envs agree."""
+    lines = []
+    tops = {}
+    for r in rankings:
+        if r.sample.clustered:
+            continue
+        head = f"- **{_env(r)}**, {_column(r)} ({_wolves(r.wolves.n)}):"
+        if not r.ranked:
+            lines.append(f"{head} not ranked yet (needs {MIN_WOLVES} finished wolves).")
+            continue
+        out = r.stands_out()
+        stand = (f"{_names(r, out)} stand{'s' if len(out) == 1 else ''} out" if out
+                 else "no hyperparameter stands out")
+        fan = ", ".join(r.wolves.space.dim_names[i] for i in np.argsort(-r.fanova, kind="stable")[:3])
+        lines.append(f"{head} {stand}; PED-ANOVA's top three: {_names(r, r.top())}; "
+                     f"fANOVA's top three: {fan}.")
+        if r.fitness == "train":
+            tops.setdefault(r.sample.env_id, []).append((r, set(r.top())))
+    if len(tops) > 1:
+        (a, ta), = tops["MountainCarContinuous-v0"][:1]
+        for b, tb in tops.get("RobotArm-v0", []):
+            shared = [a.wolves.space.dim_names[i] for i in sorted(ta & tb)]
+            lines.append(f"- **Do the envs agree?** Under the train fitness, PED-ANOVA's top "
+                         f"three of MountainCar's {a.sample.name} and of 2DRobot's "
+                         f"{b.sample.name} share "
+                         + (", ".join(shared) if shared else "no hyperparameter") + ".")
+    return lines
+
+
+def summary_line(rankings: list[Ranking]) -> str:
+    """The one bullet README's Results quote: per env and fitness, PED-ANOVA's top three
+    among the random-search wolves, the first with its importance [interval], and which of
+    them stand out."""
+    parts = []
+    for r in rankings:
+        if r.sample.clustered or not r.ranked:
+            continue
+        names, out = r.wolves.space.dim_names, r.stands_out()
+        first, *rest = r.top()
+        top = (f"{names[first]} {r.point[first]:.2f} [{r.low[first]:.2f}, {r.high[first]:.2f}]"
+               + (" (stands out)" if first in out else "")
+               + ", then " + " and ".join(names[i] + (" (stands out)" if i in out else "") for i in rest))
+        obs = r.sample.name.removeprefix("random search").strip(", ")
+        parts.append(f"{_env(r)}{f' ({obs})' if obs else ''}, {r.fitness} fitness: {top}")
+    dims = rankings[0].wolves.space.dims
+    return (f"- **Which hyperparameters matter?** PED-ANOVA's top three for reaching the best "
+            f"{TOP_QUANTILE:.0%} of random-search wolves (the first's importance [95% CI]; an even share is "
+            f"{1 / dims:.2f}): " + ("; ".join(parts) or "none ranked yet") + ".")
+
+
+def importance_markdown(results, rankings: list[Ranking]) -> str:
+    md = ["# Which hyperparameters matter? Importances from the stored searches", "",
+          f"Regenerated from `{results}` by `make importance` (`reproduce importance`, "
+          "reproduce/artefacts/importance.py); it trains nothing. Each searched dimension of "
+          "`optimizer/space.toml` (a layer pair as two) gets PED-ANOVA's importance (Optuna's "
+          f"default evaluator) for reaching the sample's best {TOP_QUANTILE:.0%} of wolves, "
+          f"normalised to sum to 1 over the {rankings[0].wolves.space.dims} dimensions (an even "
+          f"share is {1 / rankings[0].wolves.space.dims:.2f}), with a {CONFIDENCE:.0%} "
+          f"percentile interval from {BOOTSTRAP} bootstrap resamples of the wolves (seed "
+          f"{BOOTSTRAP_SEED}), and its rank in brackets. A hyperparameter *stands out* when "
+          "its interval lies above the even share. fANOVA (Optuna's, 64 trees, seed "
+          f"{FANOVA_SEED}), the share of the fitness's variance, is a second opinion. The "
+          "uniform samples are random-search wolves, iid draws of the space; the paper-scale "
+          "GWO searches' wolves gather round GWO's leaders, so they are a clustered sample, "
+          "shown with PED-ANOVA's point estimate only. Only finished wolves count (pruned and "
+          "failed ones are left out), each search read at its budget N.", "", "Samples:", ""]
+    for r in rankings:
+        state = "" if r.ranked else f", not ranked (fewer than {MIN_WOLVES})"
+        md.append(f"- {_env(r)}, {_column(r)}: {r.sample.label}, {r.wolves.observation}; "
+                  f"{_wolves(r.wolves.n)}{state}, from {', '.join(r.wolves.searches)}")
+    md += ["", "## Summary", "", summary_line(rankings), "", "## Findings", "", *findings(rankings)]
+    for env_id in dict.fromkeys(r.sample.env_id for r in rankings):
+        env = [r for r in rankings if r.sample.env_id == env_id]
+        space = env[0].wolves.space
+        md += ["", f"## {_env(env[0])} (`{env_id}`)", "",
+               "PED-ANOVA importance [95% CI] (rank); fANOVA beside each uniform sample:", ""]
+        header, cols = ["hyperparameter"], []
+        for r in env:
+            header.append(f"{_column(r)} ({_wolves(r.wolves.n)})")
+            cols.append(lambda i, r=r: _cell(r, i))
+            if r.fanova is not None:
+                header.append(f"fANOVA: {_column(r)}")
+                cols.append(lambda i, r=r: f"{r.fanova[i]:.2f}")
+        md.append(md_table(header, [[name] + [c(i) for c in cols]
+                                    for i, name in enumerate(space.dim_names)]).rstrip("\n"))
+        rheader, rbody = region_rows(env)
+        if rbody:
+            md += ["", "Where the best 10% of wolves sit in each uniform sample's top three: "
+                   "their median [interquartile range], beside Table 4's published value and "
+                   "where that lies against each interquartile range:", "",
+                   md_table(rheader, rbody).rstrip("\n")]
+    return "\n".join(md) + "\n"
+
+
+def importance_figure(rankings: list[Ranking], path: Path) -> Path:
+    """figures/importance.png: per env, PED-ANOVA's importance of every dimension as bars
+    (a bar per sample and fitness, its interval as an error bar), the even share dashed."""
+    plt = pyplot()
+    envs = list(dict.fromkeys(r.sample.env_id for r in rankings))
+    fig, axes = plt.subplots(1, len(envs), figsize=(7 * len(envs), 8.5), squeeze=False)
+    for ax, env_id in zip(axes[0], envs):
+        env = [r for r in rankings if r.sample.env_id == env_id and r.ranked]
+        if not env:
+            ax.set_axis_off()
+            continue
+        names = env[0].wolves.space.dim_names
+        y = np.arange(len(names))
+        height = 0.8 / len(env)
+        for k, r in enumerate(env):
+            pos = y - 0.4 + height * (k + 0.5)
+            err = None if r.low is None else np.clip(np.vstack([r.point - r.low, r.high - r.point]), 0, None)
+            ax.barh(pos, r.point, height=height, xerr=err, capsize=2,
+                    label=f"{_column(r)}, {_wolves(r.wolves.n)}" + ("" if err is not None else " (no interval)"),
+                    hatch="//" if r.sample.clustered else None, alpha=0.85)
+        ax.axvline(1 / len(names), color="k", ls="--", lw=0.8, label="even share")
+        ax.set_yticks(y, names)
+        ax.invert_yaxis()
+        ax.set_xlabel("PED-ANOVA importance (sum 1), 95% bootstrap interval")
+        ax.set_title(_env(env[0]))
+        ax.grid(axis="x", alpha=0.3)
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2)
+    return save_figure(fig, plt, path, "Which hyperparameters matter: importance for reaching "
+                       f"the best {TOP_QUANTILE:.0%} of wolves")
+
+
+def write_importance(results, out_dir=None, fig_dir="figures", reps: int = BOOTSTRAP) -> tuple[Path, Path, str]:
+    """Rank every stored sample and write importance.md and importance.png; returns their
+    paths and the Markdown."""
+    rankings = rank_all(results, reps=reps)
+    md = importance_markdown(results, rankings)
+    out = Path(out_dir) if out_dir else Path(results) / "tables"
+    out.mkdir(parents=True, exist_ok=True)
+    Path(fig_dir).mkdir(parents=True, exist_ok=True)
+    table = out / "importance.md"
+    table.write_text(md)
+    return table, importance_figure(rankings, Path(fig_dir) / "importance.png"), md
