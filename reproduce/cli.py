@@ -95,6 +95,9 @@ def build_parser() -> Parser:
     imp.add_argument("--readme", metavar="FILE", action="append",
                      help="also refresh FILE's '<!-- importance.md: ... -->' excerpts; "
                           "repeatable (make importance passes README.md and docs/REPRODUCTION.md)")
+    imp.add_argument("--if-stored", action="store_true",
+                     help="a tree without any of the searches it ranks is not an error: write "
+                          "nothing (reproduce rerun's artefacts stage)")
 
     bench = sub.add_parser("bench", help="steps/s of the keras.io-style loop, gym and graph engines")
     bench.add_argument("--repeats", type=int, default=3, metavar="N", help="repetitions (default 3)")
@@ -224,11 +227,14 @@ def cmd_artefact(args, argv) -> int:
 def cmd_importance(args, argv) -> int:
     from pathlib import Path
 
-    from reproduce.artefacts.importance import write_importance
+    from reproduce.artefacts.importance import any_stored, write_importance
 
     results = Path(args.results)
     if not results.is_dir():
         raise ConfigError(f"results directory not found: {results}")
+    if args.if_stored and not any_stored(results):
+        print(f"no searches to rank in {results}: importance.md not written")
+        return 0
     table, figure, md = write_importance(results, args.out, args.figures)
     print(f"wrote {table}\nwrote {figure}")
     if args.readme:

@@ -347,6 +347,8 @@ def rerun(root, quick: bool = False, workers: int | None = None, stages=DEFAULT_
         _run([*_python(), "figures", "--results", str(root), "--out", str(figures_dir)], "figures", log)
         _run([sys.executable, "-m", "reproduce.artefacts.tuners", "--results", str(root),
               "--if-stored"], "tuners", log)
+        _run([*_python(), "importance", "--results", str(root), "--figures", str(figures_dir),
+              "--if-stored"], "importance", log)
         arm = root / "runs" / "RobotArm-v0" / "ddpg-gwo-paper" / f"seed{plan.seeds[0]}"
         with tempfile.TemporaryDirectory() as tmp:  # the GIF's 2 episodes are not the protocol's eval.csv
             _run([*_python(), "evaluate", str(arm), "--episodes", "2", "--gif",

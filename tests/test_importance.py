@@ -187,6 +187,17 @@ def test_a_tree_without_searches_is_one_error_line(tmp_path, capsys, make, messa
     assert not (tmp_path / "t").exists() and not (tmp_path / "f").exists()
 
 
+def test_if_stored_writes_nothing_for_a_tree_without_its_searches(tmp_path, capsys):
+    from reproduce.cli import main
+
+    root = tmp_path / "results"
+    (root / "search" / MC / "random-small").mkdir(parents=True)  # not a sample's search
+    assert main(["importance", "--results", str(root), "--out", str(tmp_path / "t"),
+                 "--figures", str(tmp_path / "f"), "--if-stored"]) == 0
+    assert "importance.md not written" in capsys.readouterr().out
+    assert not (tmp_path / "t").exists() and not (tmp_path / "f").exists()
+
+
 def test_a_malformed_wolves_csv_is_one_error_line_naming_it(tmp_path, capsys):
     from reproduce.cli import main
 

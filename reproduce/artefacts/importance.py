@@ -361,6 +361,12 @@ def rank_sample(results, sample: Sample, fitness: str, reps: int = BOOTSTRAP) ->
     return ranking
 
 
+def any_stored(results, samples=SAMPLES) -> bool:
+    """Whether any search of any sample is stored under results/search/."""
+    return any((Path(results) / "search" / s.env_id / name).is_dir()
+               for s in samples for names in s.searches.values() for name in names)
+
+
 def rank_all(results, samples=SAMPLES, reps: int = BOOTSTRAP) -> list[Ranking]:
     """Every stored sample's ranking under every fitness it records."""
     found = [r for s in samples for f in FITNESSES if (r := rank_sample(results, s, f, reps))]
