@@ -52,7 +52,7 @@ import numpy as np
 
 from reproduce.artefacts.markdown import md_table
 from reproduce.artefacts.plotting import pyplot, save_figure
-from reproduce.artefacts.results import ResultsError, SearchLog, load_search
+from reproduce.artefacts.results import ResultsError, SearchLog, load_search, published
 from reproduce.benchmark_plan import FULL, ROUND2, searches
 
 TOP_QUANTILE = 0.1      # PED-ANOVA's target quantile: the sample's best 10% of wolves
@@ -62,9 +62,6 @@ CONFIDENCE = 0.95
 FANOVA_SEED = 0
 MIN_WOLVES = 50         # fewer finished wolves: no importance (the best 10% would be < 5)
 FITNESSES = ("train", "eval")
-FITNESS_TEXT = {"train": "train fitness (training's mean return, the paper's)",
-                "eval": "eval fitness (noiseless evaluation's mean return)"}
-ENV_NAMES = {"MountainCarContinuous-v0": "MountainCarContinuous", "RobotArm-v0": "2DRobot"}
 PAPER_OBS_DIR = "paper-obs"  # issue 50's searches on the paper's own 2DRobot
 
 
@@ -115,7 +112,7 @@ def observation(log: SearchLog) -> str:
     or the paper's; MountainCar has only gymnasium's."""
     if log.env_id != "RobotArm-v0":
         return "gymnasium's observation"
-    sets = log.settings.get("sets") or []
+    sets = {str(v).replace(" ", "").lower() for v in log.settings.get("sets") or []}
     return "scaled observation" if "env_options.scale_obs=true" in sets else "paper's observation"
 
 
@@ -390,7 +387,8 @@ def _wolves(n: int) -> str:
 
 
 def _env(r: Ranking) -> str:
-    return ENV_NAMES.get(r.sample.env_id, r.sample.env_id)
+    """The env's name in the paper (published.toml's), e.g. 2DRobot."""
+    return published().get(r.sample.env_id, {}).get("name", r.sample.env_id)
 
 
 def _cell(r: Ranking, i: int) -> str:
