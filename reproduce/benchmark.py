@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 from reproduce.artefacts.results import ResultsError, load_search
-from reproduce.benchmark_plan import BEST_AT_BUDGET, ENV_SETS, TunerPlan, TunerSearch
+from reproduce.benchmark_plan import TunerPlan, TunerSearch
 from reproduce.config import ConfigError, to_toml
 from reproduce.search.cost import parse_value
 from reproduce.search.searchdir import completed_search
@@ -19,6 +19,8 @@ from reproduce.search.wolf import wolf_config
 def search_command(s: TunerSearch, plan: TunerPlan, root, workers: int = 1) -> list[str]:
     """The `reproduce search` command of one search, resumable (`--resume` on a new
     directory starts it)."""
+    if s.stored:
+        raise ValueError(f"{s.name} stands for the stored search {s.key}: it is not run")
     iterations = plan.iterations[(s.method, s.env_id)]
     if iterations < 1:
         raise ValueError(f"no --iterations chosen for {s.method} on {s.env_id}")
@@ -26,7 +28,7 @@ def search_command(s: TunerSearch, plan: TunerPlan, root, workers: int = 1) -> l
            "--wolves", str(plan.wolves), "--iterations", str(iterations), "--seed", str(s.seed),
            "--budget-env-steps", str(plan.budget_env_steps), "--workers", str(workers),
            "--out", str(s.search_dir(root)), "--resume", "--quiet"]
-    for option in ENV_SETS[s.env_id]:
+    for option in plan.env_sets(s.env_id):
         cmd += ["--set", option]
     if s.schedule is not None:
         cmd += ["--schedule", s.schedule]
@@ -50,7 +52,7 @@ def held_out_command(s: TunerSearch, seed: int, root) -> list[str]:
     """`reproduce train` of the search's best config at its budget (BEST_AT_BUDGET, written
     by best_at_budget) with a held-out seed."""
     return [sys.executable, "-m", "reproduce", "train", "--env", s.env_id,
-            "--config", str(s.search_dir(root) / BEST_AT_BUDGET), "--seed", str(seed),
+            "--config", str(s.best_config_path(root)), "--seed", str(seed),
             "--out", str(s.runs_dir(root) / f"seed{seed}"), "--quiet", "--force"]
 
 
@@ -58,7 +60,8 @@ def held_out_command(s: TunerSearch, seed: int, root) -> list[str]:
 def best_at_budget(s: TunerSearch, plan: TunerPlan, root) -> Path:
     """Write the config of the search's best wolf at exactly the budget (the evaluations, in
     generation order, that fit in `budget_env_steps`; the last iteration may run past it)
-    beside the search, and return its path. It is the wolf's config as it trained: the
+    to s.best_config_path (beside the search, or beside the held-out runs of a stored
+    one), and return its path. It is the wolf's config as it trained: the
     search's base config (with its `--set`s), its decoded hyperparameters and the caps."""
     out = s.search_dir(root)
     try:
@@ -72,7 +75,8 @@ def best_at_budget(s: TunerSearch, plan: TunerPlan, root) -> Path:
     names = list(settings["space"])
     cfg = wolf_config({n: parse_value(row[n]) for n in names}, log.manifest["base_config"]["values"],
                       settings["max_episodes"], settings["max_time_steps"], source=str(out))
-    path = out / BEST_AT_BUDGET
+    path = s.best_config_path(root)
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(to_toml(cfg, header=(
         f"the best wolf of {out} within its first {plan.budget_env_steps:,} env steps: iteration "
         f"{row['iteration']}, wolf {row['wolf']}, fitness {row['fitness']}\nwritten by "

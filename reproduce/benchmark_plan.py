@@ -12,14 +12,21 @@ Layout, under a results root:
 
     search/<env>/tuners/<method>-s<seed>/            one search (search.json, wolves.csv, ...)
     runs/<env>/tuners/<method>-s<seed>/seed<k>/      its best config, training seed k
+
+PAPER_OBS (issue 50) is a plan of the same shape in a folder of its own, `paper-obs`: random
+search and TPE on the paper's own 2DRobot (no scaled observation) at the budget where the
+paper-scale GWO search found its learners. Its GWO arm is that stored search read at the
+same budget (`stored`: it is never run again), and its best config at the budget is written
+beside its held-out runs instead of beside the search.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 TUNERS_DIR = "tuners"
+PAPER_OBS_DIR = "paper-obs"
 BEST_AT_BUDGET = "best-at-budget.toml"  # beside each search: the config its held-out runs train
 METHODS = ("gwo", "random", "tpe")
 # The envs and the options every wolf of their searches trains with: 2DRobot with the
@@ -48,9 +55,18 @@ class TunerPlan:
     variants: tuple | None = None
     # the verdicts: (kind, kind it is compared with), on held-out evaluation
     comparisons: tuple = (("gwo", "random"), ("gwo", "tpe"))
+    directory: str = TUNERS_DIR  # its folder under search/<env>/ and runs/<env>/
+    sets: dict | None = None     # each env's --set options; None: ENV_SETS
+    # kind -> the folder under search/<env>/ of a search already stored that stands for
+    # that kind at this plan's budget (read there, never run by the plan)
+    stored: dict = field(default_factory=dict)
 
     def kinds(self) -> tuple:
         return self.variants or tuple((m, None, "train") for m in self.methods)
+
+    def env_sets(self, env_id: str) -> tuple[str, ...]:
+        """The `--set` options every wolf of the plan's searches on `env_id` trains with."""
+        return (ENV_SETS if self.sets is None else self.sets)[env_id]
 
     def kind_names(self) -> list[str]:
         """Each search kind's name (TunerSearch.kind): gwo, gwo-budget-eval, ..."""
@@ -92,13 +108,28 @@ QUICK = TunerPlan(
     iterations={**{("gwo", e): 3 for e in ENV_SETS},
                 **{(m, e): 20 for m in ("random", "tpe") for e in ENV_SETS}},
     max_episodes=2, max_time_steps=40, engine="gym")
+# Issue 50: on the paper's own 2DRobot, random search and TPE at N = 160 M env steps (where
+# the paper-scale GWO search, 20 wolves a pack, had found its learners), one search seed,
+# 20 wolves a batch, uncapped, the paper's fitness; the GWO arm is that search read at N.
+# Each best config at N is retrained with 20 held-out seeds, none used by a search.
+PAPER_OBS = TunerPlan(
+    envs=("RobotArm-v0",), methods=METHODS, search_seeds=(0,),
+    held_out_seeds=tuple(range(100, 120)), budget_env_steps=160_000_000, wolves=20,
+    iterations={(m, "RobotArm-v0"): _BOUND for m in ("random", "tpe")},
+    directory=PAPER_OBS_DIR, sets={"RobotArm-v0": ()}, stored={"gwo": "gwo-paper"})
 QUICK2 = TunerPlan(
     envs=("MountainCarContinuous-v0",), methods=METHODS, search_seeds=(0,), held_out_seeds=(100,),
     budget_env_steps=300, wolves=3, iterations={(m, "MountainCarContinuous-v0"): 20 for m in METHODS},
     max_episodes=2, max_time_steps=40, engine="gym", variants=ROUND2.variants,
     comparisons=ROUND2.comparisons)
+# Its scratch version stands the small GWO search (`rerun --quick`'s search stage) for GWO.
+QUICK_PAPER_OBS = TunerPlan(
+    envs=("RobotArm-v0",), methods=METHODS, search_seeds=(0,), held_out_seeds=(100,),
+    budget_env_steps=300, wolves=3, iterations={(m, "RobotArm-v0"): 20 for m in ("random", "tpe")},
+    max_episodes=2, max_time_steps=40, engine="gym", directory=PAPER_OBS_DIR,
+    sets={"RobotArm-v0": ()}, stored={"gwo": "gwo-small"})
 #: The benchmark's rounds, full and quick: what `reproduce rerun --stages tuners` runs.
-ROUNDS, QUICK_ROUNDS = (FULL, ROUND2), (QUICK, QUICK2)
+ROUNDS, QUICK_ROUNDS = (FULL, ROUND2, PAPER_OBS), (QUICK, QUICK2, QUICK_PAPER_OBS)
 
 
 @dataclass(frozen=True)
@@ -110,6 +141,8 @@ class TunerSearch:
     seed: int
     schedule: str | None = None  # GWO's --schedule (None: the default, iterations)
     fitness: str = "train"       # --fitness
+    directory: str = TUNERS_DIR  # its plan's folder
+    stored: str | None = None    # a search already stored that stands for it (never run)
 
     @property
     def kind(self) -> str:
@@ -122,17 +155,29 @@ class TunerSearch:
     @property
     def key(self) -> str:
         """Its folder under search/<env>/ (what `reproduce.artefacts.results.load_search` reads)."""
-        return f"{TUNERS_DIR}/{self.name}"
+        return self.stored or f"{self.directory}/{self.name}"
+
+    @property
+    def runs_key(self) -> str:
+        """Its held-out runs' folder under runs/<env>/ (what `load_runs` reads)."""
+        return f"{self.directory}/{self.name}"
 
     def search_dir(self, root) -> Path:
-        return Path(root) / "search" / self.env_id / TUNERS_DIR / self.name
+        return Path(root) / "search" / self.env_id / self.key
 
     def runs_dir(self, root) -> Path:
-        return Path(root) / "runs" / self.env_id / TUNERS_DIR / self.name
+        return Path(root) / "runs" / self.env_id / self.runs_key
+
+    def best_config_path(self, root) -> Path:
+        """Where its best config at the budget (BEST_AT_BUDGET) goes: beside the search it
+        ran, or beside the held-out runs of a stored search (which is left as it is)."""
+        return (self.runs_dir(root) if self.stored else self.search_dir(root)) / BEST_AT_BUDGET
 
 
 def searches(plan: TunerPlan = FULL) -> list[TunerSearch]:
     """The plan's searches, seed by seed (every kind and env of search seed 0, then of 1,
     ...), so that a benchmark stopped early holds whole search seeds."""
-    return [TunerSearch(env_id, method, seed, schedule, fitness) for seed in plan.search_seeds
-            for env_id in plan.envs for method, schedule, fitness in plan.kinds()]
+    return [TunerSearch(env_id, method, seed, schedule, fitness, plan.directory,
+                        plan.stored.get(kind_name(method, schedule, fitness)))
+            for seed in plan.search_seeds for env_id in plan.envs
+            for method, schedule, fitness in plan.kinds()]

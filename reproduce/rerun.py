@@ -192,7 +192,9 @@ def eval_jobs(root: Path) -> list[tuple[list[str], str, Path]]:
     """`reproduce evaluate` (the protocol) for every completed run of the tree that lacks it."""
     jobs = []
     runs = root / "runs"
-    for out in sorted([*runs.glob("*/*/seed*"), *runs.glob(f"*/{benchmark_plan.TUNERS_DIR}/*/seed*")]):
+    plan_dirs = {plan.directory for plan in benchmark_plan.ROUNDS}
+    for out in sorted([*runs.glob("*/*/seed*"), *(d for folder in sorted(plan_dirs)
+                                                   for d in runs.glob(f"*/{folder}/*/seed*"))]):
         if _completed(out) and not _evaluated(out):
             label = f"evaluate {out.relative_to(runs)}"
             jobs.append(([*_python(), "evaluate", str(out), "--force", "--quiet"], label, out))
@@ -286,9 +288,8 @@ def estimate_text(root, plan: Plan = FULL, workers: int = 2) -> str:
 def tuner_search_jobs(root: Path, plan) -> list[tuple[list[str], str]]:
     """The benchmark's searches not yet completed, each with one worker (the pipeline runs
     `--workers` of them at once: no iteration barrier leaves a core idle)."""
-    return [(benchmark.search_command(s, plan, root, workers=1),
-             f"search {s.env_id} {benchmark_plan.TUNERS_DIR}/{s.name}")
-            for s in benchmark_plan.searches(plan) if not benchmark.completed(s, root)]
+    return [(benchmark.search_command(s, plan, root, workers=1), f"search {s.env_id} {s.key}")
+            for s in benchmark_plan.searches(plan) if not s.stored and not benchmark.completed(s, root)]
 
 
 def tuner_run_jobs(root: Path, plan, log) -> list[tuple[list[str], str, Path]]:

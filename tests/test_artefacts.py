@@ -558,14 +558,15 @@ def test_every_stored_run_is_completed_and_evaluated_under_the_protocol():
                 for preset in (*PAPER_PRESETS, "ddpg-gwo", "ddpg-gwo-small")}
     expected |= {(env_id, preset) for env_id in SCALED_ENVS for preset in SCALED_PRESETS}
     stored = {(d.parent.name, d.name) for d in (RESULTS_DIR / "runs").glob("*/*") if d.is_dir()}
-    assert stored - {(e, benchmark_plan.TUNERS_DIR) for e in benchmark_plan.ENV_SETS} == expected
+    folders = {plan.directory for plan in benchmark_plan.ROUNDS}  # tuners, paper-obs
+    assert stored - {(e, f) for e in benchmark_plan.ENV_SETS for f in folders} == expected
     assert len(expected) == 10
-    planned = {(s.env_id, s.name): (s, plan) for plan in benchmark_plan.ROUNDS
+    planned = {(s.env_id, s.runs_key): (s, plan) for plan in benchmark_plan.ROUNDS
                for s in benchmark_plan.searches(plan)}
-    for d in (RESULTS_DIR / "runs").glob(f"*/{benchmark_plan.TUNERS_DIR}/*"):
-        s, plan = planned.get((d.parent.parent.name, d.name), (None, None))
+    for d in sorted(d for f in folders for d in (RESULTS_DIR / "runs").glob(f"*/{f}/*")):
+        s, plan = planned.get((d.parent.parent.name, f"{d.parent.name}/{d.name}"), (None, None))
         assert s is not None and benchmark.completed(s, RESULTS_DIR), d
-        seeds = {int(r.name[4:]) for r in d.iterdir()}
+        seeds = {int(r.name[4:]) for r in d.iterdir() if r.is_dir()}
         assert seeds <= set(plan.held_out_seeds), d
         for k in seeds:
             assert _completed(d / f"seed{k}") and _evaluated(d / f"seed{k}"), d / f"seed{k}"

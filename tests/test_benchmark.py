@@ -17,8 +17,10 @@ from reproduce.benchmark_plan import (
     BEST_AT_BUDGET,
     ENV_SETS,
     FULL,
+    PAPER_OBS,
     QUICK,
     QUICK2,
+    QUICK_PAPER_OBS,
     ROUND2,
     ROUNDS,
     TunerSearch,
@@ -74,7 +76,7 @@ def test_the_second_round_is_four_kinds_on_mountaincar_with_the_first_rounds_bud
     assert not {s.name for s in plan} & {s.name for s in searches(FULL)}
     assert (ROUND2.budget_env_steps, ROUND2.wolves, ROUND2.held_out_seeds) == (
         FULL.budget_env_steps, FULL.wolves, FULL.held_out_seeds)
-    assert ROUNDS == (FULL, ROUND2)
+    assert ROUNDS == (FULL, ROUND2, PAPER_OBS)
     for s in plan:
         cmd = benchmark.search_command(s, ROUND2, tmp_path)
         assert _flag(cmd, "--schedule") == (["budget"] if s.method == "gwo" else [])
@@ -83,6 +85,65 @@ def test_the_second_round_is_four_kinds_on_mountaincar_with_the_first_rounds_bud
         assert int(_flag(cmd, "--iterations")[0]) >= 100  # the budget ends every search
     first = benchmark.search_command(TunerSearch("MountainCarContinuous-v0", "gwo", 0), FULL, tmp_path)
     assert "--schedule" not in first and "--fitness" not in first
+
+
+def test_the_paper_obs_plan_runs_random_and_tpe_and_reads_gwo_from_the_stored_search(tmp_path):
+    """Issue 50: random search and TPE on the paper's own 2DRobot (no --set) at 160 M env
+    steps, 20 wolves a batch, one search seed; GWO is the stored paper-scale search, never
+    run; 20 held-out seeds no search used; everything under paper-obs/."""
+    from reproduce import rerun as pipeline
+
+    plan = {s.method: s for s in searches(PAPER_OBS)}
+    assert sorted(plan) == ["gwo", "random", "tpe"] and {s.seed for s in plan.values()} == {0}
+    gwo = plan["gwo"]
+    assert gwo.stored == "gwo-paper" and gwo.key == "gwo-paper"
+    assert gwo.search_dir(tmp_path) == tmp_path / "search" / "RobotArm-v0" / "gwo-paper"
+    assert gwo.runs_dir(tmp_path) == tmp_path / "runs" / "RobotArm-v0" / "paper-obs" / "gwo-s0"
+    assert gwo.best_config_path(tmp_path) == gwo.runs_dir(tmp_path) / BEST_AT_BUDGET
+    with pytest.raises(ValueError, match="stands for the stored search gwo-paper"):
+        benchmark.search_command(gwo, PAPER_OBS, tmp_path)
+    for method in ("random", "tpe"):
+        s = plan[method]
+        assert s.search_dir(tmp_path) == tmp_path / "search" / "RobotArm-v0" / "paper-obs" / f"{method}-s0"
+        assert s.best_config_path(tmp_path) == s.search_dir(tmp_path) / BEST_AT_BUDGET
+        cmd = benchmark.search_command(s, PAPER_OBS, tmp_path)
+        assert _flag(cmd, "--set") == [] and _flag(cmd, "--budget-env-steps") == ["160000000"]
+        assert _flag(cmd, "--wolves") == ["20"] and _flag(cmd, "--seed") == ["0"]
+        assert int(_flag(cmd, "--iterations")[0]) >= 100 and "--fitness" not in cmd
+    assert PAPER_OBS.held_out_seeds == tuple(range(100, 120))
+    assert [label for _, label in pipeline.tuner_search_jobs(tmp_path, PAPER_OBS)] == [
+        "search RobotArm-v0 paper-obs/random-s0", "search RobotArm-v0 paper-obs/tpe-s0"]
+
+
+def test_the_stored_gwo_arm_is_its_best_wolf_within_160m_env_steps(tmp_path):
+    """The GWO arm's config at N, from the stored paper-scale search (copied here): the best
+    wolf among its evaluations in (iteration, wolf) order that fit in 160 M env steps,
+    recomputed from wolves.csv; written beside the held-out runs, the search left as it is."""
+    import shutil
+
+    from reproduce.config import RESULTS_DIR
+
+    gwo = next(s for s in searches(PAPER_OBS) if s.method == "gwo")
+    shutil.copytree(gwo.search_dir(RESULTS_DIR), gwo.search_dir(tmp_path))
+    before = sorted(p.name for p in gwo.search_dir(tmp_path).iterdir())
+    with open(gwo.search_dir(tmp_path) / "wolves.csv", newline="") as fh:
+        rows = sorted(csv.DictReader(fh), key=lambda r: (int(r["iteration"]), int(r["wolf"])))
+    spent, best, n = 0, None, 0
+    for r in rows:
+        spent += int(r["env_steps"])
+        if spent > PAPER_OBS.budget_env_steps:
+            break
+        n += 1
+        if r["status"] == "ok" and (best is None or float(r["fitness"]) > float(best["fitness"])):
+            best = r
+    assert n == 938  # as issue 50 reads the stored search
+    path = benchmark.best_at_budget(gwo, PAPER_OBS, tmp_path)
+    assert path == gwo.runs_dir(tmp_path) / BEST_AT_BUDGET
+    assert f"iteration {best['iteration']}, wolf {best['wolf']}, fitness {best['fitness']}" in path.read_text()
+    cfg = tomllib.loads(path.read_text())
+    assert cfg["gamma"] == float(best["gamma"]) and cfg["episodes"] == int(best["episodes"])
+    assert "scale_obs" not in cfg.get("env_options", {}) or cfg["env_options"]["scale_obs"] is False
+    assert sorted(p.name for p in gwo.search_dir(tmp_path).iterdir()) == before
 
 
 def test_the_quick_second_round_runs_each_kind_with_its_fitness_and_schedule(tmp_path):
@@ -321,3 +382,76 @@ def test_verdict_lines_rank_the_search_seeds_configs_exactly():
     assert verdict.endswith(" (search seeds: 6 of 9 pairs, p = 0.35; the other way 0.80)") and poi.startswith("0.67 [")
     assert a.startswith("3 of 6 [") and b.startswith("3 of 6 [") and budget == "search: 20,000,000 each"
     assert tpe_row[2] == "not evaluated (5 of 6 searches retested)" and tpe_row[3:6] == ["n/a"] * 3
+
+
+def test_learners_count_finished_wolves_within_the_budget_and_their_span(tmp_path):
+    """reproduce.artefacts.learners by hand: 5 evaluations of 100 env steps, read at 400:
+    the fifth is past N, the pruned one is counted apart, the failed one left out."""
+    from reproduce.artefacts.learners import finished_within
+    from reproduce.artefacts.results import load_search
+
+    s, _ = _search(tmp_path, [(100, 200.0, "ok"), (100, 900.0, "pruned"), (100, -5.0, "ok"),
+                              (100, float("nan"), "failed: NaN"), (100, 300.0, "ok")], budget=400)
+    log = load_search(tmp_path, s.env_id, s.key)
+    got = finished_within(log, 400)
+    assert (got.n, got.pruned, got.fitness.tolist()) == (2, 1, [200.0, -5.0])
+    assert (got.above(0.0), got.above(150.0), got.above(250.0)) == (1, 1, 0)
+    lo, hi = got.ranges(150.0)
+    assert np.array_equal(lo, hi) and np.array_equal(lo, log.dim_values([0])[0])
+    assert got.ranges(250.0) is None
+    assert finished_within(log, None).n == 3
+
+
+def test_a_tiny_paper_obs_round_end_to_end(tmp_path):
+    """QUICK_PAPER_OBS through the pipeline: a small GWO search stands for the stored arm;
+    random search and TPE run on the paper's observation; all three best configs are
+    retrained on held-out seed 100 without the scaled observation, for the evaluate stage to
+    find; the stored search is left as it was; tuners.md's part counts each arm's wolves above 0 as recomputed
+    here from wolves.csv."""
+    import subprocess
+
+    from reproduce import rerun as pipeline
+    from reproduce.artefacts.results import published
+    from reproduce.artefacts.tuners import load_benchmark, paper_obs_markdown
+
+    root = tmp_path / "results"
+    plan = QUICK_PAPER_OBS
+    gwo = next(s for s in searches(plan) if s.method == "gwo")
+    subprocess.run([sys.executable, "-m", "reproduce", "search", "--env", "RobotArm-v0", "--method",
+                    "gwo", "--wolves", "3", "--iterations", "2", "--max-episodes", "2",
+                    "--max-time-steps", "40", "--engine", "gym", "--out", str(gwo.search_dir(root)),
+                    "--quiet"], check=True, capture_output=True)
+    before = sorted(p.name for p in gwo.search_dir(root).iterdir())
+    with open(tmp_path / "log.txt", "w") as log:
+        jobs = pipeline.tuner_search_jobs(root, plan)
+        assert len(jobs) == 2
+        pipeline.run_parallel(jobs, 2, log, what="search(es)")
+        pipeline.run_parallel(pipeline.tuner_run_jobs(root, plan, log), 2, log)
+    assert sorted(p.name for p in gwo.search_dir(root).iterdir()) == before
+    # the evaluate stage finds the held-out runs under paper-obs/ (run by the test above for tuners/)
+    assert sorted(label for _, label, _ in pipeline.eval_jobs(root)) == [
+        f"evaluate RobotArm-v0/paper-obs/{m}-s0/seed100" for m in ("gwo", "random", "tpe")]
+    counts = {}
+    for s in searches(plan):
+        if not s.stored:
+            manifest = json.loads((s.search_dir(root) / "search.json").read_text())
+            assert manifest["status"] == "completed" and manifest["settings"]["sets"] == []
+        run = s.runs_dir(root) / "seed100"
+        assert json.loads((run / "run.json").read_text())["status"] == "completed"
+        assert tomllib.loads((run / "config.toml").read_text())["env_options"].get("scale_obs") is not True
+        with open(s.search_dir(root) / "wolves.csv", newline="") as fh:
+            rows = sorted(csv.DictReader(fh), key=lambda r: (int(r["iteration"]), int(r["wolf"])))
+        spent, ok = 0, []
+        for r in rows:
+            spent += int(r["env_steps"])
+            if spent > plan.budget_env_steps:
+                break
+            if r["status"] == "ok":
+                ok.append(float(r["fitness"]))
+        counts[s.method] = (sum(f > 0 for f in ok), len(ok))
+    md = "\n".join(paper_obs_markdown(load_benchmark(root, plan), published(), plan))
+    for method, name in (("gwo", "GWO"), ("random", "random search"), ("tpe", "TPE (median pruning)")):
+        k, n = counts[method]
+        line = next(ln for ln in md.splitlines() if ln.startswith(f"| {name} | {n} ("))
+        assert f"| {k} of {n} [" in line, line
+    assert "## Verdicts (the paper's own 2DRobot)" in md and "pairs" not in md  # one seed: no rank test

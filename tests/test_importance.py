@@ -123,7 +123,7 @@ def test_the_stored_tpe_searches_read_without_their_pruned_wolves():
 
 
 def log_dim(log, name: str) -> int:
-    return imp.search_space(log).dim_names.index(name)
+    return log.search_space().dim_names.index(name)
 
 
 def test_table4_values_and_where_they_sit_against_the_best_tenth():

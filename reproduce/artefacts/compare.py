@@ -270,7 +270,7 @@ def tuner_section(results, pub, bench: dict | None = None) -> str:
             f"{done} of {total} searches completed. Every method and search: "
             "`tables/tuners.md` (`make tuners`).\n\n"
             + "\n".join(tuners.poi_lines(bench, pub, FULL)) + "\n\n" + tuners.caveat(FULL) + "\n"
-            + round2_section(results, pub, bench))
+            + round2_section(results, pub, bench) + paper_obs_section(results, pub))
 
 
 def round2_section(results, pub, first: dict) -> str:
@@ -289,6 +289,24 @@ def round2_section(results, pub, first: dict) -> str:
             "mean return of 10 noiseless episodes after training (`--fitness eval`), with the "
             f"first round's budget, packs and seeds. {done} of {total} searches completed.\n\n"
             + "\n".join(tuners.poi_lines({**first, **second}, pub, ROUND2)) + "\n")
+
+
+def paper_obs_section(results, pub) -> str:
+    """Issue 50's verdicts (tuners.md's part on the paper's own 2DRobot), once random search
+    or TPE has a search stored there; else nothing (its GWO arm alone is no comparison)."""
+    from reproduce.artefacts import tuners
+    from reproduce.benchmark_plan import PAPER_OBS
+
+    bench = tuners.load_benchmark(results, PAPER_OBS)
+    run = [r for rs in bench.values() for r in rs if not r.search.stored]
+    if not any(r.log is not None for r in run):
+        return ""
+    env = ", ".join(pub[e]["name"] for e in PAPER_OBS.envs)
+    return (f"\nOn the paper's own {env} (issue 50): random search and TPE at "
+            f"{PAPER_OBS.budget_env_steps:,} env steps, batches of {PAPER_OBS.wolves}, against the "
+            "stored paper-scale GWO search read at the same budget. "
+            f"{sum(r.completed for r in run)} of {len(run)} searches completed.\n\n"
+            + "\n".join(tuners.poi_lines(bench, pub, PAPER_OBS)) + "\n")
 
 
 CLAIMS_HEADING = "Claims checked"

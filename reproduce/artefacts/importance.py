@@ -116,19 +116,6 @@ def observation(log: SearchLog) -> str:
     return "scaled observation" if "env_options.scale_obs=true" in sets else "paper's observation"
 
 
-def search_space(log: SearchLog):
-    """The search space the search recorded (search.json's settings.space)."""
-    from optimizer.space import SearchSpace
-
-    space = log.settings.get("space")
-    if not space:
-        raise ResultsError(f"malformed {log.path / 'search.json'}: no settings.space")
-    try:
-        return SearchSpace.from_dict(space, source=str(log.path / "search.json"))
-    except ValueError as exc:
-        raise ResultsError(str(exc)) from None
-
-
 def fitness_column(log: SearchLog, fitness: str) -> str | None:
     """wolves.csv's column holding `fitness` for this search; None if it does not record it
     (a search older than `--fitness` records only the train fitness, as `fitness`)."""
@@ -151,28 +138,11 @@ def _status(log: SearchLog) -> str:
 def rows_at_budget(log: SearchLog) -> list[int]:
     """The rows of the search read at its budget N (settings.budget_env_steps): its
     evaluations in (iteration, wolf) order that fit in N; all rows without a budget."""
-    order = sorted(range(len(log.rows)), key=lambda i: (log.iterations[i], int(log.rows[i]["wolf"])))
-    budget = log.settings.get("budget_env_steps")
-    if not budget:
-        return order
-    steps = np.cumsum([float(log.rows[i].get("env_steps") or 0) for i in order])
-    return order[:int(np.searchsorted(steps, float(budget), side="right"))]
-
-
-def _dim_values(row: dict, space, path: Path) -> list[float]:
-    """A row's value in every dimension of the space, as searched (an int-pair split)."""
-    out = []
-    try:
-        for p in space.params:
-            text = row[p.name]
-            parts = [int(v) for v in text.split(",")] if p.width == 2 else [float(text)]
-            if len(parts) != p.width:
-                raise ValueError(f"{p.name} = {text!r}")
-            out += parts
-    except (KeyError, ValueError, TypeError, AttributeError) as exc:
-        raise ResultsError(f"malformed {path}: wolf {row.get('iteration')}:{row.get('wolf')}: "
-                           f"{exc}") from None
-    return out
+    rows = log.rows_within(log.settings.get("budget_env_steps") or None)
+    if rows is None:
+        raise ResultsError(f"malformed {log.path / 'wolves.csv'}: no env_steps column, so "
+                           "its budget cannot be read")
+    return rows
 
 
 @dataclass
@@ -194,9 +164,9 @@ class Wolves:
 def sample_wolves(log: SearchLog, fitness: str, space=None) -> tuple[np.ndarray, np.ndarray]:
     """(X, y) of the search's finished wolves (status `ok`, finite fitness) at its budget:
     pruned and failed wolves are left out. Empty arrays if it does not record `fitness`."""
-    space = space or search_space(log)
+    space = space or log.search_space()
     column = fitness_column(log, fitness)
-    X, y = [], []
+    kept, y = [], []
     if column is not None:
         for i in rows_at_budget(log):
             row = log.rows[i]
@@ -207,9 +177,9 @@ def sample_wolves(log: SearchLog, fitness: str, space=None) -> tuple[np.ndarray,
                                    f"{row.get('iteration')}:{row.get('wolf')}: {column} = "
                                    f"{row.get(column)!r}") from None
             if row.get("status") == "ok" and math.isfinite(value):
-                X.append(_dim_values(row, space, log.path / "wolves.csv"))
+                kept.append(i)
                 y.append(value)
-    return np.array(X, dtype=float).reshape(-1, space.dims), np.array(y, dtype=float)
+    return log.dim_values(kept, space), np.array(y, dtype=float)
 
 
 def load_sample(results, sample: Sample, fitness: str) -> Wolves | None:
@@ -220,7 +190,7 @@ def load_sample(results, sample: Sample, fitness: str) -> Wolves | None:
         log = load_search(results, sample.env_id, name)
         if log is None or fitness_column(log, fitness) is None:
             continue
-        this = search_space(log)
+        this = log.search_space()
         if space is not None and this.to_dict() != space.to_dict():
             raise ResultsError(f"{log.path}: another search space than the sample's other "
                                f"searches ({', '.join(n for n, *_ in found)})")

@@ -219,18 +219,59 @@ class SearchLog:
         n = int(np.searchsorted(spent[0], env_steps, side="right"))
         return (float(spent[1][n - 1]) if n else -math.inf), n
 
+    def rows_within(self, env_steps: float | None) -> list[int] | None:
+        """The rows of the evaluations, in (iteration, wolf) order, that fit in the first
+        `env_steps` env steps (all rows for None); None without recorded env steps."""
+        order = self._generation_order(range(len(self.rows)))
+        if env_steps is None:
+            return order
+        steps = self._row_steps()
+        if steps is None:
+            return None
+        return order[:int(np.searchsorted(np.cumsum(steps[order]), env_steps, side="right"))]
+
     def best_index_within(self, env_steps: float) -> int | None:
         """The row of the best wolf among the evaluations, in (iteration, wolf) order, that
         fit in the first `env_steps` env steps (as best_within reads them; the first of
         equals); None if none of them finished, or without recorded env steps."""
-        steps = self._row_steps()
-        if steps is None:
+        rows = self.rows_within(env_steps)
+        if rows is None:
             return None
-        order = self._generation_order(range(len(self.rows)))
-        n = int(np.searchsorted(np.cumsum(steps[order]), env_steps, side="right"))
         fitness = self.candidate_fitness()
-        ok = [i for i in order[:n] if np.isfinite(fitness[i])]
+        ok = [i for i in rows if np.isfinite(fitness[i])]
         return max(ok, key=lambda i: fitness[i]) if ok else None
+
+    def search_space(self):
+        """The search space the search recorded (search.json's settings.space)."""
+        from optimizer.space import SearchSpace
+
+        space = self.settings.get("space")
+        if not space:
+            raise ResultsError(f"malformed {self.path / 'search.json'}: no settings.space")
+        try:
+            return SearchSpace.from_dict(space, source=str(self.path / "search.json"))
+        except ValueError as exc:
+            raise ResultsError(str(exc)) from None
+
+    def dim_values(self, rows, space=None) -> np.ndarray:
+        """(len(rows), dims): each row's hyperparameters as searched, one column per
+        dimension of the space (an int-pair as two), in the space's dimension order."""
+        space = space or self.search_space()
+        out = np.empty((len(rows), space.dims))
+        for j, i in enumerate(rows):
+            row, values = self.rows[i], []
+            try:
+                for p in space.params:
+                    text = row[p.name]
+                    parts = [int(v) for v in text.split(",")] if p.width == 2 else [float(text)]
+                    if len(parts) != p.width:
+                        raise ValueError(f"{p.name} = {text!r}")
+                    values += parts
+            except (KeyError, ValueError, TypeError, AttributeError) as exc:
+                raise ResultsError(f"malformed {self.path / 'wolves.csv'}: wolf "
+                                   f"{row.get('iteration')}:{row.get('wolf')}: {exc}") from None
+            out[j] = values
+        return out
 
     def best_index(self) -> int | None:
         """The row of the best finished wolf, as the search driver picks it: the highest

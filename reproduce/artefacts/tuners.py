@@ -14,7 +14,11 @@ held-out seeds):
   and the `--fitness eval` kinds, on MountainCar) is stored: its part of tuners.md (its
   searches, verdicts, GWO's a at its last pack, the Spearman of the two fitnesses, the
   random-search check), its panel of tuners.png, and ``figures/fitness_proxy.png``
-  (reproduce.artefacts.fitness_proxy).
+  (reproduce.artefacts.fitness_proxy);
+* issue 50's part (benchmark_plan.PAPER_OBS: random search and TPE on the paper's own
+  2DRobot at 160 M env steps, against the stored paper-scale GWO search read at the same
+  budget): its searches, how many wolves learn and where the learners sit
+  (reproduce.artefacts.learners), its verdicts, and ``figures/tuners_paper_obs.png``.
 
 Every search is read at exactly N env steps: its evaluations in generation order
 ((iteration, wolf)) that fit in N, as compare.md reads the small searches. A search that
@@ -41,6 +45,7 @@ from reproduce.artefacts.fitness_proxy import (
     same_draws,
     spearman,
 )
+from reproduce.artefacts.learners import finished_within
 from reproduce.artefacts.markdown import md_table
 from reproduce.artefacts.plotting import save_figure
 from reproduce.artefacts.results import ResultsError, SearchLog, load_runs, load_search, published
@@ -53,7 +58,7 @@ from reproduce.artefacts.stats import (
     stratified_bootstrap_ci,
     wilson_interval,
 )
-from reproduce.benchmark_plan import FULL, ROUND2, TunerPlan, TunerSearch, searches
+from reproduce.benchmark_plan import FULL, PAPER_OBS, ROUND2, TunerPlan, TunerSearch, searches
 from reproduce.search.searchdir import PRUNED_STATUS
 
 # The fitness a wolf must reach to count as "found": about half the best fitness of the
@@ -69,7 +74,15 @@ METHOD_NAMES = {"gwo": "GWO", "random": "random search", "tpe": "TPE (median pru
                 "tpe-eval": "TPE (median pruning, eval fitness)"}
 COLOURS = {"gwo": "tab:red", "random": "tab:grey", "tpe": "tab:blue", "gwo-budget": "tab:orange",
            "gwo-budget-eval": "tab:purple", "random-eval": "black", "tpe-eval": "tab:cyan"}
-ENV_NOTES = {"RobotArm-v0": " (scaled observation)"}
+
+
+def env_note(plan: TunerPlan, env_id: str) -> str:
+    """2DRobot's observation in a heading, " (scaled observation)" or " (paper's
+    observation)", from the plan's --set options; "" for another env."""
+    if env_id != "RobotArm-v0":
+        return ""
+    scaled = "env_options.scale_obs=true" in plan.env_sets(env_id)
+    return " (scaled observation)" if scaled else " (paper's observation)"
 
 
 @dataclass
@@ -127,7 +140,7 @@ def load_benchmark(results, plan: TunerPlan = FULL) -> dict[tuple[str, str], lis
     found: dict[tuple[str, str], list[TunerResult]] = {}
     for s in searches(plan):
         log = load_search(results, s.env_id, s.key)
-        runs = load_runs(results, s.env_id, s.key)
+        runs = load_runs(results, s.env_id, s.runs_key)
         held = load_evals(runs) if runs is not None else None
         found.setdefault((s.env_id, s.kind), []).append(TunerResult(s, log, held))
     return found
@@ -223,7 +236,7 @@ def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
     TPE"), on the held-out evaluations."""
     lines = []
     for env_id in plan.envs:
-        name = pub[env_id]["name"] + ENV_NOTES.get(env_id, "")
+        name = pub[env_id]["name"] + env_note(plan, env_id)
         for mine, other in plan.comparisons:
             head = (f"- {name}, {METHOD_NAMES[mine]} against {METHOD_NAMES[other]}, on held-out "
                     "evaluation return: ")
@@ -232,13 +245,16 @@ def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
                 lines.append(head + "no verdict yet (" + _missing_text(c["missing"]) + ")")
                 continue
             poi, ((kg, ng), (ko, no)), (u, pairs, p) = c["poi"], c["solves"], c["rank"]
-            lines.append(head + f"{poi_verdict(poi)}; P(improvement) {poi_text(poi)}; "
-                         f"IQM {c['iqm'][0]:.2f} vs {c['iqm'][1]:.2f}; solves {kg} of {ng} "
-                         f"vs {ko} of {no} held-out runs. By search seed (each config's mean "
-                         f"held-out return): {_per_seed(c['means'][0])} vs {_per_seed(c['means'][1])}; "
+            line = (head + f"{poi_verdict(poi)}; P(improvement) {poi_text(poi)}; "
+                    f"IQM {c['iqm'][0]:.2f} vs {c['iqm'][1]:.2f}; solves {kg} of {ng} "
+                    f"vs {ko} of {no} held-out runs")
+            if len(plan.search_seeds) > 1:  # one config each: no search-seed level to test
+                line += (f". By search seed (each config's mean held-out return): "
+                         f"{_per_seed(c['means'][0])} vs {_per_seed(c['means'][1])}; "
                          f"{METHOD_NAMES[mine]}'s config ahead in {u:g} of {pairs} pairs, exact "
                          f"one-sided p = {p:.2f} "
                          f"({METHOD_NAMES[other]} ahead, the other way: p = {c['rank_other'][2]:.2f})")
+            lines.append(line)
     return lines
 
 
@@ -260,8 +276,8 @@ def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[st
     rows = []
     for env_id in plan.envs:
         for mine, other in plan.comparisons:
-            what = (f"tuners: {METHOD_NAMES[mine]} over {METHOD_NAMES[other]}"
-                    + (", scaled observation" if env_id in ENV_NOTES else ""))
+            note = env_note(plan, env_id).strip(" ()")
+            what = f"tuners: {METHOD_NAMES[mine]} over {METHOD_NAMES[other]}" + (f", {note}" if note else "")
             budget = f"search: {plan.budget_env_steps:,} each"
             c = comparison(bench, env_id, mine, other)
             if c["missing"]:
@@ -297,9 +313,10 @@ def caveat(plan: TunerPlan = FULL) -> str:
 
 
 def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None,
-                    round2: TunerPlan = ROUND2) -> str:
+                    round2: TunerPlan = ROUND2, paper_obs: TunerPlan = PAPER_OBS) -> str:
     """tuners.md; `bench`: the benchmark as load_benchmark read it (read here if None); the
-    `round2` plan's part follows once any of its searches is stored."""
+    `round2` plan's part follows once any of its searches is stored, then the `paper_obs`
+    plan's (issue 50) once any of its arms is (its GWO arm is a search stored before it)."""
     pub = published()
     bench = load_benchmark(results, plan) if bench is None else bench
     n = plan.budget_env_steps
@@ -323,6 +340,9 @@ def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None,
     second = load_benchmark(results, round2)
     if any_stored(second):
         md += round2_markdown({**bench, **second}, pub, round2)
+    third = load_benchmark(results, paper_obs)
+    if any_stored(third):
+        md += paper_obs_markdown(third, pub, paper_obs)
     return "\n".join(md)
 
 
@@ -335,7 +355,7 @@ def env_sections(bench: dict, plan: TunerPlan, pub: dict, level: str) -> list[st
               "held-out solves (k of n) [95% CI]", "evaluations within N (pruned)",
               "env steps to fitness >= threshold"]
     for env_id in plan.envs:
-        md += ["", f"{level} {pub[env_id]['name']}{ENV_NOTES.get(env_id, '')}", ""]
+        md += ["", f"{level} {pub[env_id]['name']}{env_note(plan, env_id)}", ""]
         md.append(md_table(header, [method_row(env_id, m, bench.get((env_id, m), []), plan)
                                     for m in plan.kind_names()]))
         rows = []
@@ -433,6 +453,63 @@ def round2_markdown(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> list[st
     return md
 
 
+def paper_obs_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS) -> list[str]:
+    """Issue 50's part of tuners.md: random search and TPE on the paper's own 2DRobot at the
+    budget where the stored GWO search found its learners, that search read at the same
+    budget: the searches, how many wolves learn (Wilson intervals), where the learners sit
+    in the space, and the held-out verdicts."""
+    n, stored = plan.budget_env_steps, ", ".join(f"`{k}`" for k in plan.stored.values())
+    md = ["", "# The paper's own 2DRobot: random search and TPE at the budget where GWO found "
+          "its learners", "", f"Random search and TPE on {', '.join(plan.envs)} with the "
+          f"paper's observation (no `--set`), N = {n:,} env steps, batches of {plan.wolves} "
+          f"wolves, search seed {', '.join(map(str, plan.search_seeds))}, uncapped, the paper's "
+          f"fitness (the training's mean return), under `search/<env>/{plan.directory}/`. The GWO "
+          f"arm is the stored paper-scale search {stored} read at the same N (its evaluations "
+          "in (iteration, wolf) order that fit in N); it is not run again. Each arm's best "
+          f"config at N is trained again with held-out seeds {plan.held_out_seeds[0]}-"
+          f"{plan.held_out_seeds[-1]} (no search used them) into `runs/<env>/{plan.directory}/`."]
+    md += env_sections(bench, plan, pub, "##")
+    for env_id in plan.envs:
+        name, threshold = pub[env_id]["name"] + env_note(plan, env_id), THRESHOLDS[env_id]
+        rows, found = [], {}
+        for kind in plan.kind_names():
+            for r in bench.get((env_id, kind), []):
+                if r.log is None:
+                    rows.append([METHOD_NAMES[kind], "not run", "n/a", "n/a"])
+                    continue
+                got = finished_within(r.log, n)
+                found[kind] = got
+                rows.append([METHOD_NAMES[kind], f"{got.n} ({got.pruned})",
+                             *(_solves_text(got.above(t), got.n) if got.n else "n/a" for t in (0.0, threshold))])
+        md += ["", f"## {name}: how many wolves learn within N", "",
+               md_table(["method", "finished wolves within N (pruned)", "fitness above 0 (k of n) [95% CI]",
+                         f"fitness above {threshold:g} (k of n) [95% CI]"], rows).rstrip("\n")]
+        md += ["", f"## {name}: where the learners sit (fitness above {threshold:g})", ""]
+        spans = {k: got.ranges(threshold) for k, got in found.items()}
+        spans = {k: v for k, v in spans.items() if v is not None}
+        if not spans:
+            md.append("No arm has a wolf above the threshold within N yet.")
+            continue
+        space = next(iter(found.values())).log.search_space()
+        header = ["hyperparameter", "searched"] + [f"{METHOD_NAMES[k]} ({found[k].above(threshold)} learners)"
+                                                   for k in spans]
+        body = []
+        for i, dim in enumerate(space.dim_names):
+            p = space[dim.split("[")[0]]
+            text = (lambda v: f"{int(v)}") if p.kind in ("int", "log-int", "int-pair") else (lambda v: f"{v:.4g}")
+            body.append([dim, f"{text(p.low)} to {text(p.high)}"]
+                        + [f"{text(lo[i])} to {text(hi[i])}" for lo, hi in spans.values()])
+        md.append(md_table(header, body).rstrip("\n"))
+    md += ["", "## Verdicts (the paper's own 2DRobot)", ""] + poi_lines(bench, pub, plan)
+    md += ["", "One search seed per arm. Random search's wolves are iid draws of the space, so its "
+           "count above a threshold, with its Wilson interval, bounds the share of uniform draws "
+           "that learn; GWO's and TPE's wolves are not independent, so theirs describe one search "
+           "each. The held-out verdicts compare one config per arm over "
+           f"{len(plan.held_out_seeds)} seeds each: they say which config is better, not how "
+           "each method does over search seeds.", ""]
+    return md
+
+
 def proxy_points(bench: dict, env_id: str, plan: TunerPlan = ROUND2) -> dict:
     """{kind: (train_return, eval_return)} of the distinct finished wolves of the plan's
     searches on `env_id` that record both, each wolf once (with the first kind that trained
@@ -493,10 +570,26 @@ def tuners_figure(results, out_dir: Path, plt, names: dict, plan: TunerPlan = FU
     fig, axes = plt.subplots(1, len(panels), figsize=(6.5 * len(panels), 4.6), squeeze=False)
     for ax, (env_id, p, found, note) in zip(axes[0], panels):
         _draw_panel(ax, found, env_id, p)
-        ax.set(title=names[env_id] + ENV_NOTES.get(env_id, "") + note)
+        ax.set(title=names[env_id] + env_note(p, env_id) + note)
     return save_figure(fig, plt, Path(out_dir) / "tuners.png",
                        f"Tuners at equal env steps: best fitness so far, one line per search seed "
                        f"(dashed: the budget, {n:,} env steps; dotted: the threshold)")
+
+
+def paper_obs_figure(results, out_dir: Path, plt, names: dict, plan: TunerPlan = PAPER_OBS) -> Path | None:
+    """tuners_paper_obs.png: issue 50's arms on the paper's own 2DRobot, best fitness so far
+    against env steps (GWO: the stored search, up to N); None when no arm is stored."""
+    bench = load_benchmark(results, plan)
+    if not any_stored(bench):
+        return None
+    fig, axes = plt.subplots(1, len(plan.envs), figsize=(8.5 * len(plan.envs), 4.8), squeeze=False)
+    for ax, env_id in zip(axes[0], plan.envs):
+        _draw_panel(ax, bench, env_id, plan)
+        ax.set(title=names[env_id] + env_note(plan, env_id))
+    return save_figure(fig, plt, Path(out_dir) / "tuners_paper_obs.png",
+                       f"Best fitness so far, one search per method (dashed: N = "
+                       f"{plan.budget_env_steps / 1e6:g} M env steps; dotted: the threshold)",
+                       title_size=10)
 
 
 def _draw_panel(ax, bench: dict, env_id: str, plan: TunerPlan) -> None:
