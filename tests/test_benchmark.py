@@ -308,17 +308,17 @@ def test_a_tiny_benchmark_end_to_end(tmp_path):
 
 
 def test_the_artefacts_read_each_search_at_exactly_the_budget(tmp_path):
-    from reproduce.artefacts import tuners
+    from reproduce.artefacts import tuner_results, tuners
 
     # generation order, 100 env steps each: 1.0, a pruned 60.0 (never a best), 55.0, 70.0
     s, plan = _search(tmp_path, [(100, 1.0, "ok"), (100, 60.0, "pruned"), (100, 55.0, "ok"),
                                  (100, 70.0, "ok")], budget=300)
     plan = replace(plan, envs=(s.env_id,), methods=("tpe",))
-    (r,) = tuners.load_benchmark(tmp_path, plan)[(s.env_id, "tpe")]
+    (r,) = tuner_results.load_benchmark(tmp_path, plan)[(s.env_id, "tpe")]
     assert r.completed and r.held_out is None
     assert r.best_at(300) == (55.0, 3) and r.best_at(400) == (70.0, 4) and r.best_at(50)[1] == 0
     assert r.pruned_within(300) == 1 and r.pruned_within(100) == 0
-    assert tuners.THRESHOLDS[s.env_id] == 50.0
+    assert tuner_results.THRESHOLDS[s.env_id] == 50.0
     assert r.steps_to(50.0, 300) == 300.0     # the 55.0, after 300 env steps; not the pruned 60.0
     assert r.steps_to(50.0, 250) is None and r.steps_to(80.0, 400) is None
     md = tuners.tuners_markdown(tmp_path, plan)
@@ -354,22 +354,22 @@ def test_verdict_lines_rank_the_search_seeds_configs_exactly():
     ahead in 6 of 9 pairs, P(U >= 6) = 7/20 = 0.35, and random ahead in 3 of 9, P(U >= 3) =
     16/20 = 0.80 (U's null counts for 3 against 3 are 1 1 2 3 3 3 3 2 1 1); TPE with a search
     missing: no verdict."""
-    from reproduce.artefacts import tuners
+    from reproduce.artefacts import tuner_results
     from reproduce.artefacts.results import published
 
     env = "MountainCarContinuous-v0"
     plan = replace(FULL, envs=(env,))
 
     def results(method, per_search):
-        return [tuners.TunerResult(TunerSearch(env, method, k), None,
+        return [tuner_results.TunerResult(TunerSearch(env, method, k), None,
                                    None if h is None else _HeldOut(h, [1] if h else []))
                 for k, h in enumerate(per_search)]
 
     bench = {(env, "gwo"): results("gwo", [[90, 90], [70, 90], [10, 10]]),
              (env, "random"): results("random", [[20, 20], [30, 30], [40, 40]]),
              (env, "tpe"): results("tpe", [[50, 50], None, [50, 50]])}
-    assert tuners.config_means(bench[(env, "gwo")]) == [90.0, 80.0, 10.0]
-    gwo_random, gwo_tpe = tuners.poi_lines(bench, published(), plan)
+    assert tuner_results.config_means(bench[(env, "gwo")]) == [90.0, 80.0, 10.0]
+    gwo_random, gwo_tpe = tuner_results.poi_lines(bench, published(), plan)
     # run level: 4 of 6 GWO runs beat all 6 random runs, 2 lose to all: P = 24 / 36
     assert "P(improvement) 0.67 [" in gwo_random and "solves 3 of 6 vs 3 of 6" in gwo_random
     assert ("By search seed (each config's mean held-out return): 90.00 / 80.00 / 10.00 vs "
@@ -377,7 +377,7 @@ def test_verdict_lines_rank_the_search_seeds_configs_exactly():
             "(random search ahead, the other way: p = 0.80)") in gwo_random
     assert "no verdict yet (no held-out runs: tpe-s1)" in gwo_tpe
     # the same comparison as compare.md's (and README's) summary rows
-    (env_name, what, verdict, poi, a, b, budget), tpe_row = tuners.summary_rows(bench, published(), plan)
+    (env_name, what, verdict, poi, a, b, budget), tpe_row = tuner_results.summary_rows(bench, published(), plan)
     assert (env_name, what) == ("MountainCarContinuous", "tuners: GWO over random search")
     assert verdict.endswith(" (search seeds: 6 of 9 pairs, p = 0.35; the other way 0.80)") and poi.startswith("0.67 [")
     assert a.startswith("3 of 6 [") and b.startswith("3 of 6 [") and budget == "search: 20,000,000 each"
@@ -412,7 +412,8 @@ def test_a_tiny_paper_obs_round_end_to_end(tmp_path):
 
     from reproduce import rerun as pipeline
     from reproduce.artefacts.results import published
-    from reproduce.artefacts.tuners import load_benchmark, paper_obs_markdown
+    from reproduce.artefacts.tuner_results import load_benchmark
+    from reproduce.artefacts.tuners import paper_obs_markdown
 
     root = tmp_path / "results"
     plan = QUICK_PAPER_OBS

@@ -231,7 +231,7 @@ SUMMARY_LEAVES_OUT = ("ddpg-gwo-small",)
 def summary_table(rows, tuner_rows=()) -> str:
     """The one-screen summary: a row per verdict, its answer, P(improvement) and both
     presets' seeds that solve; presets by name (PRESET_KEY says what each is); then the
-    tuner benchmark's rows (tuners.summary_rows), already in these columns."""
+    tuner benchmark's rows (tuner_results.summary_rows), already in these columns."""
     body = []
     for row in rows:
         a, b, poi = row["a"], row["b"], row["poi"]
@@ -253,12 +253,12 @@ TUNERS_HEADING = "Which tuner? GWO against random search and TPE at equal env st
 
 
 def tuner_section(results, pub, bench: dict | None = None) -> str:
-    """The tuner benchmark's verdicts (reproduce/artefacts/tuners.py), or that none is stored."""
-    from reproduce.artefacts import tuners
+    """The tuner benchmark's verdicts (reproduce/artefacts/tuner_results.py), or that none is stored."""
+    from reproduce.artefacts import tuner_results
     from reproduce.benchmark_plan import FULL
 
-    bench = tuners.load_benchmark(results, FULL) if bench is None else bench
-    if not tuners.any_stored(bench):
+    bench = tuner_results.load_benchmark(results, FULL) if bench is None else bench
+    if not tuner_results.any_stored(bench):
         return ("No tuner benchmark is stored in this tree (`reproduce rerun --stages "
                 "tuners,tuner-runs,evaluate`; about 16 hours on 2 cores).\n")
     done = sum(r.completed for rs in bench.values() for r in rs)
@@ -269,18 +269,18 @@ def tuner_section(results, pub, bench: dict | None = None) -> str:
             f"is retested on held-out seeds {FULL.held_out_seeds[0]}-{FULL.held_out_seeds[-1]}. "
             f"{done} of {total} searches completed. Every method and search: "
             "`tables/tuners.md` (`make tuners`).\n\n"
-            + "\n".join(tuners.poi_lines(bench, pub, FULL)) + "\n\n" + tuners.caveat(FULL) + "\n"
+            + "\n".join(tuner_results.poi_lines(bench, pub, FULL)) + "\n\n" + tuner_results.caveat(FULL) + "\n"
             + round2_section(results, pub, bench) + paper_obs_section(results, pub))
 
 
 def round2_section(results, pub, first: dict) -> str:
     """The second round's verdicts (tuners.md's second part), once any of its searches is
     stored; else nothing."""
-    from reproduce.artefacts import tuners
+    from reproduce.artefacts import tuner_results
     from reproduce.benchmark_plan import ROUND2
 
-    second = tuners.load_benchmark(results, ROUND2)
-    if not tuners.any_stored(second):
+    second = tuner_results.load_benchmark(results, ROUND2)
+    if not tuner_results.any_stored(second):
         return ""
     done = sum(r.completed for rs in second.values() for r in rs)
     total = sum(len(rs) for rs in second.values())
@@ -288,16 +288,16 @@ def round2_section(results, pub, first: dict) -> str:
             "budget schedule (`--schedule budget`), and GWO, random search and TPE tuned for the "
             "mean return of 10 noiseless episodes after training (`--fitness eval`), with the "
             f"first round's budget, packs and seeds. {done} of {total} searches completed.\n\n"
-            + "\n".join(tuners.poi_lines({**first, **second}, pub, ROUND2)) + "\n")
+            + "\n".join(tuner_results.poi_lines({**first, **second}, pub, ROUND2)) + "\n")
 
 
 def paper_obs_section(results, pub) -> str:
     """Issue 50's verdicts (tuners.md's part on the paper's own 2DRobot), once random search
     or TPE has a search stored there; else nothing (its GWO arm alone is no comparison)."""
-    from reproduce.artefacts import tuners
+    from reproduce.artefacts import tuner_results
     from reproduce.benchmark_plan import PAPER_OBS
 
-    bench = tuners.load_benchmark(results, PAPER_OBS)
+    bench = tuner_results.load_benchmark(results, PAPER_OBS)
     run = [r for rs in bench.values() for r in rs if not r.search.stored]
     if not any(r.log is not None for r in run):
         return ""
@@ -306,7 +306,7 @@ def paper_obs_section(results, pub) -> str:
             f"{PAPER_OBS.budget_env_steps:,} env steps, batches of {PAPER_OBS.wolves}, against the "
             "stored paper-scale GWO search read at the same budget. "
             f"{sum(r.completed for r in run)} of {len(run)} searches completed.\n\n"
-            + "\n".join(tuners.poi_lines(bench, pub, PAPER_OBS)) + "\n")
+            + "\n".join(tuner_results.poi_lines(bench, pub, PAPER_OBS)) + "\n")
 
 
 CLAIMS_HEADING = "Claims checked"
@@ -407,11 +407,11 @@ def compare(results, out_path=None) -> str:
            "mean evaluation return than a seed of B (ties count half), with its 95% bootstrap "
            "CI; the verdict is yes when that CI lies above 0.5, no when it lies below, and "
            f"unclear otherwise. {PRESET_KEY}\n\n")
-    from reproduce.artefacts import tuners
+    from reproduce.artefacts import tuner_results
     from reproduce.benchmark_plan import FULL
 
-    bench = tuners.load_benchmark(results, FULL)
-    tuner_rows = tuners.summary_rows(bench, pub, FULL) if tuners.any_stored(bench) else []
+    bench = tuner_results.load_benchmark(results, FULL)
+    tuner_rows = tuner_results.summary_rows(bench, pub, FULL) if tuner_results.any_stored(bench) else []
     if tuner_rows:
         md += (f"Rows `tuners: GWO over ...`: the tuner benchmark (section \"{TUNERS_HEADING}\" "
                f"below): each method's best configs at {FULL.budget_env_steps:,} env steps of "

@@ -1,7 +1,7 @@
 """Which tuner finds a DDPG config that generalises, for the fewest env steps? The tuner
 benchmark's artefacts (reproduce.benchmark_plan: GWO, random search and TPE, 3 search
 seeds each, at an equal env-step budget N; each search's best config at N retrained on
-held-out seeds):
+held-out seeds), written from what reproduce.artefacts.tuner_results reads and compares:
 
 * ``results/tables/tuners.md``: per env and method, the best fitness at N, the held-out
   evaluation (IQM with its CI over 3 search seeds x 5 held-out seeds, and the seeds that
@@ -9,7 +9,7 @@ held-out seeds):
   fitness >= THRESHOLDS; then every search and every held-out run; then the verdicts;
 * ``figures/tuners.png``: best fitness so far against env steps, a line per search seed,
   a colour per method (drawn by `reproduce figures`);
-* the verdict lines that compare.md quotes (:func:`poi_lines`);
+* the verdict lines that compare.md quotes (tuner_results.poi_lines);
 * once any search of the second round (benchmark_plan.ROUND2: GWO on the budget schedule,
   and the `--fitness eval` kinds, on MountainCar) is stored: its part of tuners.md (its
   searches, verdicts, GWO's a at its last pack, the Spearman of the two fitnesses, the
@@ -32,12 +32,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from reproduce.artefacts.evals import EvalSet, load_evals
 from reproduce.artefacts.fitness_proxy import (
     both_returns,
     evaluation_share,
@@ -48,147 +46,25 @@ from reproduce.artefacts.fitness_proxy import (
 from reproduce.artefacts.learners import finished_within
 from reproduce.artefacts.markdown import md_table
 from reproduce.artefacts.plotting import save_figure
-from reproduce.artefacts.results import ResultsError, SearchLog, load_runs, load_search, published
-from reproduce.artefacts.stats import (
-    exact_rank_test,
-    iqm,
-    poi_text,
-    poi_verdict,
-    probability_of_improvement,
-    stratified_bootstrap_ci,
-    wilson_interval,
+from reproduce.artefacts.results import ResultsError, SearchLog, published
+from reproduce.artefacts.stats import iqm, stratified_bootstrap_ci
+from reproduce.artefacts.tuner_results import (
+    COLOURS,
+    METHOD_NAMES,
+    THRESHOLDS,
+    TunerResult,
+    any_stored,
+    caveat,
+    env_note,
+    held_out_scores,
+    load_benchmark,
+    per_seed,
+    poi_lines,
+    solve_counts,
+    solves_text,
+    steps_text,
 )
-from reproduce.benchmark_plan import FULL, PAPER_OBS, ROUND2, TunerPlan, TunerSearch, searches
-from reproduce.search.searchdir import PRUNED_STATUS
-
-# The fitness a wolf must reach to count as "found": about half the best fitness of the
-# paper-scale GWO search on the env (MountainCar 91.6; 2DRobot 299.4 with the paper's
-# observation), i.e. a wolf whose training learned for most of its episodes. Stated before
-# the benchmark ran.
-THRESHOLDS = {"MountainCarContinuous-v0": 50.0, "RobotArm-v0": 150.0}
-#: Each search kind (benchmark_plan.TunerSearch.kind) by name, and its colour in the figures.
-METHOD_NAMES = {"gwo": "GWO", "random": "random search", "tpe": "TPE (median pruning)",
-                "gwo-budget": "GWO (budget schedule)",
-                "gwo-budget-eval": "GWO (budget schedule, eval fitness)",
-                "random-eval": "random search (eval fitness)",
-                "tpe-eval": "TPE (median pruning, eval fitness)"}
-COLOURS = {"gwo": "tab:red", "random": "tab:grey", "tpe": "tab:blue", "gwo-budget": "tab:orange",
-           "gwo-budget-eval": "tab:purple", "random-eval": "black", "tpe-eval": "tab:cyan"}
-
-
-def env_note(plan: TunerPlan, env_id: str) -> str:
-    """2DRobot's observation in a heading, " (scaled observation)" or " (paper's
-    observation)", from the plan's --set options; "" for another env."""
-    if env_id != "RobotArm-v0":
-        return ""
-    scaled = "env_options.scale_obs=true" in plan.env_sets(env_id)
-    return " (scaled observation)" if scaled else " (paper's observation)"
-
-
-@dataclass
-class TunerResult:
-    """One search of the benchmark, read at the budget, and its held-out runs."""
-
-    search: TunerSearch
-    log: SearchLog | None          # None: not started
-    held_out: EvalSet | None       # None: no held-out runs stored
-
-    @property
-    def completed(self) -> bool:
-        return self.log is not None and self.log.completed
-
-    def state(self, budget: int) -> str:
-        """"completed", or what is missing, with its env steps so far."""
-        if self.log is None:
-            return "not run"
-        spent = self.log.env_steps or 0
-        if self.completed:
-            return "completed" if spent >= budget else (
-                f"completed below the budget: {spent:,} env steps (its --iterations ran out)")
-        status = self.log.manifest.get("status") or "running"  # interrupted: stopped, resumable
-        return f"{status}: {spent:,} of {budget:,} env steps"
-
-    def best_at(self, budget: int) -> tuple[float, int]:
-        """(best fitness, evaluations) within the first `budget` env steps."""
-        got = self.log.best_within(budget) if self.log is not None else None
-        return got if got is not None else (float("nan"), 0)
-
-    def pruned_within(self, budget: int) -> int:
-        if self.log is None:
-            return 0
-        spent = self.log.spending()
-        if spent is None:
-            return 0
-        n = int(np.searchsorted(spent[0], budget, side="right"))
-        order = self.log._generation_order(range(len(self.log.rows)))
-        return sum(self.log.rows[i].get("status") == PRUNED_STATUS for i in order[:n])
-
-    def steps_to(self, threshold: float, budget: int) -> float | None:
-        """Env steps spent when a wolf first reached `threshold` within the budget; None if
-        none did."""
-        spent = self.log.spending() if self.log is not None else None
-        if spent is None:
-            return None
-        hit = np.flatnonzero((spent[1] >= threshold) & (spent[0] <= budget))
-        return float(spent[0][hit[0]]) if hit.size else None
-
-
-def load_benchmark(results, plan: TunerPlan = FULL) -> dict[tuple[str, str], list[TunerResult]]:
-    """(env, kind) -> the plan's searches in seed order, as stored (missing ones as None);
-    a search's kind is its method and what it ran with (TunerSearch.kind: gwo, random and
-    tpe in the first round)."""
-    found: dict[tuple[str, str], list[TunerResult]] = {}
-    for s in searches(plan):
-        log = load_search(results, s.env_id, s.key)
-        runs = load_runs(results, s.env_id, s.runs_key)
-        held = load_evals(runs) if runs is not None else None
-        found.setdefault((s.env_id, s.kind), []).append(TunerResult(s, log, held))
-    return found
-
-
-def any_stored(bench: dict) -> bool:
-    return any(r.log is not None for rs in bench.values() for r in rs)
-
-
-def held_out_scores(results_: list[TunerResult]) -> tuple[np.ndarray, list[str]]:
-    """The per-run evaluation scores of the method's held-out runs that are evaluated under
-    the protocol, and what is missing (named)."""
-    scores, missing = [], []
-    for r in results_:
-        if r.held_out is None:
-            missing.append(f"{r.search.name}: no held-out runs")
-        elif not r.held_out.complete:
-            missing.append(f"{r.search.name}: {r.held_out.status()}")
-        else:
-            scores.extend(r.held_out.scores())
-    return np.array(scores, dtype=float), missing
-
-
-def config_means(results_: list[TunerResult]) -> list[float]:
-    """Each search's score as a tuner: the mean held-out evaluation return of its best
-    config at N over the held-out seeds (call only when held_out_scores misses nothing)."""
-    return [float(np.mean(r.held_out.scores())) for r in results_]
-
-
-def _solves(results_: list[TunerResult]) -> tuple[int, int]:
-    """(held-out runs that solve, held-out runs) of the searches whose runs are all evaluated."""
-    k = sum(len(r.held_out.solved_seeds()) for r in results_ if r.held_out is not None and r.held_out.complete)
-    n = sum(len(r.held_out.evals) for r in results_ if r.held_out is not None and r.held_out.complete)
-    return k, n
-
-
-def _solves_text(k: int, n: int) -> str:
-    """"4 of 15 [11%, 52%]": held-out runs that solve, with the 95% Wilson interval."""
-    low, high = wilson_interval(k, n)
-    return f"{k} of {n} [{100 * low:.0f}%, {100 * high:.0f}%]"
-
-
-def _per_seed(values, digits: int = 2) -> str:
-    return " / ".join("n/a" if v is None or not np.isfinite(v) else f"{v:.{digits}f}" for v in values)
-
-
-def _steps_text(v) -> str:
-    return "not reached" if v is None else f"{v / 1e6:.1f} M"
+from reproduce.benchmark_plan import FULL, PAPER_OBS, ROUND2, TunerPlan
 
 
 def method_row(env_id: str, method: str, results_: list[TunerResult], plan: TunerPlan) -> list[str]:
@@ -199,117 +75,16 @@ def method_row(env_id: str, method: str, results_: list[TunerResult], plan: Tune
     if len(scores) == expected and expected:
         lo, hi = stratified_bootstrap_ci(scores)
         held = f"{iqm(scores):.2f} [{lo:.2f}, {hi:.2f}]" if expected > 1 else f"{iqm(scores):.2f}"
-        solves = _solves_text(*_solves(results_))
+        solves = solves_text(*solve_counts(results_))
     else:
         held = f"**not evaluated** ({len(scores)} of {expected} runs)"
         solves = "n/a"
     states = {r.state(n) for r in results_}
     done = "completed" if states == {"completed"} else "; ".join(
         f"s{r.search.seed}: {r.state(n)}" for r in results_ if r.state(n) != "completed")
-    return [METHOD_NAMES[method], done, _per_seed([b[0] for b in bests]), held, solves,
+    return [METHOD_NAMES[method], done, per_seed([b[0] for b in bests]), held, solves,
             " / ".join(f"{b[1]} ({r.pruned_within(n)})" for b, r in zip(bests, results_)),
-            " / ".join(_steps_text(r.steps_to(THRESHOLDS[env_id], n)) for r in results_)]
-
-
-def comparison(bench: dict, env_id: str, mine: str, other: str) -> dict:
-    """Kind `mine` against `other` on one env, on the held-out evaluations: "missing" (the searches
-    without evaluated held-out runs, named; empty when the verdict can be given), and when
-    nothing is missing the run-level P(improvement) ("poi"), both IQMs, both methods' held-out
-    runs that solve, and the search-seed level: each config's mean held-out return
-    ("means") and the exact rank test over them, both ways ("rank": U, pairs and one-sided p
-    for `mine` ahead; "rank_other": the same for `other` ahead)."""
-    gwo_results, their_results = bench.get((env_id, mine), []), bench.get((env_id, other), [])
-    gwo, gwo_missing = held_out_scores(gwo_results)
-    theirs, their_missing = held_out_scores(their_results)
-    missing = gwo_missing + their_missing
-    if missing or not len(gwo) or not len(theirs):
-        return {"missing": missing or ["nothing stored"]}
-    mine, their_means = config_means(gwo_results), config_means(their_results)
-    return {"missing": [], "poi": probability_of_improvement(gwo, theirs),
-            "iqm": (iqm(gwo), iqm(theirs)), "solves": (_solves(gwo_results), _solves(their_results)),
-            "means": (mine, their_means), "rank": exact_rank_test(mine, their_means),
-            "rank_other": exact_rank_test(their_means, mine)}
-
-
-def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
-    """The plan's comparisons per env (first round: "GWO against random" and "GWO against
-    TPE"), on the held-out evaluations."""
-    lines = []
-    for env_id in plan.envs:
-        name = pub[env_id]["name"] + env_note(plan, env_id)
-        for mine, other in plan.comparisons:
-            head = (f"- {name}, {METHOD_NAMES[mine]} against {METHOD_NAMES[other]}, on held-out "
-                    "evaluation return: ")
-            c = comparison(bench, env_id, mine, other)
-            if c["missing"]:
-                lines.append(head + "no verdict yet (" + _missing_text(c["missing"]) + ")")
-                continue
-            poi, ((kg, ng), (ko, no)), (u, pairs, p) = c["poi"], c["solves"], c["rank"]
-            line = (head + f"{poi_verdict(poi)}; P(improvement) {poi_text(poi)}; "
-                    f"IQM {c['iqm'][0]:.2f} vs {c['iqm'][1]:.2f}; solves {kg} of {ng} "
-                    f"vs {ko} of {no} held-out runs")
-            if len(plan.search_seeds) > 1:  # one config each: no search-seed level to test
-                line += (f". By search seed (each config's mean held-out return): "
-                         f"{_per_seed(c['means'][0])} vs {_per_seed(c['means'][1])}; "
-                         f"{METHOD_NAMES[mine]}'s config ahead in {u:g} of {pairs} pairs, exact "
-                         f"one-sided p = {p:.2f} "
-                         f"({METHOD_NAMES[other]} ahead, the other way: p = {c['rank_other'][2]:.2f})")
-            lines.append(line)
-    return lines
-
-
-def _missing_text(missing: list[str]) -> str:
-    """held_out_scores' "search: reason" entries, the searches grouped by reason."""
-    by_reason: dict[str, list[str]] = {}
-    for entry in missing:
-        name, _, reason = entry.partition(": ")
-        by_reason.setdefault(reason or name, []).append(name if reason else "")
-    return "; ".join(f"{reason}: {', '.join(n for n in names if n)}" if any(names) else reason
-                     for reason, names in by_reason.items())
-
-
-def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[str]]:
-    """compare.md's (and README's) summary rows for the benchmark, in its columns: env,
-    comparison, verdict (on the held-out runs, with the search-seed rank test), P(improvement),
-    both methods' held-out runs that solve, and the budget; "not evaluated" until both
-    methods' searches all have evaluated held-out runs."""
-    rows = []
-    for env_id in plan.envs:
-        for mine, other in plan.comparisons:
-            note = env_note(plan, env_id).strip(" ()")
-            what = f"tuners: {METHOD_NAMES[mine]} over {METHOD_NAMES[other]}" + (f", {note}" if note else "")
-            budget = f"search: {plan.budget_env_steps:,} each"
-            c = comparison(bench, env_id, mine, other)
-            if c["missing"]:
-                done = sum(r.held_out is not None and r.held_out.complete
-                           for m in (mine, other) for r in bench.get((env_id, m), []))
-                total = sum(len(bench.get((env_id, m), [])) for m in (mine, other))
-                rows.append([pub[env_id]["name"], what, f"not evaluated ({done} of {total} searches retested)",
-                             "n/a", "n/a", "n/a", budget])
-                continue
-            poi, (u, pairs, p) = c["poi"], c["rank"]
-            rows.append([pub[env_id]["name"], what,
-                         f"{poi_verdict(poi).split(' (')[0]} (search seeds: {u:g} of {pairs} pairs, "
-                         f"p = {p:.2f}; the other way {c['rank_other'][2]:.2f})",
-                         poi_text(poi), _solves_text(*c["solves"][0]),
-                         _solves_text(*c["solves"][1]), budget])
-    return rows
-
-
-def caveat(plan: TunerPlan = FULL) -> str:
-    """What 3 search seeds can and cannot say."""
-    k = len(plan.search_seeds)
-    from math import comb
-
-    return (f"The held-out runs of a method are {k} configs x {len(plan.held_out_seeds)} seeds: "
-            f"the {k * len(plan.held_out_seeds)} runs are not independent draws of the method, so "
-            "the P(improvement) interval, which resamples runs, is too narrow for the question "
-            f"\"is this method the better tuner\". At the level of search seeds, {k} against {k}: "
-            f"if both methods were equally good, one method's {k} configs would all rank above the "
-            f"other's by chance with probability 1/{comb(2 * k, k)}, so {k} search seeds can show "
-            "a large, consistent difference and cannot show a small one. The verdicts' \"by search "
-            "seed\" part is that test (Mann-Whitney U over the configs' mean held-out returns, "
-            "its exact permutation p).")
+            " / ".join(steps_text(r.steps_to(THRESHOLDS[env_id], n)) for r in results_)]
 
 
 def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None,
@@ -480,7 +255,7 @@ def paper_obs_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS) -> l
                 got = finished_within(r.log, n)
                 found[kind] = got
                 rows.append([METHOD_NAMES[kind], f"{got.n} ({got.pruned})",
-                             *(_solves_text(got.above(t), got.n) if got.n else "n/a" for t in (0.0, threshold))])
+                             *(solves_text(got.above(t), got.n) if got.n else "n/a" for t in (0.0, threshold))])
         md += ["", f"## {name}: how many wolves learn within N", "",
                md_table(["method", "finished wolves within N (pruned)", "fitness above 0 (k of n) [95% CI]",
                          f"fitness above {threshold:g} (k of n) [95% CI]"], rows).rstrip("\n")]
