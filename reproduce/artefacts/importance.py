@@ -53,7 +53,7 @@ import numpy as np
 from reproduce.artefacts.markdown import md_table
 from reproduce.artefacts.plotting import pyplot, save_figure
 from reproduce.artefacts.results import ResultsError, SearchLog, load_search, published
-from reproduce.benchmark_plan import FULL, ROUND2, searches
+from reproduce.benchmark_plan import FULL, PAPER_OBS, ROUND2, searches
 
 TOP_QUANTILE = 0.1      # PED-ANOVA's target quantile: the sample's best 10% of wolves
 BOOTSTRAP = 100         # resamples of the wolves behind each interval (about 30 s per 400 wolves)
@@ -62,7 +62,6 @@ CONFIDENCE = 0.95
 FANOVA_SEED = 0
 MIN_WOLVES = 50         # fewer finished wolves: no importance (the best 10% would be < 5)
 FITNESSES = ("train", "eval")
-PAPER_OBS_DIR = "paper-obs"  # issue 50's searches on the paper's own 2DRobot
 
 
 @dataclass(frozen=True)
@@ -78,7 +77,7 @@ class Sample:
 
 
 def _benchmark_random(plan, env_id: str) -> tuple[str, ...]:
-    """The random searches of one round of the tuner benchmark on one env."""
+    """The random searches of one tuner plan (a round of the benchmark, or issue 50's) on one env."""
     return tuple(s.key for s in searches(plan) if s.env_id == env_id and s.method == "random")
 
 
@@ -95,7 +94,7 @@ def _samples() -> tuple[Sample, ...]:
                {"train": _benchmark_random(FULL, ra)}),
         Sample(ra, "random search, paper's obs", "the random search on the paper's own "
                "2DRobot at N = 160 M env steps (issue 50)",
-               {f: (f"{PAPER_OBS_DIR}/random-s0",) for f in FITNESSES}),
+               {f: _benchmark_random(PAPER_OBS, ra) for f in FITNESSES}),
         Sample(ra, "GWO (clustered), paper's obs", "the paper-scale GWO search (20 x 100), a "
                "clustered sample", {"train": ("gwo-paper",)}, clustered=True),
     )
