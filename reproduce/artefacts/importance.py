@@ -504,7 +504,12 @@ def importance_markdown(results, rankings: list[Ranking]) -> str:
           "shown with PED-ANOVA's point estimate only. Only finished wolves count (pruned and "
           "failed ones are left out), each search read at its budget N.", "", "Samples:", ""]
     for r in rankings:
-        state = "" if r.ranked else f", not ranked (fewer than {MIN_WOLVES})"
+        if r.ranked:
+            k = math.ceil(TOP_QUANTILE * r.wolves.n)
+            state = (f" (the best {TOP_QUANTILE:.0%}: the {k} of fitness "
+                     f"{np.sort(r.wolves.y)[::-1][k - 1]:.2f} or more)")
+        else:
+            state = f", not ranked (fewer than {MIN_WOLVES})"
         md.append(f"- {_env(r)}, {_column(r)}: {r.sample.label}, {r.wolves.observation}; "
                   f"{_wolves(r.wolves.n)}{state}, from {', '.join(r.wolves.searches)}")
     md += ["", "## Summary", "", summary_line(rankings), "", "## Findings", "", *findings(rankings)]
