@@ -95,6 +95,9 @@ def build_parser() -> Parser:
     imp.add_argument("--readme", metavar="FILE", action="append",
                      help="also refresh FILE's '<!-- importance.md: ... -->' excerpts; "
                           "repeatable (make importance passes README.md and docs/REPRODUCTION.md)")
+    imp.add_argument("--search", metavar="SEARCH_DIR",
+                     help="rank one stored search instead (any method, env or space), and print "
+                          "its table without writing anything")
     imp.add_argument("--if-stored", action="store_true",
                      help="a tree without any of the searches it ranks is not an error: write "
                           "nothing (reproduce rerun's artefacts stage)")
@@ -229,6 +232,13 @@ def cmd_importance(args, argv) -> int:
 
     from reproduce.artefacts.importance import any_stored, write_importance
 
+    if args.search:
+        from reproduce.artefacts.importance import importance_markdown, rank_search
+
+        if args.readme or args.out:
+            raise ConfigError("--search prints one search's importances: it takes no --out or --readme")
+        print(importance_markdown(None, rank_search(args.search), search=args.search), end="")
+        return 0
     results = Path(args.results)
     if not results.is_dir():
         raise ConfigError(f"results directory not found: {results}")

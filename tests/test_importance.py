@@ -171,6 +171,29 @@ def test_the_command_writes_the_same_bytes_twice_and_ranks_what_it_reads(tmp_pat
     assert "| tau | " in md and "GWO" not in md.split("## Findings")[1]  # no GWO sample stored
 
 
+def test_one_search_anywhere_is_ranked_and_printed_without_writing(tmp_path, capsys, monkeypatch):
+    from reproduce.cli import main
+
+    monkeypatch.setattr(imp, "BOOTSTRAP", 5)
+    root = _tree(tmp_path / "results")
+    search = root / "search" / MC / "tuners" / "random-s0"
+    elsewhere = tmp_path / "mine"
+    search.rename(elsewhere)  # a user's own search, outside any results tree
+    before = sorted(p.name for p in tmp_path.rglob("*"))
+    assert main(["importance", "--search", str(elsewhere)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith(f"# Importances of the search in `{elsewhere}`")
+    finding = next(line for line in out.splitlines() if line.startswith("- **MountainCarContinuous**"))
+    assert "random, `mine`, train fitness (60 wolves): " in finding and "PED-ANOVA's top three: tau " in finding
+    assert "fANOVA's top three:" in finding and "## Summary" not in out
+    assert sorted(p.name for p in tmp_path.rglob("*")) == before
+    for argv, message in ((["--search", str(tmp_path)], f"{tmp_path} is not a search directory"),
+                          (["--search", str(elsewhere), "--out", str(tmp_path / "t")], "takes no --out")):
+        assert main(["importance", *argv]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith("error: ") and message in err[0]
+
+
 @pytest.mark.parametrize("make, message", [
     (lambda root: root.mkdir(), "no stored searches to rank importances from under "),
     (lambda root: None, "results directory not found: "),

@@ -316,15 +316,44 @@ def rank_sample(results, sample: Sample, fitness: str, reps: int = BOOTSTRAP) ->
     """The sample's ranking under `fitness`; None if it has no stored search for it, and
     unranked (point None) with fewer than MIN_WOLVES finished wolves."""
     wolves = load_sample(results, sample, fitness)
-    if wolves is None:
-        return None
-    ranking = Ranking(sample, fitness, wolves)
-    if wolves.n >= MIN_WOLVES:
-        ranking.point = ped_anova(wolves.space, wolves.X, wolves.y)
-        if not sample.clustered:  # a bootstrap and a forest per sample of iid draws only
-            ranking.low, ranking.high = bootstrap_interval(wolves.space, wolves.X, wolves.y, reps)
-            ranking.fanova = fanova(wolves.space, wolves.X, wolves.y)
+    return None if wolves is None else _ranked(Ranking(sample, fitness, wolves), reps)
+
+
+def _ranked(ranking: Ranking, reps: int) -> Ranking:
+    """The ranking with its importances, once its sample has MIN_WOLVES finished wolves:
+    PED-ANOVA's point estimate, and for a uniform sample its bootstrap interval and fANOVA
+    (a bootstrap and a forest per sample of iid draws only)."""
+    w = ranking.wolves
+    if w.n >= MIN_WOLVES:
+        ranking.point = ped_anova(w.space, w.X, w.y)
+        if not ranking.sample.clustered:
+            ranking.low, ranking.high = bootstrap_interval(w.space, w.X, w.y, reps)
+            ranking.fanova = fanova(w.space, w.X, w.y)
     return ranking
+
+
+def rank_search(path, reps: int = BOOTSTRAP) -> list[Ranking]:
+    """The importances of one search anywhere (`reproduce importance --search DIR`), under
+    every fitness it records: a random search's wolves as a uniform sample, any other
+    method's as a clustered one (point estimates only)."""
+    from reproduce.artefacts.results import read_search_dir
+
+    if not (Path(path) / "wolves.csv").is_file():
+        raise ResultsError(f"{path} is not a search directory: it has no wolves.csv")
+    log = read_search_dir(path)
+    method = log.settings.get("method", "gwo")
+    sample = Sample(log.env_id, f"{method}, `{log.name}`" + ("" if method == "random" else " (clustered)"),
+                    f"the search in {path}", {}, clustered=method != "random")
+    space, rankings = log.search_space(), []
+    for fitness in FITNESSES:
+        if fitness_column(log, fitness) is None:
+            continue
+        X, y = sample_wolves(log, fitness, space)
+        wolves = Wolves(space, X, y, [f"`{log.name}` ({_status(log)})"], observation(log))
+        rankings.append(_ranked(Ranking(sample, fitness, wolves), reps))
+    if not rankings:
+        raise ResultsError(f"{path}: its wolves.csv records no fitness to rank")
+    return rankings
 
 
 def any_stored(results, samples=SAMPLES) -> bool:
@@ -435,24 +464,26 @@ def region_rows(env_rankings: list[Ranking], k: int = 3) -> tuple[list[str], lis
     return header, body
 
 
-def findings(rankings: list[Ranking]) -> list[str]:
-    """The bullet lines README and docs/REPRODUCTION.md quote: per uniform ranking what
-    stands out and the top three of both evaluators, then whether the envs agree."""
+def findings(rankings: list[Ranking], clustered: bool = False) -> list[str]:
+    """The bullet lines README and docs/REPRODUCTION.md quote: per uniform ranking (and per
+    clustered one too, with `clustered`) what stands out and the top three of both
+    evaluators, then whether the envs agree."""
     lines = []
     tops = {}
     for r in rankings:
-        if r.sample.clustered:
+        if r.sample.clustered and not clustered:
             continue
         head = f"- **{_env(r)}**, {_column(r)} ({_wolves(r.wolves.n)}):"
         if not r.ranked:
             lines.append(f"{head} not ranked yet (needs {MIN_WOLVES} finished wolves).")
             continue
         out = r.stands_out()
-        stand = (f"{_names(r, out)} stand{'s' if len(out) == 1 else ''} out" if out
+        stand = ("a clustered sample, so no interval and nothing stands out" if r.low is None else
+                 f"{_names(r, out)} stand{'s' if len(out) == 1 else ''} out" if out
                  else "no hyperparameter stands out")
-        fan = ", ".join(r.wolves.space.dim_names[i] for i in np.argsort(-r.fanova, kind="stable")[:3])
-        lines.append(f"{head} {stand}; PED-ANOVA's top three: {_names(r, r.top())}; "
-                     f"fANOVA's top three: {fan}.")
+        fan = ("" if r.fanova is None else "; fANOVA's top three: " + ", ".join(
+            r.wolves.space.dim_names[i] for i in np.argsort(-r.fanova, kind="stable")[:3]))
+        lines.append(f"{head} {stand}; PED-ANOVA's top three: {_names(r, r.top())}{fan}.")
         if r.fitness == "train":
             tops.setdefault(r.sample.env_id, []).append((r, set(r.top())))
     if len(tops) > 1:
@@ -487,10 +518,15 @@ def summary_line(rankings: list[Ranking]) -> str:
             f"{1 / dims:.2f}): " + ("; ".join(parts) or "none ranked yet") + ".")
 
 
-def importance_markdown(results, rankings: list[Ranking]) -> str:
-    md = ["# Which hyperparameters matter? Importances from the stored searches", "",
-          f"Regenerated from `{results}` by `make importance` (`reproduce importance`, "
-          "reproduce/artefacts/importance.py); it trains nothing. Each searched dimension of "
+def importance_markdown(results, rankings: list[Ranking], search=None) -> str:
+    """importance.md of a results tree's samples; with `search` (a folder), the text that
+    `reproduce importance --search DIR` prints for that one search."""
+    title = (f"Importances of the search in `{search}`" if search else
+             "Which hyperparameters matter? Importances from the stored searches")
+    made = (f"Written by `reproduce importance --search {search}`" if search else
+            f"Regenerated from `{results}` by `make importance` (`reproduce importance`")
+    md = [f"# {title}", "",
+          f"{made}, reproduce/artefacts/importance.py); it trains nothing. Each searched dimension of "
           "`optimizer/space.toml` (a layer pair as two) gets PED-ANOVA's importance (Optuna's "
           f"default evaluator) for reaching the sample's best {TOP_QUANTILE:.0%} of wolves, "
           f"normalised to sum to 1 over the {rankings[0].wolves.space.dims} dimensions (an even "
@@ -512,7 +548,9 @@ def importance_markdown(results, rankings: list[Ranking]) -> str:
             state = f", not ranked (fewer than {MIN_WOLVES})"
         md.append(f"- {_env(r)}, {_column(r)}: {r.sample.label}, {r.wolves.observation}; "
                   f"{_wolves(r.wolves.n)}{state}, from {', '.join(r.wolves.searches)}")
-    md += ["", "## Summary", "", summary_line(rankings), "", "## Findings", "", *findings(rankings)]
+    if search is None:
+        md += ["", "## Summary", "", summary_line(rankings)]
+    md += ["", "## Findings", "", *findings(rankings, clustered=search is not None)]
     for env_id in dict.fromkeys(r.sample.env_id for r in rankings):
         env = [r for r in rankings if r.sample.env_id == env_id]
         space = env[0].wolves.space

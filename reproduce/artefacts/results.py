@@ -331,6 +331,13 @@ def load_search(root, env_id: str, name: str) -> SearchLog | None:
     path = Path(root) / "search" / env_id / name
     if not path.is_dir():
         return None
+    return read_search_dir(path, env_id, name)
+
+
+def read_search_dir(path, env_id: str | None = None, name: str | None = None) -> SearchLog:
+    """The search in the folder `path` (wherever it lies); its env from search.json when
+    `env_id` is None, its name the folder's when `name` is."""
+    path = Path(path)
     wolves = path / "wolves.csv"
     if not wolves.is_file():
         raise ResultsError(f"missing results file: {wolves}")
@@ -350,4 +357,5 @@ def load_search(root, env_id: str, name: str) -> SearchLog | None:
         raise ResultsError(f"malformed {manifest_path}: {exc}") from None
     if not rows and manifest.get("status") in (None, "completed"):  # a running one may have none yet
         raise ResultsError(f"malformed {wolves}: no evaluations")
-    return SearchLog(env_id, name, path, manifest, iterations, fitness, rows, columns)
+    env_id = env_id or (manifest.get("settings") or {}).get("env_id") or "?"
+    return SearchLog(env_id, name or path.name, path, manifest, iterations, fitness, rows, columns)
