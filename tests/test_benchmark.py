@@ -204,12 +204,16 @@ def test_spearman_same_draws_and_gwo_last_a_by_hand():
                          np.array([float(r.get("fitness", "nan")) for r in rows]), rows, columns)
 
     ev = log([{"iteration": "0", "wolf": str(w), "status": "ok", "train_return": str(v),
-               "env_steps": "100"} for w, v in enumerate([1.5, -2.0, 3.0])], {}, ("train_return",))
-    tr = log([{"iteration": "0", "wolf": str(w), "status": "ok", "fitness": str(v)}
-              for w, v in enumerate([1.5, -2.5])], {}, ("fitness",))
+               "env_steps": "100"} for w, v in enumerate([1.5, -2.0, 3.0, 4.00001])], {}, ("train_return",))
+    tr = log([{"iteration": "0", "wolf": str(w), "status": "ok", "fitness": str(v), "env_steps": s}
+              for w, (v, s) in enumerate([(1.5, "100"), (-2.5, "90"), (7.0, "100"), (4.0, "100")])
+              if w != 2], {}, ("fitness",))
     check = same_draws(ev, tr)
-    assert (check.compared, check.identical) == (2, 1) and check.max_relative == pytest.approx(0.2)
-    assert check.text() == "identical for 1 of 2 wolves in common; the others differ by at most 2.0e-01 relative"
+    assert (check.compared, check.identical, check.close, check.same_steps) == (3, 1, 1, 2)
+    assert check.max_relative == pytest.approx(0.2)  # |-2 - -2.5| / 2.5; 4.00001 is within 1e-4
+    assert check.text() == ("identical for 1 of 3 wolves in common, and 1 more agree within float32 "
+                            "rounding (1e-04 relative); 2 of 3 trained the same env steps; the "
+                            "largest difference is 2.0e-01 relative")
     rows = [{"iteration": str(t), "wolf": "0", "env_steps": "100", "status": "ok"} for t in range(4)]
     assert last_move_a(log(rows, {"method": "gwo", "iterations": 13}, ())) == (3, pytest.approx(2 - 2 * 2 / 13))
     budget = {"method": "gwo", "schedule": "budget", "budget_env_steps": 1000}

@@ -74,28 +74,38 @@ def spearman(x: np.ndarray, y: np.ndarray) -> float:
 class SameDraws:
     """Rows of two searches of one seed, compared wolf by wolf (iteration, wolf): how many
     both have, how many of the first's `train_return` equal the second's fitness exactly,
-    and the largest relative difference of the others."""
+    how many more agree within float32 rounding (FLOAT32_RTOL relative, what `verify`
+    allows on another CPU type), how many trained the same env steps (an episode that
+    ended at the goal at another step changes them), and the largest relative difference."""
 
     compared: int
     identical: int
     max_relative: float
+    close: int = 0
+    same_steps: int = 0
 
     def text(self) -> str:
+        from reproduce.run.verify import FLOAT32_RTOL
+
         if not self.compared:
             return "no wolf in common yet"
         if self.identical == self.compared:
             return f"identical for all {self.compared} wolves in common"
-        return (f"identical for {self.identical} of {self.compared} wolves in common; the others "
-                f"differ by at most {self.max_relative:.1e} relative")
+        return (f"identical for {self.identical} of {self.compared} wolves in common, and "
+                f"{self.close} more agree within float32 rounding ({FLOAT32_RTOL:.0e} relative); "
+                f"{self.same_steps} of {self.compared} trained the same env steps; the largest "
+                f"difference is {self.max_relative:.1e} relative")
 
 
 def same_draws(evaluated: SearchLog, trained: SearchLog) -> SameDraws:
     """`evaluated` (a --fitness eval search)'s train_return against `trained` (the same
     method and seed under the paper's fitness, maybe stored before --fitness)'s fitness."""
+    from reproduce.run.verify import FLOAT32_RTOL
+
     if evaluated is None or trained is None or "train_return" not in evaluated.columns:
         return SameDraws(0, 0, math.nan)
     theirs = {(r["iteration"], r["wolf"]): r for r in trained.rows if r.get("status") == "ok"}
-    compared = identical = 0
+    compared = identical = close = same_steps = 0
     worst = 0.0
     for r in evaluated.rows:
         other = theirs.get((r["iteration"], r["wolf"]))
@@ -103,11 +113,14 @@ def same_draws(evaluated: SearchLog, trained: SearchLog) -> SameDraws:
             continue
         a, b = float(r["train_return"]), float(other["fitness"])
         compared += 1
+        same_steps += r.get("env_steps") is not None and r.get("env_steps") == other.get("env_steps")
         if a == b:
             identical += 1
         else:
-            worst = max(worst, abs(a - b) / max(abs(a), abs(b)))
-    return SameDraws(compared, identical, worst)
+            relative = abs(a - b) / max(abs(a), abs(b))
+            close += relative <= FLOAT32_RTOL
+            worst = max(worst, relative)
+    return SameDraws(compared, identical, worst, close, same_steps)
 
 
 def proxy_figure(points: dict, plt, names: dict, colours: dict):
