@@ -166,7 +166,8 @@ def test_the_command_writes_the_same_bytes_twice_and_ranks_what_it_reads(tmp_pat
     assert outs[0] == outs[1]
     md = outs[0][0].decode()
     finding = next(line for line in md.splitlines() if line.startswith("- **MountainCarContinuous**"))
-    assert "random search, train fitness (60 wolves): tau " in finding
+    # one of the sample's 3 searches is stored: its count says "so far"
+    assert "random search, train fitness (60 wolves so far): tau " in finding
     assert "PED-ANOVA's top three: tau " in finding
     assert "| tau | " in md and "GWO" not in md.split("## Findings")[1]  # no GWO sample stored
 

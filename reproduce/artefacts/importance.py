@@ -154,10 +154,15 @@ class Wolves:
     y: np.ndarray            # (wolves,)
     searches: list[str] = field(default_factory=list)  # "name (status)" of each search read
     observation: str = ""
+    complete: bool = True    # every search of the sample stored and completed
 
     @property
     def n(self) -> int:
         return len(self.y)
+
+    def count(self) -> str:
+        """"369 wolves", or "52 wolves so far" while a search of the sample is missing or running."""
+        return _wolves(self.n) + ("" if self.complete else " so far")
 
 
 def sample_wolves(log: SearchLog, fitness: str, space=None) -> tuple[np.ndarray, np.ndarray]:
@@ -184,9 +189,10 @@ def sample_wolves(log: SearchLog, fitness: str, space=None) -> tuple[np.ndarray,
 def load_sample(results, sample: Sample, fitness: str) -> Wolves | None:
     """The sample's wolves under `fitness`, pooled over its stored searches that record it;
     None if none of them is stored or records it. Pooled searches must share a space."""
-    found, space, obs = [], None, ""
+    found, space, obs, complete = [], None, "", True
     for name in sample.searches.get(fitness, ()):
         log = load_search(results, sample.env_id, name)
+        complete = complete and log is not None and log.completed
         if log is None or fitness_column(log, fitness) is None:
             continue
         this = log.search_space()
@@ -198,7 +204,7 @@ def load_sample(results, sample: Sample, fitness: str) -> Wolves | None:
     if not found:
         return None
     return Wolves(space, np.concatenate([f[2] for f in found]), np.concatenate([f[3] for f in found]),
-                  [f"`{n}` ({p})" for n, p, *_ in found], obs)
+                  [f"`{n}` ({p})" for n, p, *_ in found], obs, complete)
 
 
 # -- the evaluators -----------------------------------------------------------------------
@@ -349,7 +355,7 @@ def rank_search(path, reps: int = BOOTSTRAP) -> list[Ranking]:
         if fitness_column(log, fitness) is None:
             continue
         X, y = sample_wolves(log, fitness, space)
-        wolves = Wolves(space, X, y, [f"`{log.name}` ({_status(log)})"], observation(log))
+        wolves = Wolves(space, X, y, [f"`{log.name}` ({_status(log)})"], observation(log), log.completed)
         rankings.append(_ranked(Ranking(sample, fitness, wolves), reps))
     if not rankings:
         raise ResultsError(f"{path}: its wolves.csv records no fitness to rank")
@@ -473,7 +479,7 @@ def findings(rankings: list[Ranking], clustered: bool = False) -> list[str]:
     for r in rankings:
         if r.sample.clustered and not clustered:
             continue
-        head = f"- **{_env(r)}**, {_column(r)} ({_wolves(r.wolves.n)}):"
+        head = f"- **{_env(r)}**, {_column(r)} ({r.wolves.count()}):"
         if not r.ranked:
             lines.append(f"{head} not ranked yet (needs {MIN_WOLVES} finished wolves).")
             continue
@@ -511,7 +517,8 @@ def summary_line(rankings: list[Ranking]) -> str:
                + (" (stands out)" if first in out else "")
                + ", then " + " and ".join(names[i] + (" (stands out)" if i in out else "") for i in rest))
         obs = r.sample.name.removeprefix("random search").strip(", ")
-        parts.append(f"{_env(r)}{f' ({obs})' if obs else ''}, {r.fitness} fitness: {top}")
+        parts.append(f"{_env(r)}{f' ({obs})' if obs else ''}, {r.fitness} fitness"
+                     f"{'' if r.wolves.complete else f' ({r.wolves.count()})'}: {top}")
     dims = rankings[0].wolves.space.dims
     return (f"- **Which hyperparameters matter?** PED-ANOVA's top three for reaching the best "
             f"{TOP_QUANTILE:.0%} of random-search wolves (the first's importance [95% CI]; an even share is "
@@ -547,7 +554,7 @@ def importance_markdown(results, rankings: list[Ranking], search=None) -> str:
         else:
             state = f", not ranked (fewer than {MIN_WOLVES})"
         md.append(f"- {_env(r)}, {_column(r)}: {r.sample.label}, {r.wolves.observation}; "
-                  f"{_wolves(r.wolves.n)}{state}, from {', '.join(r.wolves.searches)}")
+                  f"{r.wolves.count()}{state}, from {', '.join(r.wolves.searches)}")
     if search is None:
         md += ["", "## Summary", "", summary_line(rankings)]
     md += ["", "## Findings", "", *findings(rankings, clustered=search is not None)]
@@ -558,7 +565,7 @@ def importance_markdown(results, rankings: list[Ranking], search=None) -> str:
                "PED-ANOVA importance [95% CI] (rank); fANOVA beside each uniform sample:", ""]
         header, cols = ["hyperparameter"], []
         for r in env:
-            header.append(f"{_column(r)} ({_wolves(r.wolves.n)})")
+            header.append(f"{_column(r)} ({r.wolves.count()})")
             cols.append(lambda i, r=r: _cell(r, i))
             if r.fanova is not None:
                 header.append(f"fANOVA: {_column(r)}")
@@ -592,7 +599,7 @@ def importance_figure(rankings: list[Ranking], path: Path) -> Path:
             pos = y - 0.4 + height * (k + 0.5)
             err = None if r.low is None else np.clip(np.vstack([r.point - r.low, r.high - r.point]), 0, None)
             ax.barh(pos, r.point, height=height, xerr=err, capsize=2,
-                    label=f"{_column(r)}, {_wolves(r.wolves.n)}" + ("" if err is not None else " (no interval)"),
+                    label=f"{_column(r)}, {r.wolves.count()}" + ("" if err is not None else " (no interval)"),
                     hatch="//" if r.sample.clustered else None, alpha=0.85)
         ax.axvline(1 / len(names), color="k", ls="--", lw=0.8, label="even share")
         ax.set_yticks(y, names)
