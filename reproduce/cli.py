@@ -230,11 +230,10 @@ def cmd_artefact(args, argv) -> int:
 def cmd_importance(args, argv) -> int:
     from pathlib import Path
 
-    from reproduce.artefacts.importance import any_stored, write_importance
+    from reproduce.artefacts.importance import any_stored, rank_search
+    from reproduce.artefacts.importance_report import importance_markdown, write_importance
 
     if args.search:
-        from reproduce.artefacts.importance import importance_markdown, rank_search
-
         if args.readme or args.out:
             raise ConfigError("--search prints one search's importances: it takes no --out or --readme")
         print(importance_markdown(None, rank_search(args.search), search=args.search), end="")

@@ -14,6 +14,7 @@ import pytest
 
 from optimizer.space import SearchSpace
 from reproduce.artefacts import importance as imp
+from reproduce.artefacts import importance_report as report
 from reproduce.artefacts.results import ResultsError, load_search
 
 REPO = Path(__file__).resolve().parents[1]
@@ -128,7 +129,7 @@ def log_dim(log, name: str) -> int:
 
 def test_table4_values_and_where_they_sit_against_the_best_tenth():
     space = SearchSpace.load()
-    pub = imp.published_values(MC, space)
+    pub = report.published_values(MC, space)
     assert pub[space.dim_names.index("tau")] == 0.00034
     assert pub[space.dim_names.index("critic_layers[0]")] == 63
     # 20 wolves: the best 10% are the two of highest fitness, with gamma 0.91 and 0.93
@@ -139,8 +140,8 @@ def test_table4_values_and_where_they_sit_against_the_best_tenth():
     y = np.zeros(20)
     y[[4, 9]] = [2.0, 1.0]
     r = imp.Ranking(imp.SAMPLES[0], "train", imp.Wolves(space, X, y))
-    assert imp.best_region(r, g) == pytest.approx((0.92, 0.915, 0.925))
-    assert [imp._where(v, 0.915, 0.925) for v in (0.9, 0.92, 0.989)] == ["below", "inside", "above"]
+    assert report.best_region(r, g) == pytest.approx((0.92, 0.915, 0.925))
+    assert [report._where(v, 0.915, 0.925) for v in (0.9, 0.92, 0.989)] == ["below", "inside", "above"]
 
 
 def _tree(tmp_path: Path, n: int = 60) -> Path:
