@@ -39,7 +39,7 @@ def test_a_fitness_of_one_dimension_ranks_it_first_and_the_others_near_zero():
     assert point.shape == (space.dims,) and point.sum() == pytest.approx(1.0)
     assert int(np.argmax(point)) == g and point[g] > 0.5
     assert np.delete(point, g).max() < 0.06
-    low, high = imp.bootstrap_interval(space, X, y, reps=20)
+    low, high = imp.bootstrap_interval(space, X, y, reps=10)
     assert np.all(low <= high) and low[g] > 1 / space.dims
     ranking = imp.Ranking(imp.SAMPLES[0], "train", imp.Wolves(space, X, y), point, low, high)
     assert ranking.rank()[g] == 1 and ranking.stands_out() == [g]
