@@ -79,14 +79,9 @@ class TunerResult:
         return got if got is not None else (float("nan"), 0)
 
     def pruned_within(self, budget: int) -> int:
-        if self.log is None:
-            return 0
-        spent = self.log.spending()
-        if spent is None:
-            return 0
-        n = int(np.searchsorted(spent[0], budget, side="right"))
-        order = self.log._generation_order(range(len(self.log.rows)))
-        return sum(self.log.rows[i].get("status") == PRUNED_STATUS for i in order[:n])
+        """How many of the evaluations within the budget the pruner stopped."""
+        rows = self.log.rows_within(budget) if self.log is not None else None
+        return sum(self.log.rows[i].get("status") == PRUNED_STATUS for i in rows or [])
 
     def steps_to(self, threshold: float, budget: int) -> float | None:
         """Env steps spent when a wolf first reached `threshold` within the budget; None if
