@@ -258,6 +258,11 @@ class SearchSpace:
         return out
 
     @property
+    def dim_params(self) -> list[Param]:
+        """The Param behind each dimension, in dimension order (an int-pair's twice)."""
+        return [p for p in self.params for _ in range(p.width)]
+
+    @property
     def lower(self) -> np.ndarray:
         """Lower corner of the cube (zeros)."""
         return np.zeros(self._dims)

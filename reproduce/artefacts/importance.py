@@ -221,15 +221,10 @@ def distributions(space) -> dict:
     """Optuna's distribution of every dimension, as the space draws it (log kinds as log)."""
     from optuna.distributions import FloatDistribution, IntDistribution
 
-    out = {}
-    for p in space.params:
-        if p.kind in ("float", "log"):
-            dist = FloatDistribution(float(p.low), float(p.high), log=p.kind == "log")
-        else:
-            dist = IntDistribution(int(p.low), int(p.high), log=p.kind == "log-int")
-        for name in ([f"{p.name}[{i}]" for i in range(2)] if p.width == 2 else [p.name]):
-            out[name] = dist
-    return out
+    return {name: (FloatDistribution(float(p.low), float(p.high), log=p.kind == "log")
+                   if p.kind in ("float", "log") else
+                   IntDistribution(int(p.low), int(p.high), log=p.kind == "log-int"))
+            for name, p in zip(space.dim_names, space.dim_params)}
 
 
 def _trials(space, X: np.ndarray, y: np.ndarray) -> list:

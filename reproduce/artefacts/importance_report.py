@@ -94,10 +94,8 @@ def region_rows(env_rankings: list[Ranking], k: int = 3) -> tuple[list[str], lis
     pub = published_values(uniform[0].sample.env_id, space)
     header = ["hyperparameter", "searched"] + [f"best 10%: {_column(r)}" for r in uniform]
     header += ["Table 4 (paper)"] if pub else []
-    bounds = {}
-    for p in space.params:
-        for name in ([f"{p.name}[{j}]" for j in range(2)] if p.width == 2 else [p.name]):
-            bounds[name] = f"{p.low} to {p.high}" + (" (log)" if "log" in p.kind else "")
+    bounds = {name: f"{p.low} to {p.high}" + (" (log)" if "log" in p.kind else "")
+              for name, p in zip(space.dim_names, space.dim_params)}
     body = []
     for i in dims:
         name = space.dim_names[i]

@@ -269,8 +269,7 @@ def paper_obs_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS) -> l
         header = ["hyperparameter", "searched"] + [f"{METHOD_NAMES[k]} ({found[k].above(threshold)} learners)"
                                                    for k in spans]
         body = []
-        for i, dim in enumerate(space.dim_names):
-            p = space[dim.split("[")[0]]
+        for i, (dim, p) in enumerate(zip(space.dim_names, space.dim_params)):
             text = (lambda v: f"{int(v)}") if p.kind in ("int", "log-int", "int-pair") else (lambda v: f"{v:.4g}")
             body.append([dim, f"{text(p.low)} to {text(p.high)}"]
                         + [f"{text(lo[i])} to {text(hi[i])}" for lo, hi in spans.values()])
