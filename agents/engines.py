@@ -23,7 +23,7 @@ class EngineError(ValueError):
 def resolve_engine(env_id: str, engine: str | None) -> str:
     """The engine a run uses: `graph` by default where a TF twin of the env exists, else
     `gym`; `graph` for an env without a twin is an EngineError."""
-    from envs.tf_twins import TWIN_ENV_IDS, has_twin
+    from envs.make import TWIN_ENV_IDS, has_twin  # no TensorFlow: a search's driver uses this
 
     if engine is None:
         return "graph" if has_twin(env_id) else "gym"

@@ -10,6 +10,15 @@ import gymnasium as gym
 from gymnasium import spaces
 
 PAPER_ENVS = ("RobotArm-v0", "MountainCarContinuous-v0")
+#: The envs with a TF twin (envs/tf_twins.py, which the graph engine runs), named here so
+#: that choosing an engine loads no TensorFlow: a search's driver process never needs it.
+#: tests/test_tf_twins.py checks the names against the twins.
+TWIN_ENV_IDS = ("MountainCarContinuous-v0", "RobotArm-v0")
+
+
+def has_twin(env_id: str) -> bool:
+    """Whether `env_id` has a TF twin (the graph engine can run it)."""
+    return env_id in TWIN_ENV_IDS
 
 
 class EnvError(ValueError):

@@ -56,6 +56,7 @@ import numpy as np
 import tensorflow as tf
 
 from envs import robot_arm
+from envs.make import TWIN_ENV_IDS, has_twin  # noqa: F401  (TF-free names of the twins below)
 
 F64 = tf.float64
 
@@ -280,11 +281,6 @@ class RobotArmTwin:
 
 
 TWINS = {MountainCarTwin.env_id: MountainCarTwin, RobotArmTwin.env_id: RobotArmTwin}
-TWIN_ENV_IDS = tuple(TWINS)
-
-
-def has_twin(env_id: str) -> bool:
-    return env_id in TWINS
 
 
 def make_twin(env_id: str, time_steps: int, env_options: dict | None = None):

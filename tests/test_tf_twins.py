@@ -12,7 +12,15 @@ import tensorflow as tf
 import envs
 from agents.networks import build_actor
 from envs.robot_arm import OBS_SCALE
-from envs.tf_twins import MountainCarTwin, RobotArmTwin, TwinError, has_twin, make_twin
+from envs.tf_twins import (
+    TWIN_ENV_IDS,
+    TWINS,
+    MountainCarTwin,
+    RobotArmTwin,
+    TwinError,
+    has_twin,
+    make_twin,
+)
 
 MC, ARM = "MountainCarContinuous-v0", "RobotArm-v0"
 OBS_ATOL = 1e-6   # float32 tolerance on observations of magnitude <= 200 is ~1e-5; MC is ~1
@@ -121,6 +129,7 @@ def test_twin_spaces_match_env(env_id, options):
 
 def test_make_twin_errors():
     assert has_twin(MC) and has_twin(ARM) and not has_twin("Pendulum-v1")
+    assert sorted(TWIN_ENV_IDS) == sorted(TWINS)  # envs.make's TF-free names are the twins'
     with pytest.raises(TwinError, match="no TF twin"):
         make_twin("Pendulum-v1", 10)
     with pytest.raises(TwinError, match="does not model"):
