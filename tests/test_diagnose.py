@@ -55,12 +55,16 @@ def test_diagnosis_table_names_the_deviation(tiny_runs, monkeypatch, tmp_path):
     assert diagnose.main(["--results", str(tmp_path / "none")]) == 2
 
 
-def test_diagnosis_with_two_workers_writes_the_same_table(tiny_runs, tmp_path):
-    """Each run is diagnosed in its own process with --workers 2 (the full protocol: the
-    spawned processes do not see a patched one): the same rows, in the same order."""
+def test_diagnosis_with_two_workers_writes_the_same_table(tiny_runs, tmp_path, monkeypatch):
+    """Each run is diagnosed in its own process with --workers 2: the same rows, in the same
+    order. The spawned processes run their parent's protocol (patched here to 3 x 40)."""
+    monkeypatch.setattr(evaluate, "PROTOCOL_EPISODES", 3)
+    monkeypatch.setattr(evaluate, "PROTOCOL_TIME_STEPS", 40)
     one = diagnose.diagnose(tiny_runs, tmp_path / "one", presets=("ddpg", "ddpg-gwo"))
     two = diagnose.diagnose(tiny_runs, tmp_path / "two", presets=("ddpg", "ddpg-gwo"), workers=2)
     assert two.read_text() == one.read_text()
     csv_one = (tmp_path / "one" / "diagnosis_robotarm.csv").read_text()
     assert (tmp_path / "two" / "diagnosis_robotarm.csv").read_text() == csv_one
     assert [line.split(",")[0] for line in csv_one.splitlines()[1:]] == ["ddpg", "ddpg-gwo"]
+    assert "3 noiseless episodes of 40 steps per run" in one.read_text()
+    assert [line.split(",")[2:4] for line in csv_one.splitlines()[1:]] == [["3", "120"]] * 2

@@ -1,6 +1,6 @@
 """Tests of `reproduce search`: tiny real searches on both envs write every file with the
 right contents; a killed search resumes to the same result; workers=1, workers=2 and
-Ray agree; failed and dying wolves don't stop the search; the graph engine searches
+a started two-node Ray cluster agree; failed and dying wolves don't stop the search; the graph engine searches
 as well (agreement, recycled workers, resume, a diverging wolf, best.toml); bad
 arguments exit 2 with one line; and the pieces (wolf seed and config, budget, ETA
 rates, fault hook, process pool and its recycling).
@@ -20,6 +20,10 @@ import json
 import math
 import os
 import shutil
+import socket
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -246,20 +250,58 @@ def test_best_toml_trains_to_its_fitness_with_reproduce_train(reference, tmp_pat
 # ------------------------------------------------------------------ workers and backends agree
 
 
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _ray_cli(*args, env, timeout=120):
+    ray = shutil.which("ray", path=str(Path(sys.executable).parent)) or "ray"
+    return subprocess.run([ray, *args], env=env, capture_output=True, text=True, timeout=timeout)
+
+
 @pytest.mark.ray
-def test_ray_backend_gives_the_same_results(reference, tmp_path, ray_exclusive):
-    ray = pytest.importorskip("ray")
-    env_id = "RobotArm-v0"
-    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False)
+def test_a_search_on_a_started_ray_cluster_gives_the_local_backends_results(reference, tmp_path,
+                                                                            ray_exclusive):
+    """docs/SEARCH.md's cluster recipe for real on this machine: a head node and a second
+    worker node (`ray start`, one CPU each) on 127.0.0.1, the tiny search joining them with
+    `--backend ray --address` from a process of its own, the same wolves.csv and best.toml
+    as the local backend's 2 workers, and the cluster stopped afterwards."""
+    pytest.importorskip("ray")
+    env = dict(os.environ, RAY_AUTH_MODE="token")
+    if not (Path.home() / ".ray" / "auth_token").is_file():
+        assert _ray_cli("get-auth-token", "--generate", env=env).returncode == 0
+    port = _free_port()
+    address = f"127.0.0.1:{port}"
+    out = tmp_path / "ray"
     try:
-        assert search(env_id, tmp_path / "s", "--backend", "ray", "--workers", "2") == 0
+        head = _ray_cli("start", "--head", "--node-ip-address=127.0.0.1", f"--port={port}",
+                        "--num-cpus=1", "--include-dashboard=false", "--disable-usage-stats", env=env)
+        assert head.returncode == 0, head.stderr
+        node = _ray_cli("start", f"--address={address}", "--node-ip-address=127.0.0.1",
+                        "--num-cpus=1", "--disable-usage-stats", env=env)
+        assert node.returncode == 0, node.stderr
+        for _ in range(30):  # the second node needs a few seconds to register
+            status = _ray_cli("status", f"--address={address}", env=env)
+            if status.stdout.count("node_") >= 2:
+                break
+            time.sleep(1)
+        assert status.stdout.count("node_") >= 2, status.stdout  # both nodes joined
+        cluster = subprocess.run([sys.executable, "-m", "reproduce", "search", "--env", "RobotArm-v0",
+                                  *TINY, "--space", str(SPACE_FILE), "--backend", "ray",
+                                  "--address", address, "--out", str(out), "--quiet"],
+                                 env=env, capture_output=True, text=True, timeout=600)
+        assert cluster.returncode == 0, cluster.stderr
     finally:
-        ray.shutdown()
-    assert without_wall(read_rows(tmp_path / "s")) == without_wall(read_rows(reference[env_id]))
-    assert ((tmp_path / "s" / "best.toml").read_text()
-            == (reference[env_id] / "best.toml").read_text())
-    session = read_json(tmp_path / "s" / "search.json")["sessions"][0]
-    assert session["backend"] == "ray" and session["max_tasks_per_worker"] == 25  # max_calls
+        _ray_cli("stop", "--force", env=env)
+    assert without_wall(read_rows(out)) == without_wall(read_rows(reference["RobotArm-v0"]))
+    assert (out / "best.toml").read_text() == (reference["RobotArm-v0"] / "best.toml").read_text()
+    session = read_json(out / "search.json")["sessions"][0]
+    assert (session["backend"], session["address"]) == ("ray", address)
+    assert session["max_tasks_per_worker"] == 25  # Ray's max_calls
+    with socket.socket() as s:  # stopped: nothing answers on the head's port any more
+        assert s.connect_ex(("127.0.0.1", port)) != 0
 
 
 def test_random_search_baseline_runs_with_the_same_budget(reference, tmp_path):

@@ -35,23 +35,26 @@ COLUMNS = ("preset", "seed", "episodes", "steps", "eval_return_mean", "eval_retu
            "final_distance_mean", "matches_eval_csv")
 
 
-def diagnose_run(run_dir) -> dict:
-    """The diagnosis of one stored RobotArm-v0 run under the evaluation protocol."""
+def protocol() -> tuple[int, int]:
+    """The evaluation protocol's (episodes, steps per episode), read when called."""
+    from reproduce.run import evaluate
+
+    return evaluate.PROTOCOL_EPISODES, evaluate.PROTOCOL_TIME_STEPS
+
+
+def diagnose_run(run_dir, episodes_steps: tuple[int, int] | None = None) -> dict:
+    """The diagnosis of one stored RobotArm-v0 run under the evaluation protocol
+    (`episodes_steps`: its (episodes, steps per episode), default protocol())."""
     from agents.engines import build
     from envs.robot_arm import HALF_PI
-    from reproduce.run.evaluate import (
-        PROTOCOL_EPISODES,
-        PROTOCOL_NAME,
-        PROTOCOL_TIME_STEPS,
-        load_run,
-        protocol_base_seed,
-    )
+    from reproduce.run.evaluate import PROTOCOL_NAME, load_run, protocol_base_seed
 
+    episodes, time_steps = episodes_steps or protocol()
     run_dir = Path(run_dir)
     manifest, cfg = load_run(run_dir)
     if manifest["env_id"] != ENV_ID:
         raise ValueError(f"{run_dir} is a {manifest['env_id']} run; the diagnosis is for {ENV_ID}")
-    cfg = {**cfg, "time_steps": PROTOCOL_TIME_STEPS}
+    cfg = {**cfg, "time_steps": time_steps}
     base = protocol_base_seed(ENV_ID)
     env, agent = build(ENV_ID, cfg, base)
     agent.actor.load_weights(run_dir / "actor.weights.h5")
@@ -59,7 +62,7 @@ def diagnose_run(run_dir) -> dict:
     returns, success, final_distance = [], [], []
     steps = inside = t1_lim = t2_lim = any_lim = both_lim = saturated = 0
     try:
-        for k in range(PROTOCOL_EPISODES):
+        for k in range(episodes):
             obs, _ = env.reset(seed=base + k)
             total, done, distance = 0.0, False, None
             while not done:
@@ -85,7 +88,7 @@ def diagnose_run(run_dir) -> dict:
     act_dim = env.action_space.shape[0]
     return {
         "preset": manifest.get("preset"), "seed": int(manifest["seed"]),
-        "episodes": PROTOCOL_EPISODES, "steps": steps,
+        "episodes": episodes, "steps": steps,
         "eval_return_mean": float(np.mean(returns)),
         "eval_return_per_step": float(np.sum(returns) / steps),
         "success_rate": float(np.mean(success)), "within_tolerance_frac": inside / steps,
@@ -178,11 +181,12 @@ def _pool(rows: list[dict]) -> dict:
     return out
 
 
-def _diagnose_in_folder(job: tuple[str, Path]) -> dict:
-    """diagnose_run of one (preset folder, run dir), named by its folder: a run trained from
-    a --config file records no preset."""
-    preset, run_dir = job
-    r = diagnose_run(run_dir)
+def _diagnose_in_folder(job: tuple[str, Path, tuple[int, int]]) -> dict:
+    """diagnose_run of one (preset folder, run dir, protocol), named by its folder: a run
+    trained from a --config file records no preset. The protocol is the caller's, so that
+    spawned workers run the episodes their parent would."""
+    preset, run_dir, episodes_steps = job
+    r = diagnose_run(run_dir, episodes_steps)
     r.pop("_returns")
     r["preset"] = preset
     return r
@@ -198,7 +202,7 @@ def diagnose(results="results", out_dir=None, presets=PRESETS, log=sys.stderr, w
         base = results / "runs" / ENV_ID / preset
         dirs = sorted((d for d in base.glob("seed*") if (d / "actor.weights.h5").is_file()),
                       key=lambda d: int(d.name[4:]) if d.name[4:].isdigit() else 1 << 30)
-        jobs += [(preset, d) for d in dirs]
+        jobs += [(preset, d, protocol()) for d in dirs]
     if not jobs:
         raise ValueError(f"no stored {ENV_ID} runs of {', '.join(presets)} under {results / 'runs'}")
     if workers > 1:
@@ -211,7 +215,7 @@ def diagnose(results="results", out_dir=None, presets=PRESETS, log=sys.stderr, w
         pool, done = None, map(_diagnose_in_folder, jobs)
     rows = []
     try:
-        for (_, d), r in zip(jobs, done):
+        for (_, d, _), r in zip(jobs, done):
             print(f"diagnosed {d}: success {r['success_rate']:.2f}, joint at limit "
                   f"{r['joint_at_limit_frac']:.2f}, saturated {r['saturated_action_frac']:.2f}",
                   file=log, flush=True)
