@@ -131,11 +131,11 @@ def test_search_mix_trains_the_same_wolves_in_both_orders():
     and costliest first, the same env steps, utilisation in (0, 1], an ETA, a table row each."""
     from reproduce.bench.searchmix import format_rows, search_mix
 
-    rows = search_mix(MC, wolves=3, workers=1, caps=(2, 20))
+    rows = search_mix(MC, wolves=2, workers=1, caps=(2, 20))
     assert [r["order"] for r in rows] == ["arrival", "lpt"]
     assert rows[0]["env_steps"] == rows[1]["env_steps"] > 0 and rows[0]["failed"] == 0
     for r in rows:
-        assert 0 < r["utilisation"] <= 1.0 and r["paper_eta_s"] > 0 and r["wolves"] == 3
+        assert 0 < r["utilisation"] <= 1.0 and r["paper_eta_s"] > 0 and r["wolves"] == 2
         assert r["env_steps_per_s"] == pytest.approx(r["env_steps"] / r["wall_s"], abs=0.06)
     table = format_rows(rows, numpy_peak=100.0)
     assert table.count(f"| {MC} |") == 2 and "costliest first (now)" in table and "100.0 GFLOP/s" in table

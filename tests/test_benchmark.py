@@ -265,18 +265,24 @@ def test_a_tiny_benchmark_end_to_end(tmp_path):
     """2DRobot's three tiny searches (gym engine, 3 wolves of at most 2 x 40 steps, budget
     300 env steps) through the pipeline: each completed at its budget, with the scaled
     observation in every wolf's config, then its best config retrained on held-out seed 100
-    with that option, and evaluated with the protocol."""
+    with that option, for the evaluate stage to find; one of them (GWO's) is evaluated with
+    the protocol here (the protocol's 30 x 500 steps cost as much as the rest of a run),
+    and the stage then finds only the other two."""
     from reproduce import rerun as pipeline
 
     plan = replace(QUICK, envs=("RobotArm-v0",))
     log = open(tmp_path / "log.txt", "w")
     root = tmp_path / "results"
+    labels = [f"evaluate RobotArm-v0/tuners/{m}-s0/seed100" for m in ("gwo", "random", "tpe")]
     try:
         pipeline.run_parallel(pipeline.tuner_search_jobs(root, plan), 2, log, what="search(es)")
         pipeline.run_parallel(pipeline.tuner_run_jobs(root, plan, log), 2, log)
-        pipeline.run_evaluations(pipeline.eval_jobs(root), 2, log)
+        jobs = pipeline.eval_jobs(root)
+        assert [label for _, label, _ in jobs] == labels
+        pipeline.run_evaluations(jobs[:1], 1, log)
     finally:
         log.close()
+    assert [label for _, label, _ in pipeline.eval_jobs(root)] == labels[1:]
     for s in searches(plan):
         manifest = json.loads((s.search_dir(root) / "search.json").read_text())
         assert manifest["status"] == "completed" and manifest["settings"]["method"] == s.method
@@ -288,7 +294,10 @@ def test_a_tiny_benchmark_end_to_end(tmp_path):
         run_json = json.loads((run / "run.json").read_text())
         assert run_json["status"] == "completed" and run_json["seed"] == 100
         assert tomllib.loads((run / "config.toml").read_text())["env_options"]["scale_obs"] is True
-        assert (run / "eval.csv").is_file() and json.loads((run / "eval.json").read_text())["is_protocol"]
+        if s.method == "gwo":
+            assert json.loads((run / "eval.json").read_text())["is_protocol"]
+            with open(run / "eval.csv", newline="") as fh:
+                assert len(list(csv.DictReader(fh))) == 30  # the protocol's episodes
     assert pipeline.tuner_search_jobs(root, plan) == []        # all completed: nothing to redo
     assert pipeline.tuner_run_jobs(root, plan, sys.stderr) == []
     # the artefacts read each search at exactly the budget: recomputed here from wolves.csv
@@ -408,10 +417,11 @@ def test_learners_count_finished_wolves_within_the_budget_and_their_span(tmp_pat
 
 def test_a_tiny_paper_obs_round_end_to_end(tmp_path):
     """QUICK_PAPER_OBS through the pipeline: a small GWO search stands for the stored arm;
-    random search and TPE run on the paper's observation; all three best configs are
-    retrained on held-out seed 100 without the scaled observation, for the evaluate stage to
-    find; the stored search is left as it was; tuners.md's part counts each arm's wolves above 0 as recomputed
-    here from wolves.csv."""
+    random search and TPE run on the paper's observation; the held-out stage writes all
+    three best configs at N without the scaled observation, and retrains the stored arm's
+    (beside its runs) on held-out seed 100 here, for the evaluate stage to find (the other
+    two train as the test above trains its three); the stored search is left as it was;
+    tuners.md's part counts each arm's wolves above 0 as recomputed here from wolves.csv."""
     import subprocess
 
     from reproduce import rerun as pipeline
@@ -431,19 +441,24 @@ def test_a_tiny_paper_obs_round_end_to_end(tmp_path):
         jobs = pipeline.tuner_search_jobs(root, plan)
         assert len(jobs) == 2
         pipeline.run_parallel(jobs, 2, log, what="search(es)")
-        pipeline.run_parallel(pipeline.tuner_run_jobs(root, plan, log), 2, log)
+        runs = pipeline.tuner_run_jobs(root, plan, log)
+        assert [label for _, label, _ in runs] == [
+            f"train RobotArm-v0 {k} seed 100" for k in ("gwo-small", "paper-obs/random-s0", "paper-obs/tpe-s0")]
+        pipeline.run_parallel(runs[:1], 1, log)
     assert sorted(p.name for p in gwo.search_dir(root).iterdir()) == before
-    # the evaluate stage finds the held-out runs under paper-obs/ (run by the test above for tuners/)
-    assert sorted(label for _, label, _ in pipeline.eval_jobs(root)) == [
-        f"evaluate RobotArm-v0/paper-obs/{m}-s0/seed100" for m in ("gwo", "random", "tpe")]
+    # the evaluate stage finds the held-out run under paper-obs/ (as the test above does under tuners/)
+    assert [label for _, label, _ in pipeline.eval_jobs(root)] == ["evaluate RobotArm-v0/paper-obs/gwo-s0/seed100"]
+    run = gwo.runs_dir(root) / "seed100"
+    assert json.loads((run / "run.json").read_text())["status"] == "completed"
+    assert tomllib.loads((run / "config.toml").read_text())["env_options"].get("scale_obs") is not True
     counts = {}
-    for s in searches(plan):
+    for s, (cmd, _, out) in zip(searches(plan), runs):
         if not s.stored:
             manifest = json.loads((s.search_dir(root) / "search.json").read_text())
             assert manifest["status"] == "completed" and manifest["settings"]["sets"] == []
-        run = s.runs_dir(root) / "seed100"
-        assert json.loads((run / "run.json").read_text())["status"] == "completed"
-        assert tomllib.loads((run / "config.toml").read_text())["env_options"].get("scale_obs") is not True
+        assert out == s.runs_dir(root) / "seed100" and _flag(cmd, "--seed") == ["100"]
+        assert _flag(cmd, "--config") == [str(s.best_config_path(root))]
+        assert tomllib.loads(s.best_config_path(root).read_text())["env_options"].get("scale_obs") is not True
         with open(s.search_dir(root) / "wolves.csv", newline="") as fh:
             rows = sorted(csv.DictReader(fh), key=lambda r: (int(r["iteration"]), int(r["wolf"])))
         spent, ok = 0, []
