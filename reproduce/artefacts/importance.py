@@ -47,7 +47,6 @@ importance.png:
 
 from __future__ import annotations
 
-import math
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -177,20 +176,8 @@ def sample_wolves(log: SearchLog, fitness: str, space=None) -> tuple[np.ndarray,
     pruned and failed wolves are left out. Empty arrays if it does not record `fitness`."""
     space = space or log.search_space()
     column = fitness_column(log, fitness)
-    kept, y = [], []
-    if column is not None:
-        for i in rows_at_budget(log):
-            row = log.rows[i]
-            try:
-                value = float(row[column])
-            except (KeyError, TypeError, ValueError):
-                raise ResultsError(f"malformed {log.path / 'wolves.csv'}: wolf "
-                                   f"{row.get('iteration')}:{row.get('wolf')}: {column} = "
-                                   f"{row.get(column)!r}") from None
-            if row.get("status") == "ok" and math.isfinite(value):
-                kept.append(i)
-                y.append(value)
-    return log.dim_values(kept, space), np.array(y, dtype=float)
+    kept, y = log.finished(rows_at_budget(log), column) if column else ([], np.array([]))
+    return log.dim_values(kept, space), y
 
 
 def load_sample(results, sample: Sample, fitness: str) -> Wolves | None:

@@ -11,7 +11,6 @@ far is not counted, and neither is a failed one.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -53,12 +52,6 @@ def finished_within(log: SearchLog, budget: float | None) -> Learners:
     rows = log.rows_within(budget)
     if rows is None:  # a search that does not record env steps: every row
         rows = log.rows_within(None)
-    kept, fitness, pruned = [], [], 0
-    for i in rows:
-        row, value = log.rows[i], float(log.fitness[i])
-        if row.get("status") == PRUNED_STATUS:
-            pruned += 1
-        elif row.get("status") == "ok" and math.isfinite(value):
-            kept.append(i)
-            fitness.append(value)
-    return Learners(log, kept, np.array(fitness, dtype=float), pruned)
+    kept, fitness = log.finished(rows)
+    pruned = sum(log.rows[i].get("status") == PRUNED_STATUS for i in rows)
+    return Learners(log, kept, fitness, pruned)

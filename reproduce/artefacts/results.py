@@ -230,6 +230,25 @@ class SearchLog:
             return None
         return order[:int(np.searchsorted(np.cumsum(steps[order]), env_steps, side="right"))]
 
+    def finished(self, rows, column: str = "fitness") -> tuple[list[int], np.ndarray]:
+        """Of `rows` (indices, in their order), those whose wolf finished (status `ok` and
+        a finite `column`), and their values of `column`: a TPE wolf the pruner stopped
+        trained only part of its episodes, and a failed one has no fitness, so neither
+        counts. A value that is not a number is a ResultsError naming the file and wolf."""
+        kept, values = [], []
+        for i in rows:
+            row = self.rows[i]
+            try:
+                value = float(row[column])
+            except (KeyError, TypeError, ValueError):
+                raise ResultsError(f"malformed {self.path / 'wolves.csv'}: wolf "
+                                   f"{row.get('iteration')}:{row.get('wolf')}: {column} = "
+                                   f"{row.get(column)!r}") from None
+            if row.get("status") == "ok" and math.isfinite(value):
+                kept.append(i)
+                values.append(value)
+        return kept, np.array(values, dtype=float)
+
     def best_index_within(self, env_steps: float) -> int | None:
         """The row of the best wolf among the evaluations, in (iteration, wolf) order, that
         fit in the first `env_steps` env steps (as best_within reads them; the first of
