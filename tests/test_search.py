@@ -1,9 +1,9 @@
 """Tests of `reproduce search`: tiny real searches on both envs write every file with the
-right contents; a killed search resumes to the same result; workers=1, workers=2 and
-a started two-node Ray cluster agree; failed and dying wolves don't stop the search; the graph engine searches
-as well (agreement, recycled workers, resume, a diverging wolf, best.toml); bad
-arguments exit 2 with one line; and the pieces (wolf seed and config, budget, ETA
-rates, fault hook, process pool and its recycling).
+right contents; a killed search resumes to the same result; workers=1, workers=2 and a
+started two-node Ray cluster agree; failed and dying wolves don't stop the search; the
+graph engine searches as well (agreement, recycled workers, resume, a diverging wolf,
+best.toml); bad arguments exit 2 with one line; and the pieces (wolf seed and config,
+budget, ETA rates, fault hook, process pool and its recycling).
 
 The tiny searches (4 wolves, 2 iterations, 2 episodes of 50 steps) use the packaged
 space with batch_size narrowed to [16, 48], so that every wolf takes gradient steps and

@@ -197,12 +197,12 @@ def diagnose(results="results", out_dir=None, presets=PRESETS, log=sys.stderr, w
     run's numbers are the same whatever the count); write the table; return its path."""
     results = Path(results)
     out_dir = Path(out_dir) if out_dir else results / "tables"
-    jobs = []
+    jobs, episodes_steps = [], protocol()
     for preset in presets:
         base = results / "runs" / ENV_ID / preset
         dirs = sorted((d for d in base.glob("seed*") if (d / "actor.weights.h5").is_file()),
                       key=lambda d: int(d.name[4:]) if d.name[4:].isdigit() else 1 << 30)
-        jobs += [(preset, d, protocol()) for d in dirs]
+        jobs += [(preset, d, episodes_steps) for d in dirs]
     if not jobs:
         raise ValueError(f"no stored {ENV_ID} runs of {', '.join(presets)} under {results / 'runs'}")
     if workers > 1:

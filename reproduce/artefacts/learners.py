@@ -16,7 +16,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from reproduce.artefacts.results import SearchLog
-from reproduce.search.searchdir import PRUNED_STATUS
 
 
 @dataclass
@@ -53,5 +52,4 @@ def finished_within(log: SearchLog, budget: float | None) -> Learners:
     if rows is None:  # a search that does not record env steps: every row
         rows = log.rows_within(None)
     kept, fitness = log.finished(rows)
-    pruned = sum(log.rows[i].get("status") == PRUNED_STATUS for i in rows)
-    return Learners(log, kept, fitness, pruned)
+    return Learners(log, kept, fitness, log.pruned(rows))

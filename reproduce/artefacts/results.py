@@ -249,6 +249,10 @@ class SearchLog:
                 values.append(value)
         return kept, np.array(values, dtype=float)
 
+    def pruned(self, rows) -> int:
+        """How many of `rows` (indices) are TPE wolves the pruner stopped (status `pruned`)."""
+        return sum(self.rows[i].get("status") == PRUNED_STATUS for i in rows)
+
     def best_index_within(self, env_steps: float) -> int | None:
         """The row of the best wolf among the evaluations, in (iteration, wolf) order, that
         fit in the first `env_steps` env steps (as best_within reads them; the first of

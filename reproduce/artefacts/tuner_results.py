@@ -24,7 +24,6 @@ from reproduce.artefacts.stats import (
     wilson_interval,
 )
 from reproduce.benchmark_plan import FULL, TunerPlan, TunerSearch, searches
-from reproduce.search.searchdir import PRUNED_STATUS
 
 # The fitness a wolf must reach to count as "found": about half the best fitness of the
 # paper-scale GWO search on the env (MountainCar 91.6; 2DRobot 299.4 with the paper's
@@ -81,7 +80,7 @@ class TunerResult:
     def pruned_within(self, budget: int) -> int:
         """How many of the evaluations within the budget the pruner stopped."""
         rows = self.log.rows_within(budget) if self.log is not None else None
-        return sum(self.log.rows[i].get("status") == PRUNED_STATUS for i in rows or [])
+        return self.log.pruned(rows) if rows is not None else 0
 
     def steps_to(self, threshold: float, budget: int) -> float | None:
         """Env steps spent when a wolf first reached `threshold` within the budget; None if
