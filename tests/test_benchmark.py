@@ -475,3 +475,58 @@ def test_a_tiny_paper_obs_round_end_to_end(tmp_path):
         line = next(ln for ln in md.splitlines() if ln.startswith(f"| {name} | {n} ("))
         assert f"| {k} of {n} [" in line, line
     assert "## Verdicts (the paper's own 2DRobot)" in md and "pairs" not in md  # one seed: no rank test
+
+
+def test_the_recommendation_names_a_tuner_only_when_it_beats_both_others():
+    """README's sentence on how to tune, from the second round's held-out verdicts: a method
+    is named (with its search flags) only when its P(improvement) CI lies above 0.5 against
+    both others under the evaluation fitness; `--fitness eval` joins its flags only when it
+    beat that method's training fitness; ties are said as such; a missing held-out run
+    leaves the sentence "not known yet"."""
+    from reproduce.artefacts.recommendation import recommendation
+    from reproduce.artefacts.results import published
+    from reproduce.artefacts.tuner_results import TunerResult
+
+    env = "MountainCarContinuous-v0"
+    solves, fails = [93, 92, 94, 93, 91], [0, -0.1, 0, -0.2, 0]
+
+    def bench(**per_kind):  # kind -> each search seed's held-out returns (None: no runs)
+        found = {}
+        for kind, per_search in per_kind.items():
+            stored = [s for plan in (FULL, ROUND2) for s in searches(plan)
+                      if s.env_id == env and s.kind == kind.replace("_", "-")]
+            found[(env, stored[0].kind)] = [
+                TunerResult(s, None, None if h is None else _HeldOut(h, [k for k, v in enumerate(h) if v > 50]))
+                for s, h in zip(stored, per_search, strict=True)]
+        return found
+
+    good, bad = [solves] * 3, [fails] * 3
+    head = "**How to tune DDPG with this code:** on MountainCarContinuous, at 20 M env steps of search, "
+    # random search beats both others; either fitness solves as often, so no --fitness eval
+    got = recommendation(bench(gwo_budget_eval=bad, random_eval=good, tpe_eval=bad, gwo_budget=bad,
+                               random=good, tpe=bad), published())
+    assert got == (head + "tune with random search (`reproduce search --method random`); neither "
+                   "fitness beat the other for any method (held-out runs solved, k of 15 under "
+                   "eval vs train fitness: GWO (budget) 0 vs 0, random search 15 vs 15, TPE 0 vs 0).")
+    # GWO (budget) beats both, and its eval fitness beat its train fitness: both flags
+    got = recommendation(bench(gwo_budget_eval=good, random_eval=bad, tpe_eval=bad, gwo_budget=bad,
+                               random=bad, tpe=bad), published())
+    assert got.startswith(head + "tune with GWO (budget) (`reproduce search --method gwo --schedule "
+                          "budget --fitness eval`); the evaluation fitness beat the training return "
+                          "for GWO (budget), neither won for random search and TPE (")
+    # two level winners over TPE: nobody is named; each fitness verdict per method
+    got = recommendation(bench(gwo_budget_eval=good, random_eval=good, tpe_eval=bad, gwo_budget=bad,
+                               random=good, tpe=good), published())
+    assert got == (head + "no tuner beat both others under the evaluation fitness (GWO (budget) beat "
+                   "TPE; random search beat TPE); the evaluation fitness beat the training return "
+                   "for GWO (budget), the training return beat it for TPE, neither won for random "
+                   "search (held-out runs solved, k of 15 under eval vs train fitness: GWO (budget) "
+                   "15 vs 0, random search 15 vs 15, TPE 0 vs 15).")
+    got = recommendation(bench(gwo_budget_eval=good, random_eval=good, tpe_eval=good, gwo_budget=bad,
+                               random=bad, tpe=bad), published())
+    assert "(none beat another); the evaluation fitness beat the training return for every method" in got
+    # one search without its held-out runs: no recommendation, and how far the retests are
+    got = recommendation(bench(gwo_budget_eval=[solves, None, solves], random_eval=good, tpe_eval=bad,
+                               gwo_budget=bad, random=good, tpe=good), published())
+    assert got == ("**How to tune DDPG with this code:** not known yet: the second round's verdicts "
+                   "need every search's evaluated held-out runs (17 of 18 searches retested).")

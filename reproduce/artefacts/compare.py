@@ -291,6 +291,20 @@ def round2_section(results, pub, first: dict) -> str:
             + "\n".join(tuner_results.poi_lines({**first, **second}, pub, ROUND2)) + "\n")
 
 
+def recommendation_section(results, pub, first: dict) -> str:
+    """How to tune DDPG with this code, the sentence that README's Results quotes
+    (reproduce/artefacts/recommendation.py), once any search of the second round is stored;
+    else nothing."""
+    from reproduce.artefacts import tuner_results
+    from reproduce.artefacts.recommendation import HEADING, recommendation
+    from reproduce.benchmark_plan import ROUND2
+
+    second = tuner_results.load_benchmark(results, ROUND2)
+    if not tuner_results.any_stored(second):
+        return ""
+    return f"\n## {HEADING}\n\n- {recommendation({**first, **second}, pub, ROUND2)}\n"
+
+
 def paper_obs_section(results, pub) -> str:
     """Issue 50's verdicts (tuners.md's part on the paper's own 2DRobot), once random search
     or TPE has a search stored there; else nothing (its GWO arm alone is no comparison)."""
@@ -476,6 +490,7 @@ def compare(results, out_path=None) -> str:
            "(iteration, wolf) order, the order the search generates them).\n\n")
     md += "\n".join(search_lines(results, pub)) + "\n"
     md += f"\n## {TUNERS_HEADING}\n\n" + tuner_section(results, pub, bench)
+    md += recommendation_section(results, pub, bench)
     if out_path is not None:
         Path(out_path).parent.mkdir(parents=True, exist_ok=True)
         Path(out_path).write_text(md)

@@ -13,8 +13,9 @@ held-out seeds), written from what reproduce.artefacts.tuner_results reads and c
 * once any search of the second round (benchmark_plan.ROUND2: GWO on the budget schedule,
   and the `--fitness eval` kinds, on MountainCar) is stored: its part of tuners.md (its
   searches, verdicts, GWO's a at its last pack, the Spearman of the two fitnesses, the
-  random-search check), its panel of tuners.png, and ``figures/fitness_proxy.png``
-  (reproduce.artefacts.fitness_proxy);
+  random-search check, and the sentence on how to tune DDPG with this code that README
+  quotes from compare.md, reproduce.artefacts.recommendation), its panel of tuners.png,
+  and ``figures/fitness_proxy.png`` (reproduce.artefacts.fitness_proxy);
 * issue 50's part (benchmark_plan.PAPER_OBS: random search and TPE on the paper's own
   2DRobot at 160 M env steps, against the stored paper-scale GWO search read at the same
   budget): its searches, how many wolves learn and where the learners sit
@@ -46,6 +47,7 @@ from reproduce.artefacts.fitness_proxy import (
 from reproduce.artefacts.learners import finished_within
 from reproduce.artefacts.markdown import md_table
 from reproduce.artefacts.plotting import save_figure
+from reproduce.artefacts.recommendation import HEADING, recommendation
 from reproduce.artefacts.results import ResultsError, SearchLog, published
 from reproduce.artefacts.stats import iqm, stratified_bootstrap_ci
 from reproduce.artefacts.tuner_results import (
@@ -180,7 +182,8 @@ def last_move_a(log: SearchLog) -> tuple[int, float] | None:
 def round2_markdown(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> list[str]:
     """The second round's part of tuners.md: its searches, GWO's last a in both rounds, how
     well the paper's fitness ranks wolves by evaluation (Spearman), the random-search check
-    (the same wolves under either fitness) and the second round's verdicts."""
+    (the same wolves under either fitness), the second round's verdicts and the sentence
+    they give on how to tune."""
     md = ["", "# Second round: GWO on the budget schedule, and every method tuned for evaluation "
           "return", "", f"The same space, packs of {plan.wolves}, N = {plan.budget_env_steps:,} env "
           f"steps, search seeds and held-out seeds as the first round, on "
@@ -225,6 +228,7 @@ def round2_markdown(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> list[st
             md.append(f"- `{r.search.key}`'s `train_return` against `tuners/random-s{r.search.seed}`'s "
                       f"fitness: {check.text()}")
     md += ["", "## Verdicts (second round)", ""] + poi_lines(bench, pub, plan) + ["", caveat(plan), ""]
+    md += [f"## {HEADING}", "", "- " + recommendation(bench, pub, plan), ""]
     return md
 
 
