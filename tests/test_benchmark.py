@@ -477,6 +477,65 @@ def test_a_tiny_paper_obs_round_end_to_end(tmp_path):
     assert "## Verdicts (the paper's own 2DRobot)" in md and "pairs" not in md  # one seed: no rank test
 
 
+_SOLVES, _FAILS = [93, 92, 94, 93, 91], [0, -0.1, 0, -0.2, 0]  # held-out returns of 5 seeds
+
+
+def _bench(env, **per_kind):
+    """A benchmark as tuner_results.load_benchmark gives it, without files: kind (with _ for
+    -) -> each search seed's held-out returns (None: no held-out runs); a seed solves above 50."""
+    from reproduce.artefacts.tuner_results import TunerResult
+
+    found = {}
+    for kind, per_search in per_kind.items():
+        stored = [s for plan in (FULL, ROUND2, PAPER_OBS) for s in searches(plan)
+                  if s.env_id == env and s.kind == kind.replace("_", "-")
+                  and (plan is PAPER_OBS) == (len(per_search) == 1)]
+        found[(env, stored[0].kind)] = [
+            TunerResult(s, None, None if h is None else _HeldOut(h, [k for k, v in enumerate(h) if v > 50]))
+            for s, h in zip(stored, per_search, strict=True)]
+    return found
+
+
+def test_the_summary_shows_each_envs_latest_round_once_its_held_out_runs_are_all_evaluated(monkeypatch):
+    """compare.md's (and README's) tuner rows: the first round's two per env, until a later
+    round's headline comparisons all have evaluated held-out runs: then the second round's
+    three eval-fitness comparisons on MountainCar, and issue 50's two on 2DRobot, whose one
+    search seed has no search-seed test."""
+    from reproduce.artefacts import compare as compare_md
+    from reproduce.artefacts.results import published
+
+    car, arm = "MountainCarContinuous-v0", "RobotArm-v0"
+    good, bad = [_SOLVES] * 3, [_FAILS] * 3
+    first = {**_bench(car, gwo=bad, random=good, tpe=bad), **_bench(arm, gwo=good, random=good, tpe=good)}
+    second = _bench(car, gwo_budget=good, gwo_budget_eval=[_SOLVES, None, _SOLVES], random_eval=good,
+                    tpe_eval=bad)
+    third = {}
+    plans = {id(FULL): lambda: first, id(ROUND2): lambda: second, id(PAPER_OBS): lambda: third}
+    monkeypatch.setattr(compare_md.tuner_results, "load_benchmark", lambda results, plan: plans[id(plan)]())
+    rows, rounds = compare_md.tuner_summary_rows("results", published(), first)
+    assert [r[1] for r in rows] == ["tuners: GWO over random search", "tuners: GWO over TPE (median pruning)",
+                                    "tuners: GWO over random search, scaled observation",
+                                    "tuners: GWO over TPE (median pruning), scaled observation"]
+    assert all(text.startswith("the first round (20 M env steps") for text in rounds.values())
+    second.update(_bench(car, gwo_budget_eval=good))
+    third.update(_bench(arm, gwo=[_SOLVES * 4], random=[_FAILS * 4], tpe=[_SOLVES * 4]))
+    rows, rounds = compare_md.tuner_summary_rows("results", published(), first)
+    assert [r[1] for r in rows] == [
+        "tuners: GWO (budget schedule, eval fitness) over random search (eval fitness)",
+        "tuners: GWO (budget schedule, eval fitness) over TPE (median pruning, eval fitness)",
+        "tuners: TPE (median pruning, eval fitness) over random search (eval fitness)",
+        "tuners: GWO over random search, paper's observation",
+        "tuners: GWO over TPE (median pruning), paper's observation"]
+    assert [r[2].split(" (")[0] for r in rows] == ["unclear", "yes", "no", "yes", "unclear"]
+    assert rows[1][2] == "yes (search seeds: 9 of 9 pairs, p = 0.05; the other way 1.00)"
+    assert rows[3][2:6] == ["yes (one config each)", "1.00 [1.00, 1.00]", rows[3][4], rows[3][5]]
+    assert rows[3][4].startswith("20 of 20 [") and rows[3][5].startswith("0 of 20 [")
+    assert rounds[car].startswith("the second round (20 M env steps per search, search seeds 0, 1, 2, "
+                                  "tuned for evaluation return)")
+    assert rounds[arm] == ("issue 50's round on the paper's observation (160 M env steps per search, "
+                           "one search seed, 20 held-out seeds)")
+
+
 def test_the_recommendation_names_a_tuner_only_when_it_beats_both_others():
     """README's sentence on how to tune, from the second round's held-out verdicts: a method
     is named (with its search flags) only when its P(improvement) CI lies above 0.5 against
@@ -485,22 +544,14 @@ def test_the_recommendation_names_a_tuner_only_when_it_beats_both_others():
     leaves the sentence "not known yet"."""
     from reproduce.artefacts.recommendation import recommendation
     from reproduce.artefacts.results import published
-    from reproduce.artefacts.tuner_results import TunerResult
 
     env = "MountainCarContinuous-v0"
-    solves, fails = [93, 92, 94, 93, 91], [0, -0.1, 0, -0.2, 0]
+    solves = _SOLVES
 
-    def bench(**per_kind):  # kind -> each search seed's held-out returns (None: no runs)
-        found = {}
-        for kind, per_search in per_kind.items():
-            stored = [s for plan in (FULL, ROUND2) for s in searches(plan)
-                      if s.env_id == env and s.kind == kind.replace("_", "-")]
-            found[(env, stored[0].kind)] = [
-                TunerResult(s, None, None if h is None else _HeldOut(h, [k for k, v in enumerate(h) if v > 50]))
-                for s, h in zip(stored, per_search, strict=True)]
-        return found
+    def bench(**per_kind):
+        return _bench(env, **per_kind)
 
-    good, bad = [solves] * 3, [fails] * 3
+    good, bad = [_SOLVES] * 3, [_FAILS] * 3
     head = "**How to tune DDPG with this code:** on MountainCarContinuous, at 20 M env steps of search, "
     # random search beats both others; either fitness solves as often, so no --fitness eval
     got = recommendation(bench(gwo_budget_eval=bad, random_eval=good, tpe_eval=bad, gwo_budget=bad,

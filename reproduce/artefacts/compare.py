@@ -10,12 +10,15 @@ for that reason alone."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
+from reproduce.artefacts import tuner_results
 from reproduce.artefacts.evals import EVAL_COMMAND, load_evals, per_seed_section, per_step_final_means
 from reproduce.artefacts.markdown import fmt, md_table
+from reproduce.artefacts.recommendation import HEADING, recommendation
 from reproduce.artefacts.results import (
     ALGORITHMS,
     ENVS,
@@ -27,6 +30,7 @@ from reproduce.artefacts.results import (
 )
 from reproduce.artefacts.stats import poi_text, poi_verdict, probability_of_improvement, stratified_bootstrap_ci
 from reproduce.artefacts.tables import iqm
+from reproduce.benchmark_plan import FULL, PAPER_OBS, ROUND2
 from reproduce.config import PAPER_SEARCH, SEARCHED_PRESETS, SMALL_SEARCHES
 
 # (challenger, baseline) pairs of presets that the verdict section compares, where stored
@@ -254,9 +258,6 @@ TUNERS_HEADING = "Which tuner? GWO against random search and TPE at equal env st
 
 def tuner_section(results, pub, bench: dict | None = None) -> str:
     """The tuner benchmark's verdicts (reproduce/artefacts/tuner_results.py), or that none is stored."""
-    from reproduce.artefacts import tuner_results
-    from reproduce.benchmark_plan import FULL
-
     bench = tuner_results.load_benchmark(results, FULL) if bench is None else bench
     if not tuner_results.any_stored(bench):
         return ("No tuner benchmark is stored in this tree (`reproduce rerun --stages "
@@ -276,9 +277,6 @@ def tuner_section(results, pub, bench: dict | None = None) -> str:
 def round2_section(results, pub, first: dict) -> str:
     """The second round's verdicts (tuners.md's second part), once any of its searches is
     stored; else nothing."""
-    from reproduce.artefacts import tuner_results
-    from reproduce.benchmark_plan import ROUND2
-
     second = tuner_results.load_benchmark(results, ROUND2)
     if not tuner_results.any_stored(second):
         return ""
@@ -291,14 +289,39 @@ def round2_section(results, pub, first: dict) -> str:
             + "\n".join(tuner_results.poi_lines({**first, **second}, pub, ROUND2)) + "\n")
 
 
+def tuner_summary_rows(results, pub, first: dict) -> tuple[list, dict]:
+    """The summary's (and README's) tuner rows, and per env the round they come from: each
+    env's headline comparisons of the latest round whose held-out runs are all evaluated
+    (HEADLINE_ROUNDS), else the first round's two (GWO against random search and TPE)."""
+    rows = {env: tuner_results.summary_rows(first, pub, replace(FULL, envs=(env,))) for env in FULL.envs}
+    rounds = {env: (f"the first round ({FULL.budget_env_steps / 1e6:g} M env steps per search, search "
+                    f"seeds {', '.join(map(str, FULL.search_seeds))}, the training's fitness)")
+              for env in FULL.envs}
+    for plan, headline, text in HEADLINE_ROUNDS:  # a headline compares the round's own kinds
+        later = tuner_results.load_benchmark(results, plan)
+        for env in plan.envs:
+            got = tuner_results.summary_rows(later, pub, replace(plan, envs=(env,), comparisons=headline))
+            if not any(r[2].startswith("not evaluated") for r in got):
+                rows[env], rounds[env] = got, text
+    return [r for env in FULL.envs for r in rows[env]], rounds
+
+
+# Each round after the first, oldest first: (plan, the comparisons the summary shows of it,
+# what the summary calls it). The second round: each method against the others under the
+# evaluation fitness; issue 50: GWO against each on the paper's own 2DRobot.
+HEADLINE_ROUNDS = (
+    (ROUND2, ROUND2.comparisons[:3],
+     f"the second round ({ROUND2.budget_env_steps / 1e6:g} M env steps per search, search seeds "
+     f"{', '.join(map(str, ROUND2.search_seeds))}, tuned for evaluation return)"),
+    (PAPER_OBS, PAPER_OBS.comparisons,
+     f"issue 50's round on the paper's observation ({PAPER_OBS.budget_env_steps / 1e6:g} M env "
+     f"steps per search, one search seed, {len(PAPER_OBS.held_out_seeds)} held-out seeds)"))
+
+
 def recommendation_section(results, pub, first: dict) -> str:
     """How to tune DDPG with this code, the sentence that README's Results quotes
     (reproduce/artefacts/recommendation.py), once any search of the second round is stored;
     else nothing."""
-    from reproduce.artefacts import tuner_results
-    from reproduce.artefacts.recommendation import HEADING, recommendation
-    from reproduce.benchmark_plan import ROUND2
-
     second = tuner_results.load_benchmark(results, ROUND2)
     if not tuner_results.any_stored(second):
         return ""
@@ -308,9 +331,6 @@ def recommendation_section(results, pub, first: dict) -> str:
 def paper_obs_section(results, pub) -> str:
     """Issue 50's verdicts (tuners.md's part on the paper's own 2DRobot), once random search
     or TPE has a search stored there; else nothing (its GWO arm alone is no comparison)."""
-    from reproduce.artefacts import tuner_results
-    from reproduce.benchmark_plan import PAPER_OBS
-
     bench = tuner_results.load_benchmark(results, PAPER_OBS)
     run = [r for rs in bench.values() for r in rs if not r.search.stored]
     if not any(r.log is not None for r in run):
@@ -421,20 +441,20 @@ def compare(results, out_path=None) -> str:
            "mean evaluation return than a seed of B (ties count half), with its 95% bootstrap "
            "CI; the verdict is yes when that CI lies above 0.5, no when it lies below, and "
            f"unclear otherwise. {PRESET_KEY}\n\n")
-    from reproduce.artefacts import tuner_results
-    from reproduce.benchmark_plan import FULL
-
     bench = tuner_results.load_benchmark(results, FULL)
-    tuner_rows = tuner_results.summary_rows(bench, pub, FULL) if tuner_results.any_stored(bench) else []
+    tuner_rows, rounds = tuner_summary_rows(results, pub, bench) if tuner_results.any_stored(bench) else ([], {})
     if tuner_rows:
-        md += (f"Rows `tuners: GWO over ...`: the tuner benchmark (section \"{TUNERS_HEADING}\" "
-               f"below): each method's best configs at {FULL.budget_env_steps:,} env steps of "
-               f"search, from search seeds {', '.join(map(str, FULL.search_seeds))}, retrained on "
-               f"held-out seeds {FULL.held_out_seeds[0]}-{FULL.held_out_seeds[-1]}, so A and B "
-               f"are {len(FULL.search_seeds) * len(FULL.held_out_seeds)} runs each; the verdict "
-               f"adds the search-seed test: of the {len(FULL.search_seeds) ** 2} pairs (GWO's "
-               "config, the other's), those that GWO's config wins on mean held-out return, "
-               "and the exact one-sided p.\n\n")
+        md += (f"Rows `tuners: ...`: the tuner benchmark (section \"{TUNERS_HEADING}\" below): "
+               "each method's best configs at the budget of its searches, retrained on held-out "
+               "seeds no search used; per env, the headline comparisons of the latest round whose "
+               "held-out runs are all evaluated: " + "; ".join(
+                   f"{pub[env]['name']}, {text}" for env, text in rounds.items())
+               + f". With {len(FULL.search_seeds)} search seeds x {len(FULL.held_out_seeds)} held-out "
+               f"seeds, A and B are {len(FULL.search_seeds) * len(FULL.held_out_seeds)} runs each, "
+               f"and the verdict adds the search-seed test: of the {len(FULL.search_seeds) ** 2} "
+               "pairs (A's config, B's), those that A's config wins on mean held-out return, and "
+               "the exact one-sided p; a round of one search seed compares one config each, "
+               "without that test.\n\n")
     summary = [r for r in rows if r["a"].runs.preset not in SUMMARY_LEAVES_OUT]
     if summary or tuner_rows:
         md += summary_table(summary, tuner_rows)

@@ -227,9 +227,9 @@ def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[st
                              "n/a", "n/a", "n/a", budget])
                 continue
             poi, (u, pairs, p) = c["poi"], c["rank"]
-            rows.append([pub[env_id]["name"], what,
-                         f"{poi_verdict(poi).split(' (')[0]} (search seeds: {u:g} of {pairs} pairs, "
-                         f"p = {p:.2f}; the other way {c['rank_other'][2]:.2f})",
+            seeds = (f"search seeds: {u:g} of {pairs} pairs, p = {p:.2f}; the other way "
+                     f"{c['rank_other'][2]:.2f}" if len(plan.search_seeds) > 1 else "one config each")
+            rows.append([pub[env_id]["name"], what, f"{poi_verdict(poi).split(' (')[0]} ({seeds})",
                          poi_text(poi), solves_text(*c["solves"][0]),
                          solves_text(*c["solves"][1]), budget])
     return rows
