@@ -538,46 +538,63 @@ def test_the_summary_shows_each_envs_latest_round_once_its_held_out_runs_are_all
 
 def test_the_recommendation_names_a_tuner_only_when_it_beats_both_others():
     """README's sentence on how to tune, from the second round's held-out verdicts: a method
-    is named (with its search flags) only when its P(improvement) CI lies above 0.5 against
-    both others under the evaluation fitness; `--fitness eval` joins its flags only when it
-    beat that method's training fitness; ties are said as such; a missing held-out run
-    leaves the sentence "not known yet"."""
+    is named (with its search flags) only when it beats both others under the evaluation
+    fitness by both tests (P(improvement)'s CI above 0.5, and all 3 of its configs above all
+    3 of the other's); `--fitness eval` joins its flags only when it beat that method's
+    training fitness; ties are said as such; a missing held-out run leaves the sentence "not
+    known yet"."""
     from reproduce.artefacts.recommendation import recommendation
     from reproduce.artefacts.results import published
 
     env = "MountainCarContinuous-v0"
-    solves = _SOLVES
 
-    def bench(**per_kind):
-        return _bench(env, **per_kind)
+    def said(**per_kind):
+        return recommendation(_bench(env, **per_kind), published())
 
     good, bad = [_SOLVES] * 3, [_FAILS] * 3
-    head = "**How to tune DDPG with this code:** on MountainCarContinuous, at 20 M env steps of search, "
+    head = ("**How to tune DDPG with this code:** on MountainCarContinuous at 20 M env steps of "
+            "search, by P(improvement) and the search-seed test, ")
     # random search beats both others; either fitness solves as often, so no --fitness eval
-    got = recommendation(bench(gwo_budget_eval=bad, random_eval=good, tpe_eval=bad, gwo_budget=bad,
-                               random=good, tpe=bad), published())
-    assert got == (head + "tune with random search (`reproduce search --method random`); neither "
-                   "fitness beat the other for any method (held-out runs solved, k of 15 under "
-                   "eval vs train fitness: GWO (budget) 0 vs 0, random search 15 vs 15, TPE 0 vs 0).")
+    assert said(gwo_budget_eval=bad, random_eval=good, tpe_eval=bad, gwo_budget=bad, random=good,
+                tpe=bad) == (
+        head + "tune with random search (`reproduce search --method random`); neither fitness beat "
+        "the other for any method (held-out solves of 15, eval vs train fitness: GWO (budget) 0 vs "
+        "0, random search 15 vs 15, TPE 0 vs 0).")
     # GWO (budget) beats both, and its eval fitness beat its train fitness: both flags
-    got = recommendation(bench(gwo_budget_eval=good, random_eval=bad, tpe_eval=bad, gwo_budget=bad,
-                               random=bad, tpe=bad), published())
-    assert got.startswith(head + "tune with GWO (budget) (`reproduce search --method gwo --schedule "
-                          "budget --fitness eval`); the evaluation fitness beat the training return "
-                          "for GWO (budget), neither won for random search and TPE (")
+    assert said(gwo_budget_eval=good, random_eval=bad, tpe_eval=bad, gwo_budget=bad, random=bad,
+                tpe=bad).startswith(
+        head + "tune with GWO (budget) (`reproduce search --method gwo --schedule budget --fitness "
+        "eval`); eval fitness beat train fitness for GWO (budget), neither won for random search "
+        "and TPE (")
+    # two configs of 3 learn: P(improvement) is clear of 0.5 (10 of 15 runs above all others,
+    # the rest tied), but the configs are not all above the other's 3: no method is named
+    got = said(gwo_budget_eval=[_SOLVES, _SOLVES, _FAILS], random_eval=bad, tpe_eval=bad,
+               gwo_budget=bad, random=bad, tpe=bad)
+    line, = poi_lines_of(env, [_SOLVES, _SOLVES, _FAILS], bad)
+    assert "return: yes; P(improvement) 0.83 [0.67, " in line and "exact one-sided p = 0.20" in line
+    assert got.startswith(head + "no tuner beat both others under eval fitness (none beat another); "
+                          "neither fitness beat the other for any method (")
     # two level winners over TPE: nobody is named; each fitness verdict per method
-    got = recommendation(bench(gwo_budget_eval=good, random_eval=good, tpe_eval=bad, gwo_budget=bad,
-                               random=good, tpe=good), published())
-    assert got == (head + "no tuner beat both others under the evaluation fitness (GWO (budget) beat "
-                   "TPE; random search beat TPE); the evaluation fitness beat the training return "
-                   "for GWO (budget), the training return beat it for TPE, neither won for random "
-                   "search (held-out runs solved, k of 15 under eval vs train fitness: GWO (budget) "
-                   "15 vs 0, random search 15 vs 15, TPE 0 vs 15).")
-    got = recommendation(bench(gwo_budget_eval=good, random_eval=good, tpe_eval=good, gwo_budget=bad,
-                               random=bad, tpe=bad), published())
-    assert "(none beat another); the evaluation fitness beat the training return for every method" in got
+    assert said(gwo_budget_eval=good, random_eval=good, tpe_eval=bad, gwo_budget=bad, random=good,
+                tpe=good) == (
+        head + "no tuner beat both others under eval fitness (GWO (budget) beat TPE; random search "
+        "beat TPE); eval fitness beat train fitness for GWO (budget), train beat eval for TPE, "
+        "neither won for random search (held-out solves of 15, eval vs train fitness: GWO (budget) "
+        "15 vs 0, random search 15 vs 15, TPE 0 vs 15).")
+    assert "(none beat another); eval fitness beat train fitness for every method" in said(
+        gwo_budget_eval=good, random_eval=good, tpe_eval=good, gwo_budget=bad, random=bad, tpe=bad)
     # one search without its held-out runs: no recommendation, and how far the retests are
-    got = recommendation(bench(gwo_budget_eval=[solves, None, solves], random_eval=good, tpe_eval=bad,
-                               gwo_budget=bad, random=good, tpe=good), published())
-    assert got == ("**How to tune DDPG with this code:** not known yet: the second round's verdicts "
-                   "need every search's evaluated held-out runs (17 of 18 searches retested).")
+    assert said(gwo_budget_eval=[_SOLVES, None, _SOLVES], random_eval=good, tpe_eval=bad,
+                gwo_budget=bad, random=good, tpe=good) == (
+        "**How to tune DDPG with this code:** not known yet: the second round's verdicts need every "
+        "search's evaluated held-out runs (17 of 18 searches retested).")
+
+
+def poi_lines_of(env, mine, theirs):
+    """The second round's first verdict line (GWO (budget, eval) against random search (eval))
+    for the given held-out returns per search seed."""
+    from reproduce.artefacts.results import published
+    from reproduce.artefacts.tuner_results import poi_lines
+
+    plan = replace(ROUND2, comparisons=ROUND2.comparisons[:1])
+    return poi_lines(_bench(env, gwo_budget_eval=mine, random_eval=theirs), published(), plan)

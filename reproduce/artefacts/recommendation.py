@@ -3,9 +3,10 @@ round (issue 49, item 6) and nothing else.
 
 The second round (benchmark_plan.ROUND2) tunes MountainCar for evaluation return with GWO on
 the budget schedule, random search and TPE, and runs each method again under the paper's
-training-return fitness. Its held-out verdicts (tuner_results.comparison: P(improvement) of
-held-out evaluation return, "yes" when its 95% CI lies above 0.5, "no" when below) decide
-both halves of the sentence:
+training-return fitness. Its held-out comparisons (tuner_results.comparison) decide both
+halves of the sentence. One kind beats another when both of its tests say so: P(improvement)
+of held-out evaluation return, its 95% CI above 0.5, and the exact rank test over the search
+seeds' configs at p <= 0.05 (all 3 configs of one above all 3 of the other).
 
 * the method: one that beats both others under the evaluation fitness is named, with the
   search flags that run it; otherwise the sentence says which beat which, or that none did;
@@ -29,18 +30,23 @@ SHORT = {"gwo-budget-eval": "GWO (budget)", "random-eval": "random search",
          "tpe-eval": "TPE"}
 FLAGS = {"gwo-budget-eval": "--method gwo --schedule budget", "random-eval": "--method random",
          "tpe-eval": "--method tpe"}
+SEARCH_SEED_P = 0.05 + 1e-9  # 1/20: the smallest exact p of 3 configs against 3
 HEADING = "How to tune DDPG with this code"
 HEAD = f"**{HEADING}:** "
 
 
 def _outcome(bench: dict, env_id: str, a: str, b: str):
     """(who is better, a's solves, b's solves) of kind a against kind b: a, b or None (level);
-    None for the whole when a held-out run is missing."""
+    None for the whole when a held-out run is missing. Better means both tests agree: the
+    run-level P(improvement) (its CI clear of 0.5) and the search-seed rank test at p <=
+    SEARCH_SEED_P (with 3 search seeds: every config of one above every config of the other),
+    since the 15 runs of a method are 3 configs, not 15 draws of the method."""
     c = comparison(bench, env_id, a, b)
     if c["missing"]:
         return None
     verdict = poi_verdict(c["poi"])
-    better = a if verdict == "yes" else b if verdict == "no" else None
+    better = (a if verdict == "yes" and c["rank"][2] <= SEARCH_SEED_P else
+              b if verdict == "no" and c["rank_other"][2] <= SEARCH_SEED_P else None)
     return better, c["solves"][0], c["solves"][1]
 
 
@@ -70,7 +76,8 @@ def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> str:
         better = outcomes[(a, b)][0]
         if better is not None:
             beaten[better].add(b if better == a else a)
-    where = f"on {pub[env_id]['name']}, at {plan.budget_env_steps / 1e6:g} M env steps of search, "
+    where = (f"on {pub[env_id]['name']} at {plan.budget_env_steps / 1e6:g} M env steps of search, "
+             "by P(improvement) and the search-seed test, ")
     groups = {"eval": [], "train": [], None: []}  # which fitness won, per method
     for k in EVAL_KINDS:
         won = outcomes[(k, TRAIN_TWIN[k])][0]
@@ -82,22 +89,22 @@ def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> str:
         method = f"tune with {SHORT[k]} (`reproduce search {flags}`)"
     else:
         wins = [f"{SHORT[k]} beat {SHORT[o]}" for k in EVAL_KINDS for o in EVAL_KINDS if o in beaten[k]]
-        method = ("no tuner beat both others under the evaluation fitness ("
+        method = ("no tuner beat both others under eval fitness ("
                   + ("; ".join(wins) if wins else "none beat another") + ")")
     if len(groups["eval"]) == len(EVAL_KINDS):
-        fitness = "the evaluation fitness beat the training return for every method"
+        fitness = "eval fitness beat train fitness for every method"
     elif len(groups[None]) == len(EVAL_KINDS):
         fitness = "neither fitness beat the other for any method"
     else:
         fitness = ", ".join(text + " and ".join(SHORT[k] for k in kinds) for text, kinds in (
-            ("the evaluation fitness beat the training return for ", groups["eval"]),
-            ("the training return beat it for ", groups["train"]),
+            ("eval fitness beat train fitness for ", groups["eval"]),
+            ("train beat eval for ", groups["train"]),
             ("neither won for ", groups[None])) if kinds)
     ns = {n for k in EVAL_KINDS for _, n in (solves[k], solves[TRAIN_TWIN[k]])}
     if len(ns) == 1:
-        numbers = f"k of {ns.pop()} under eval vs train fitness: " + ", ".join(
+        numbers = f"of {ns.pop()}, eval vs train fitness: " + ", ".join(
             f"{SHORT[k]} {solves[k][0]} vs {solves[TRAIN_TWIN[k]][0]}" for k in EVAL_KINDS)
     else:
-        numbers = "under eval vs train fitness: " + ", ".join(
+        numbers = "eval vs train fitness: " + ", ".join(
             f"{SHORT[k]} {_solves(solves[k])} vs {_solves(solves[TRAIN_TWIN[k]])}" for k in EVAL_KINDS)
-    return HEAD + where + method + "; " + fitness + f" (held-out runs solved, {numbers})."
+    return HEAD + where + method + "; " + fitness + f" (held-out solves {numbers})."
