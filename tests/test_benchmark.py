@@ -536,13 +536,13 @@ def test_the_summary_shows_each_envs_latest_round_once_its_held_out_runs_are_all
                            "one search seed, 20 held-out seeds)")
 
 
-def test_the_recommendation_names_a_tuner_only_when_it_beats_both_others():
-    """README's sentence on how to tune, from the second round's held-out verdicts: a method
-    is named (with its search flags) only when it beats both others under the evaluation
-    fitness by both tests (P(improvement)'s CI above 0.5, and all 3 of its configs above all
-    3 of the other's); `--fitness eval` joins its flags only when it beat that method's
-    training fitness; ties are said as such; a missing held-out run leaves the sentence "not
-    known yet"."""
+def test_the_recommendation_names_a_tuner_only_when_it_alone_is_unbeaten():
+    """README's sentence on how to tune, from the held-out runs of the six kinds (three
+    methods under either fitness): one kind beats another only when both tests agree
+    (P(improvement)'s CI above 0.5, and all 3 of its configs above all 3 of the other's); a
+    method is named, with its flags, only when the unbeaten kinds are all of that method, and
+    `--fitness eval` only when its training-fitness kind was beaten; a missing held-out run
+    leaves the sentence "not known yet"."""
     from reproduce.artefacts.recommendation import recommendation
     from reproduce.artefacts.results import published
 
@@ -551,38 +551,38 @@ def test_the_recommendation_names_a_tuner_only_when_it_beats_both_others():
     def said(**per_kind):
         return recommendation(_bench(env, **per_kind), published())
 
-    good, bad = [_SOLVES] * 3, [_FAILS] * 3
+    good, bad, mixed = [_SOLVES] * 3, [_FAILS] * 3, [_SOLVES, _SOLVES, _FAILS]
     head = ("**How to tune DDPG with this code:** on MountainCarContinuous at 20 M env steps of "
             "search, by P(improvement) and the search-seed test, ")
-    # random search beats both others; either fitness solves as often, so no --fitness eval
+    # random search is unbeaten under both fitnesses and beats every other kind
     assert said(gwo_budget_eval=bad, random_eval=good, tpe_eval=bad, gwo_budget=bad, random=good,
                 tpe=bad) == (
-        head + "tune with random search (`reproduce search --method random`); neither fitness beat "
-        "the other for any method (held-out solves of 15, eval vs train fitness: GWO (budget) 0 vs "
-        "0, random search 15 vs 15, TPE 0 vs 0).")
-    # GWO (budget) beats both, and its eval fitness beat its train fitness: both flags
+        head + "tune with random search and either fitness (`reproduce search --method random`); "
+        "neither fitness beat the other for any method (held-out solves of 15, eval vs train "
+        "fitness: GWO (budget) 0 vs 0, random search 15 vs 15, TPE 0 vs 0).")
+    # only random search under the training's fitness is unbeaten: no --fitness eval
+    assert said(gwo_budget_eval=bad, random_eval=bad, tpe_eval=bad, gwo_budget=bad, random=good,
+                tpe=bad).startswith(
+        head + "tune with random search and the training's fitness (`reproduce search --method "
+        "random`); train beat eval for random search, neither won for GWO (budget) and TPE (")
+    # only GWO (budget) under the eval fitness: both of its flags
     assert said(gwo_budget_eval=good, random_eval=bad, tpe_eval=bad, gwo_budget=bad, random=bad,
                 tpe=bad).startswith(
-        head + "tune with GWO (budget) (`reproduce search --method gwo --schedule budget --fitness "
-        "eval`); eval fitness beat train fitness for GWO (budget), neither won for random search "
-        "and TPE (")
-    # two configs of 3 learn: P(improvement) is clear of 0.5 (10 of 15 runs above all others,
-    # the rest tied), but the configs are not all above the other's 3: no method is named
-    got = said(gwo_budget_eval=[_SOLVES, _SOLVES, _FAILS], random_eval=bad, tpe_eval=bad,
-               gwo_budget=bad, random=bad, tpe=bad)
-    line, = poi_lines_of(env, [_SOLVES, _SOLVES, _FAILS], bad)
+        head + "tune with GWO (budget) and the eval fitness (`reproduce search --method gwo "
+        "--schedule budget --fitness eval`); eval fitness beat train fitness for GWO (budget), "
+        "neither won for random search and TPE (")
+    # two configs of 3 learn: P(improvement) is clear of 0.5 against a kind whose configs all
+    # fail, but the configs do not all rank above theirs, so it beats none, and none beats it
+    line, = poi_lines_of(env, mixed, bad)
     assert "return: yes; P(improvement) 0.83 [0.67, " in line and "exact one-sided p = 0.20" in line
-    assert got.startswith(head + "no tuner beat both others under eval fitness (none beat another); "
-                          "neither fitness beat the other for any method (")
-    # two level winners over TPE: nobody is named; each fitness verdict per method
-    assert said(gwo_budget_eval=good, random_eval=good, tpe_eval=bad, gwo_budget=bad, random=good,
-                tpe=good) == (
-        head + "no tuner beat both others under eval fitness (GWO (budget) beat TPE; random search "
-        "beat TPE); eval fitness beat train fitness for GWO (budget), train beat eval for TPE, "
-        "neither won for random search (held-out solves of 15, eval vs train fitness: GWO (budget) "
-        "15 vs 0, random search 15 vs 15, TPE 0 vs 15).")
-    assert "(none beat another); eval fitness beat train fitness for every method" in said(
-        gwo_budget_eval=good, random_eval=good, tpe_eval=good, gwo_budget=bad, random=bad, tpe=bad)
+    assert said(gwo_budget_eval=mixed, random_eval=mixed, tpe_eval=bad, gwo_budget=bad, random=good,
+                tpe=bad) == (
+        head + "no tuner stood out: unbeaten were GWO (budget, eval), random search (eval) and "
+        "random search (train); neither fitness beat the other for any method (held-out solves "
+        "of 15, eval vs train fitness: GWO (budget) 10 vs 0, random search 10 vs 15, TPE 0 vs 0).")
+    assert said(gwo_budget_eval=good, random_eval=good, tpe_eval=good, gwo_budget=good, random=good,
+                tpe=good).startswith(head + "no tuner or fitness beat another; neither fitness beat "
+                                     "the other for any method (")
     # one search without its held-out runs: no recommendation, and how far the retests are
     assert said(gwo_budget_eval=[_SOLVES, None, _SOLVES], random_eval=good, tpe_eval=bad,
                 gwo_budget=bad, random=good, tpe=good) == (
