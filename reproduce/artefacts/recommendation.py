@@ -27,7 +27,7 @@ from __future__ import annotations
 from itertools import combinations
 
 from reproduce.artefacts.stats import poi_verdict
-from reproduce.artefacts.tuner_results import comparison
+from reproduce.artefacts.tuner_results import comparison, solve_counts
 from reproduce.benchmark_plan import ROUND2, TunerPlan
 
 # each method's kind under the evaluation fitness and under the training's
@@ -45,16 +45,14 @@ HEAD = f"**{HEADING}:** "
 
 
 def _outcome(bench: dict, env_id: str, a: str, b: str):
-    """(the better kind, a's solves, b's solves) of kind a against kind b, the better kind
-    None when neither beats the other (both tests must agree); None for the whole when a
-    held-out run is missing."""
+    """The better of kind a and kind b ("" when neither beats the other: both tests must
+    agree), or None when a held-out run is missing."""
     c = comparison(bench, env_id, a, b)
     if c["missing"]:
         return None
     verdict = poi_verdict(c["poi"])
-    better = (a if verdict == "yes" and c["rank"][2] <= SEARCH_SEED_P else
-              b if verdict == "no" and c["rank_other"][2] <= SEARCH_SEED_P else None)
-    return better, c["solves"][0], c["solves"][1]
+    return (a if verdict == "yes" and c["rank"][2] <= SEARCH_SEED_P else
+            b if verdict == "no" and c["rank_other"][2] <= SEARCH_SEED_P else "")
 
 
 def _names(items) -> str:
@@ -70,13 +68,11 @@ def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> str:
     outcomes = {pair: _outcome(bench, env_id, *pair) for pair in combinations(KINDS, 2)}
     if any(o is None for o in outcomes.values()):
         results = [r for k in KINDS for r in bench.get((env_id, k), [])]
-        done = sum(r.held_out is not None and r.held_out.complete for r in results)
+        done = sum(r.retested for r in results)
         return (HEAD + f"not known yet: the second round's verdicts need every search's "
                 f"evaluated held-out runs ({done} of {len(results)} searches retested).")
-    solves = {}
-    for (a, b), (_, sa, sb) in outcomes.items():
-        solves.setdefault(a, sa), solves.setdefault(b, sb)
-    beaten = {b if better == a else a for (a, b), (better, _, _) in outcomes.items() if better}
+    solves = {k: solve_counts(bench[(env_id, k)]) for k in KINDS}
+    beaten = {b if better == a else a for (a, b), better in outcomes.items() if better}
     unbeaten = [k for k in KINDS if k not in beaten]
     methods = [m for m, pair in METHODS.items() if any(k in unbeaten for k in pair)]
     if not beaten:
@@ -94,8 +90,8 @@ def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> str:
         method = "no tuner stood out: each kind was beaten by another"
     groups = {"eval": [], "train": [], None: []}  # per method, which of its fitnesses won
     for m, (eval_kind, train_kind) in METHODS.items():
-        won = outcomes[(eval_kind, train_kind)][0]
-        groups["eval" if won == eval_kind else "train" if won is not None else None].append(m)
+        won = outcomes[(eval_kind, train_kind)]
+        groups["eval" if won == eval_kind else "train" if won else None].append(m)
     if len(groups["eval"]) == len(METHODS):
         fitness_part = "eval fitness beat train fitness for every method"
     elif len(groups[None]) == len(METHODS):

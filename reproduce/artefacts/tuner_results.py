@@ -61,6 +61,11 @@ class TunerResult:
     def completed(self) -> bool:
         return self.log is not None and self.log.completed
 
+    @property
+    def retested(self) -> bool:
+        """Its held-out runs are stored and all evaluated under the protocol."""
+        return self.held_out is not None and self.held_out.complete
+
     def state(self, budget: int) -> str:
         """"completed", or what is missing, with its env steps so far."""
         if self.log is None:
@@ -131,8 +136,8 @@ def config_means(results_: list[TunerResult]) -> list[float]:
 
 def solve_counts(results_: list[TunerResult]) -> tuple[int, int]:
     """(held-out runs that solve, held-out runs) of the searches whose runs are all evaluated."""
-    k = sum(len(r.held_out.solved_seeds()) for r in results_ if r.held_out is not None and r.held_out.complete)
-    n = sum(len(r.held_out.evals) for r in results_ if r.held_out is not None and r.held_out.complete)
+    k = sum(len(r.held_out.solved_seeds()) for r in results_ if r.retested)
+    n = sum(len(r.held_out.evals) for r in results_ if r.retested)
     return k, n
 
 
@@ -220,8 +225,7 @@ def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[st
             budget = f"search: {plan.budget_env_steps:,} each"
             c = comparison(bench, env_id, mine, other)
             if c["missing"]:
-                done = sum(r.held_out is not None and r.held_out.complete
-                           for m in (mine, other) for r in bench.get((env_id, m), []))
+                done = sum(r.retested for m in (mine, other) for r in bench.get((env_id, m), []))
                 total = sum(len(bench.get((env_id, m), [])) for m in (mine, other))
                 rows.append([pub[env_id]["name"], what, f"not evaluated ({done} of {total} searches retested)",
                              "n/a", "n/a", "n/a", budget])
