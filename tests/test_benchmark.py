@@ -598,3 +598,85 @@ def poi_lines_of(env, mine, theirs):
 
     plan = replace(ROUND2, comparisons=ROUND2.comparisons[:1])
     return poi_lines(_bench(env, gwo_budget_eval=mine, random_eval=theirs), published(), plan)
+
+
+def _search_log(fitness, env_steps_each, status="completed"):
+    """A stored search as results.load_search reads it, without files: one wolf per
+    fitness, in (iteration, wolf) order, 20 a batch, each `env_steps_each` env steps."""
+    from pathlib import Path
+
+    from reproduce.artefacts.results import SearchLog
+
+    rows = [{"iteration": str(i // 20), "wolf": str(i % 20), "fitness": repr(float(f)),
+             "env_steps": str(env_steps_each), "status": "ok"} for i, f in enumerate(fitness)]
+    return SearchLog("RobotArm-v0", "fake", Path("fake"), {"status": status},
+                     np.array([i // 20 for i in range(len(rows))]), np.array(fitness, dtype=float),
+                     rows, ("iteration", "wolf", "fitness", "env_steps", "status"))
+
+
+def test_the_paper_claim_says_yes_only_when_gwo_alone_finds_learners_and_its_config_wins():
+    """Issue 50's paragraph: learners are wolves above fitness 150 among those that fit in N
+    = 160 M env steps (40 wolves of 4 M here: a 41st learner does not count); random search's
+    count has its Wilson interval (0 of 40: the upper bound is z^2 / (40 + z^2) = 8.8%); the
+    answer follows the learners and GWO's held-out P(improvement) over each other arm; the
+    benchmark clause counts GWO's comparisons against other methods by both tests; a search
+    not completed or a config not retested leaves it "not known yet"."""
+    from reproduce.artefacts.paper_claim import paper_claim
+    from reproduce.artefacts.results import published
+
+    arm, car = "RobotArm-v0", "MountainCarContinuous-v0"
+    good, bad = [_SOLVES * 4], [_FAILS * 4]
+
+    def said(gwo, random, tpe, learners=(3, 0, 0), random_status="completed"):
+        bench = _bench(arm, gwo=gwo, random=random, tpe=tpe)
+        for (kind, k), status in zip(zip(("gwo", "random", "tpe"), learners),
+                                     ("completed", random_status, "completed")):
+            bench[(arm, kind)][0].log = _search_log([200.0] * k + [-50.0] * (40 - k) + [300.0], 4_000_000, status)
+        first = {**_bench(car, gwo=[_FAILS] * 3, random=[_SOLVES] * 3, tpe=[_FAILS] * 3),
+                 **_bench(arm, gwo=[_SOLVES] * 3, random=[_SOLVES] * 3, tpe=[_SOLVES] * 3)}
+        return paper_claim(bench, published(), PAPER_OBS, [(FULL, first)])
+
+    text = said(good, bad, bad)
+    assert text == (
+        "**Is GWO why DDPG learns the paper's own 2DRobot?** Yes: within 160 M env steps, random "
+        "search found 0 of 40 wolves above fitness 150 [0.0%, 8.8%], TPE 0 of 40, GWO 3 of 40; "
+        "their best configs solve 0, 0 and 20 of 20 held-out seeds; GWO's beats both "
+        "(P(improvement) 1.00 and 1.00). Tuner benchmark (MountainCarContinuous, scaled 2DRobot; "
+        "20 M env steps): GWO beat random search or TPE in 0 of 4 comparisons, lost 1.")
+    assert len(text.split()) <= 80  # README's bullet limit
+    assert said(good, good, bad).startswith(
+        "**Is GWO why DDPG learns the paper's own 2DRobot?** In part: within 160 M env steps, random "
+        "search found 0 of 40 wolves")
+    assert "20, 0 and 20 of 20 held-out seeds; GWO's beats only TPE's (P(improvement) 0.50 and 1.00)" in said(
+        good, good, bad)
+    assert said(good, good, bad, learners=(3, 2, 0)).startswith(
+        "**Is GWO why DDPG learns the paper's own 2DRobot?** No, searching at all is: within 160 M "
+        "env steps, random search found 2 of 40 wolves above fitness 150 [")
+    assert said(good, bad, bad, learners=(3, 0, 5)).split(":")[0].endswith("2DRobot?** In part")
+    assert said(bad, good, good, learners=(3, 2, 5)).split(": ")[0].endswith("No, searching at all is")
+    longest = said(bad, good, good, learners=(3, 2, 5))
+    assert "; GWO's beats neither (P(improvement) 0.00 and 0.00)" in longest and len(longest.split()) <= 80
+    assert said(good, bad, [None], random_status="interrupted") == (
+        "**Is GWO why DDPG learns the paper's own 2DRobot?** Not known yet: 1 of 2 searches "
+        "completed, 2 of 3 best configs retested on held-out seeds.")
+
+
+def test_the_benchmark_clause_counts_gwo_against_other_methods_by_both_tests():
+    """Of the rounds' comparisons only GWO's against another method count (the second round's
+    GWO-against-GWO and eval-against-train ones do not); one with a missing held-out run
+    waits; a win needs P(improvement)'s CI clear of 0.5 and all 3 configs above the other's."""
+    from reproduce.artefacts.paper_claim import benchmark_clause
+    from reproduce.artefacts.results import published
+
+    car, arm = "MountainCarContinuous-v0", "RobotArm-v0"
+    good, bad, mixed = [_SOLVES] * 3, [_FAILS] * 3, [_SOLVES, _SOLVES, _FAILS]
+    # MountainCar: GWO's configs all solve and the others' all fail (2 wins); scaled 2DRobot:
+    # 2 of GWO's 3 configs learn, P(improvement) is clear of 0.5 but the configs do not all
+    # rank above, so no win; the second round: GWO (budget, eval) loses to random search
+    # (eval), its comparison with TPE (eval) waits for a held-out run
+    first = {**_bench(car, gwo=good, random=bad, tpe=bad), **_bench(arm, gwo=mixed, random=bad, tpe=bad)}
+    second = {**first, **_bench(car, gwo_budget=good, gwo_budget_eval=bad, random_eval=good,
+                                tpe_eval=[_SOLVES, None, _SOLVES])}
+    assert benchmark_clause([(FULL, first), (ROUND2, second)], published()) == (
+        "Tuner benchmark (MountainCarContinuous, scaled 2DRobot; 20 M env steps): GWO beat random "
+        "search or TPE in 2 of 5 comparisons, lost 1 (1 more await held-out runs).")

@@ -18,6 +18,7 @@ import numpy as np
 from reproduce.artefacts import tuner_results
 from reproduce.artefacts.evals import EVAL_COMMAND, load_evals, per_seed_section, per_step_final_means
 from reproduce.artefacts.markdown import fmt, md_table
+from reproduce.artefacts.paper_claim import paper_claim_lines
 from reproduce.artefacts.recommendation import HEADING, recommendation
 from reproduce.artefacts.results import (
     ALGORITHMS,
@@ -328,11 +329,16 @@ def recommendation_section(results, pub, first: dict) -> str:
     return f"\n## {HEADING}\n\n- {recommendation({**first, **second}, pub, ROUND2)}\n"
 
 
+def _paper_obs_run(results) -> tuple[dict, list]:
+    """Issue 50's arms as stored, and its searches run for it (random search and TPE)."""
+    bench = tuner_results.load_benchmark(results, PAPER_OBS)
+    return bench, [r for rs in bench.values() for r in rs if not r.search.stored]
+
+
 def paper_obs_section(results, pub) -> str:
     """Issue 50's verdicts (tuners.md's part on the paper's own 2DRobot), once random search
     or TPE has a search stored there; else nothing (its GWO arm alone is no comparison)."""
-    bench = tuner_results.load_benchmark(results, PAPER_OBS)
-    run = [r for rs in bench.values() for r in rs if not r.search.stored]
+    bench, run = _paper_obs_run(results)
     if not any(r.log is not None for r in run):
         return ""
     env = ", ".join(pub[e]["name"] for e in PAPER_OBS.envs)
@@ -341,6 +347,17 @@ def paper_obs_section(results, pub) -> str:
             "stored paper-scale GWO search read at the same budget. "
             f"{sum(r.completed for r in run)} of {len(run)} searches completed.\n\n"
             + "\n".join(tuner_results.poi_lines(bench, pub, PAPER_OBS)) + "\n")
+
+
+def paper_claim_section(results, pub, first: dict) -> str:
+    """What issue 50 means for the paper's claim, the paragraph README's Results quotes
+    (reproduce/artefacts/paper_claim.py), once random search or TPE has a search stored on
+    the paper's own 2DRobot; else nothing."""
+    bench, run = _paper_obs_run(results)
+    if not any(r.log is not None for r in run):
+        return ""
+    second = {**first, **tuner_results.load_benchmark(results, ROUND2)}
+    return "\n".join(paper_claim_lines(bench, pub, PAPER_OBS, [(FULL, first), (ROUND2, second)])) + "\n"
 
 
 CLAIMS_HEADING = "Claims checked"
@@ -511,6 +528,7 @@ def compare(results, out_path=None) -> str:
     md += "\n".join(search_lines(results, pub)) + "\n"
     md += f"\n## {TUNERS_HEADING}\n\n" + tuner_section(results, pub, bench)
     md += recommendation_section(results, pub, bench)
+    md += paper_claim_section(results, pub, bench)
     if out_path is not None:
         Path(out_path).parent.mkdir(parents=True, exist_ok=True)
         Path(out_path).write_text(md)

@@ -5,7 +5,7 @@ The second round (benchmark_plan.ROUND2) tunes MountainCar for evaluation return
 the budget schedule, random search and TPE, and each method also ran under the paper's
 training-return fitness (GWO on the budget schedule in the second round, random search and
 TPE in the first). Those six kinds are compared pairwise on their held-out runs
-(tuner_results.comparison). One kind beats another when both tests say so: P(improvement)
+(tuner_results.better_kind). One kind beats another when both tests say so: P(improvement)
 of held-out evaluation return, its 95% CI above 0.5, and the exact rank test over the search
 seeds' configs at p <= 0.05 (all 3 configs of one above all 3 of the other's), because a
 kind's 15 held-out runs are 3 configs, not 15 draws of the method.
@@ -26,8 +26,7 @@ from __future__ import annotations
 
 from itertools import combinations
 
-from reproduce.artefacts.stats import poi_verdict
-from reproduce.artefacts.tuner_results import comparison, solve_counts
+from reproduce.artefacts.tuner_results import better_kind, solve_counts
 from reproduce.benchmark_plan import ROUND2, TunerPlan
 
 # each method's kind under the evaluation fitness and under the training's
@@ -39,20 +38,8 @@ KINDS = tuple(k for pair in METHODS.values() for k in pair)
 LABEL = {"gwo-budget-eval": "GWO (budget, eval)", "gwo-budget": "GWO (budget, train)",
          "random-eval": "random search (eval)", "random": "random search (train)",
          "tpe-eval": "TPE (eval)", "tpe": "TPE (train)"}
-SEARCH_SEED_P = 0.05 + 1e-9  # 1/20: the smallest exact p of 3 configs against 3
 HEADING = "How to tune DDPG with this code"
 HEAD = f"**{HEADING}:** "
-
-
-def _outcome(bench: dict, env_id: str, a: str, b: str):
-    """The better of kind a and kind b ("" when neither beats the other: both tests must
-    agree), or None when a held-out run is missing."""
-    c = comparison(bench, env_id, a, b)
-    if c["missing"]:
-        return None
-    verdict = poi_verdict(c["poi"])
-    return (a if verdict == "yes" and c["rank"][2] <= SEARCH_SEED_P else
-            b if verdict == "no" and c["rank_other"][2] <= SEARCH_SEED_P else "")
 
 
 def _names(items) -> str:
@@ -65,7 +52,7 @@ def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> str:
     (tuner_results.load_benchmark of the plan, with the first round's kinds merged in) and
     the envs' names in `pub` (results.published)."""
     env_id = plan.envs[0]
-    outcomes = {pair: _outcome(bench, env_id, *pair) for pair in combinations(KINDS, 2)}
+    outcomes = {pair: better_kind(bench, env_id, *pair) for pair in combinations(KINDS, 2)}
     if any(o is None for o in outcomes.values()):
         results = [r for k in KINDS for r in bench.get((env_id, k), [])]
         done = sum(r.retested for r in results)

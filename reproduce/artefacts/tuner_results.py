@@ -175,6 +175,24 @@ def comparison(bench: dict, env_id: str, mine: str, other: str) -> dict:
             "rank_other": exact_rank_test(their_means, mine)}
 
 
+#: The smallest exact one-sided p of 3 configs against 3 (1/20): the search-seed test's bar.
+SEARCH_SEED_P = 0.05 + 1e-9
+
+
+def better_kind(bench: dict, env_id: str, a: str, b: str) -> str | None:
+    """The kind of a and b that beats the other on held-out evaluation return, "" when
+    neither does, None while a held-out run is missing. One beats the other only when both
+    tests agree: P(improvement)'s 95% CI clear of 0.5, and the exact rank test over the
+    search seeds' configs at p <= SEARCH_SEED_P (a kind's held-out runs are its configs
+    times the held-out seeds, not independent draws of the method)."""
+    c = comparison(bench, env_id, a, b)
+    if c["missing"]:
+        return None
+    verdict = poi_verdict(c["poi"])
+    return (a if verdict == "yes" and c["rank"][2] <= SEARCH_SEED_P else
+            b if verdict == "no" and c["rank_other"][2] <= SEARCH_SEED_P else "")
+
+
 def poi_lines(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[str]:
     """The plan's comparisons per env (first round: "GWO against random" and "GWO against
     TPE"), on the held-out evaluations."""

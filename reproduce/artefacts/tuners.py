@@ -19,7 +19,8 @@ held-out seeds), written from what reproduce.artefacts.tuner_results reads and c
 * issue 50's part (benchmark_plan.PAPER_OBS: random search and TPE on the paper's own
   2DRobot at 160 M env steps, against the stored paper-scale GWO search read at the same
   budget): its searches, how many wolves learn and where the learners sit
-  (reproduce.artefacts.learners), its verdicts, and ``figures/tuners_paper_obs.png``.
+  (reproduce.artefacts.learners), its verdicts, the paragraph on what they mean for the
+  paper's claim (reproduce.artefacts.paper_claim), and ``figures/tuners_paper_obs.png``.
 
 Every search is read at exactly N env steps: its evaluations in generation order
 ((iteration, wolf)) that fit in N, as compare.md reads the small searches. A search that
@@ -46,6 +47,7 @@ from reproduce.artefacts.fitness_proxy import (
 )
 from reproduce.artefacts.learners import finished_within
 from reproduce.artefacts.markdown import md_table
+from reproduce.artefacts.paper_claim import paper_claim_lines
 from reproduce.artefacts.plotting import save_figure
 from reproduce.artefacts.recommendation import HEADING, recommendation
 from reproduce.artefacts.results import ResultsError, SearchLog, published
@@ -119,7 +121,7 @@ def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None,
         md += round2_markdown({**bench, **second}, pub, round2)
     third = load_benchmark(results, paper_obs)
     if any_stored(third):
-        md += paper_obs_markdown(third, pub, paper_obs)
+        md += paper_obs_markdown(third, pub, paper_obs, [(plan, bench), (round2, {**bench, **second})])
     return "\n".join(md)
 
 
@@ -232,11 +234,12 @@ def round2_markdown(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> list[st
     return md
 
 
-def paper_obs_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS) -> list[str]:
+def paper_obs_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benchmark=()) -> list[str]:
     """Issue 50's part of tuners.md: random search and TPE on the paper's own 2DRobot at the
     budget where the stored GWO search found its learners, that search read at the same
     budget: the searches, how many wolves learn (Wilson intervals), where the learners sit
-    in the space, and the held-out verdicts."""
+    in the space, the held-out verdicts, and what they mean for the paper's claim beside the
+    tuner benchmark's rounds in `benchmark` ((plan, bench) pairs; paper_claim)."""
     n, stored = plan.budget_env_steps, ", ".join(f"`{k}`" for k in plan.stored.values())
     md = ["", "# The paper's own 2DRobot: random search and TPE at the budget where GWO found "
           "its learners", "", f"Random search and TPE on {', '.join(plan.envs)} with the "
@@ -284,8 +287,8 @@ def paper_obs_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS) -> l
            "that learn; GWO's and TPE's wolves are not independent, so theirs describe one search "
            "each. The held-out verdicts compare one config per arm over "
            f"{len(plan.held_out_seeds)} seeds each: they say which config is better, not how "
-           "each method does over search seeds.", ""]
-    return md
+           "each method does over search seeds."]
+    return md + paper_claim_lines(bench, pub, plan, benchmark) + [""]
 
 
 def proxy_points(bench: dict, env_id: str, plan: TunerPlan = ROUND2) -> dict:
