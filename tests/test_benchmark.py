@@ -512,14 +512,14 @@ def test_the_summary_shows_each_envs_latest_round_once_its_held_out_runs_are_all
     third = {}
     plans = {id(FULL): lambda: first, id(ROUND2): lambda: second, id(PAPER_OBS): lambda: third}
     monkeypatch.setattr(compare_md.tuner_results, "load_benchmark", lambda results, plan: plans[id(plan)]())
-    rows, rounds = compare_md.tuner_summary_rows("results", published(), first)
+    rows, rounds = compare_md.tuner_summary_rows(published(), compare_md.Rounds.load("results"))
     assert [r[1] for r in rows] == ["tuners: GWO over random search", "tuners: GWO over TPE (median pruning)",
                                     "tuners: GWO over random search, scaled observation",
                                     "tuners: GWO over TPE (median pruning), scaled observation"]
     assert all(text.startswith("the first round (20 M env steps") for text in rounds.values())
     second.update(_bench(car, gwo_budget_eval=good))
     third.update(_bench(arm, gwo=[_SOLVES * 4], random=[_FAILS * 4], tpe=[_SOLVES * 4]))
-    rows, rounds = compare_md.tuner_summary_rows("results", published(), first)
+    rows, rounds = compare_md.tuner_summary_rows(published(), compare_md.Rounds.load("results"))
     assert [r[1] for r in rows] == [
         "tuners: GWO (budget schedule, eval fitness) over random search (eval fitness)",
         "tuners: GWO (budget schedule, eval fitness) over TPE (median pruning, eval fitness)",

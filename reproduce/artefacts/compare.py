@@ -10,7 +10,7 @@ for that reason alone."""
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -257,9 +257,38 @@ def summary_table(rows, tuner_rows=()) -> str:
 TUNERS_HEADING = "Which tuner? GWO against random search and TPE at equal env steps"
 
 
-def tuner_section(results, pub, bench: dict | None = None) -> str:
+@dataclass
+class Rounds:
+    """The tuner benchmark's rounds as stored, each read once (tuner_results.load_benchmark):
+    the first (FULL), the second (ROUND2; `second` holds its own searches only) and issue
+    50's (PAPER_OBS)."""
+
+    first: dict
+    second: dict
+    paper_obs: dict
+
+    @classmethod
+    def load(cls, results) -> Rounds:
+        return cls(*(tuner_results.load_benchmark(results, plan) for plan in (FULL, ROUND2, PAPER_OBS)))
+
+    @property
+    def second_with_first(self) -> dict:
+        """The second round with the first's kinds merged in: its comparisons reach back to
+        them (the schedule, and train against eval fitness)."""
+        return {**self.first, **self.second}
+
+    def of(self, plan) -> dict:
+        """The stored searches of one of the rounds' plans."""
+        return {id(FULL): self.first, id(ROUND2): self.second, id(PAPER_OBS): self.paper_obs}[id(plan)]
+
+    def paper_obs_run(self) -> list:
+        """Issue 50's searches run for it (random search and TPE; its GWO arm was stored before)."""
+        return [r for rs in self.paper_obs.values() for r in rs if not r.search.stored]
+
+
+def tuner_section(pub, rounds: Rounds) -> str:
     """The tuner benchmark's verdicts (reproduce/artefacts/tuner_results.py), or that none is stored."""
-    bench = tuner_results.load_benchmark(results, FULL) if bench is None else bench
+    bench = rounds.first
     if not tuner_results.any_stored(bench):
         return ("No tuner benchmark is stored in this tree (`reproduce rerun --stages "
                 "tuners,tuner-runs,evaluate`; about 16 hours on 2 cores).\n")
@@ -272,13 +301,13 @@ def tuner_section(results, pub, bench: dict | None = None) -> str:
             f"{done} of {total} searches completed. Every method and search: "
             "`tables/tuners.md` (`make tuners`).\n\n"
             + "\n".join(tuner_results.poi_lines(bench, pub, FULL)) + "\n\n" + tuner_results.caveat(FULL) + "\n"
-            + round2_section(results, pub, bench) + paper_obs_section(results, pub))
+            + round2_section(pub, rounds) + paper_obs_section(pub, rounds))
 
 
-def round2_section(results, pub, first: dict) -> str:
+def round2_section(pub, rounds: Rounds) -> str:
     """The second round's verdicts (tuners.md's second part), once any of its searches is
     stored; else nothing."""
-    second = tuner_results.load_benchmark(results, ROUND2)
+    second = rounds.second
     if not tuner_results.any_stored(second):
         return ""
     done = sum(r.completed for rs in second.values() for r in rs)
@@ -287,24 +316,24 @@ def round2_section(results, pub, first: dict) -> str:
             "budget schedule (`--schedule budget`), and GWO, random search and TPE tuned for the "
             "mean return of 10 noiseless episodes after training (`--fitness eval`), with the "
             f"first round's budget, packs and seeds. {done} of {total} searches completed.\n\n"
-            + "\n".join(tuner_results.poi_lines({**first, **second}, pub, ROUND2)) + "\n")
+            + "\n".join(tuner_results.poi_lines(rounds.second_with_first, pub, ROUND2)) + "\n")
 
 
-def tuner_summary_rows(results, pub, first: dict) -> tuple[list, dict]:
+def tuner_summary_rows(pub, rounds: Rounds) -> tuple[list, dict]:
     """The summary's (and README's) tuner rows, and per env the round they come from: each
     env's headline comparisons of the latest round whose held-out runs are all evaluated
     (HEADLINE_ROUNDS), else the first round's two (GWO against random search and TPE)."""
-    rows = {env: tuner_results.summary_rows(first, pub, replace(FULL, envs=(env,))) for env in FULL.envs}
-    rounds = {env: (f"the first round ({FULL.budget_env_steps / 1e6:g} M env steps per search, search "
-                    f"seeds {', '.join(map(str, FULL.search_seeds))}, the training's fitness)")
-              for env in FULL.envs}
+    rows = {env: tuner_results.summary_rows(rounds.first, pub, replace(FULL, envs=(env,))) for env in FULL.envs}
+    names = {env: (f"the first round ({FULL.budget_env_steps / 1e6:g} M env steps per search, search "
+                   f"seeds {', '.join(map(str, FULL.search_seeds))}, the training's fitness)")
+             for env in FULL.envs}
     for plan, headline, text in HEADLINE_ROUNDS:  # a headline compares the round's own kinds
-        later = tuner_results.load_benchmark(results, plan)
+        later = rounds.of(plan)
         for env in plan.envs:
             got = tuner_results.summary_rows(later, pub, replace(plan, envs=(env,), comparisons=headline))
             if not any(r[2].startswith("not evaluated") for r in got):
-                rows[env], rounds[env] = got, text
-    return [r for env in FULL.envs for r in rows[env]], rounds
+                rows[env], names[env] = got, text
+    return [r for env in FULL.envs for r in rows[env]], names
 
 
 # Each round after the first, oldest first: (plan, the comparisons the summary shows of it,
@@ -319,26 +348,19 @@ HEADLINE_ROUNDS = (
      f"steps per search, one search seed, {len(PAPER_OBS.held_out_seeds)} held-out seeds)"))
 
 
-def recommendation_section(results, pub, first: dict) -> str:
+def recommendation_section(pub, rounds: Rounds) -> str:
     """How to tune DDPG with this code, the sentence that README's Results quotes
     (reproduce/artefacts/recommendation.py), once any search of the second round is stored;
     else nothing."""
-    second = tuner_results.load_benchmark(results, ROUND2)
-    if not tuner_results.any_stored(second):
+    if not tuner_results.any_stored(rounds.second):
         return ""
-    return f"\n## {HEADING}\n\n- {recommendation({**first, **second}, pub, ROUND2)}\n"
+    return f"\n## {HEADING}\n\n- {recommendation(rounds.second_with_first, pub, ROUND2)}\n"
 
 
-def _paper_obs_run(results) -> tuple[dict, list]:
-    """Issue 50's arms as stored, and its searches run for it (random search and TPE)."""
-    bench = tuner_results.load_benchmark(results, PAPER_OBS)
-    return bench, [r for rs in bench.values() for r in rs if not r.search.stored]
-
-
-def paper_obs_section(results, pub) -> str:
+def paper_obs_section(pub, rounds: Rounds) -> str:
     """Issue 50's verdicts (tuners.md's part on the paper's own 2DRobot), once random search
     or TPE has a search stored there; else nothing (its GWO arm alone is no comparison)."""
-    bench, run = _paper_obs_run(results)
+    run = rounds.paper_obs_run()
     if not any(r.log is not None for r in run):
         return ""
     env = ", ".join(pub[e]["name"] for e in PAPER_OBS.envs)
@@ -346,18 +368,17 @@ def paper_obs_section(results, pub) -> str:
             f"{PAPER_OBS.budget_env_steps:,} env steps, batches of {PAPER_OBS.wolves}, against the "
             "stored paper-scale GWO search read at the same budget. "
             f"{sum(r.completed for r in run)} of {len(run)} searches completed.\n\n"
-            + "\n".join(tuner_results.poi_lines(bench, pub, PAPER_OBS)) + "\n")
+            + "\n".join(tuner_results.poi_lines(rounds.paper_obs, pub, PAPER_OBS)) + "\n")
 
 
-def paper_claim_section(results, pub, first: dict) -> str:
+def paper_claim_section(pub, rounds: Rounds) -> str:
     """What issue 50 means for the paper's claim, the paragraph README's Results quotes
     (reproduce/artefacts/paper_claim.py), once random search or TPE has a search stored on
     the paper's own 2DRobot; else nothing."""
-    bench, run = _paper_obs_run(results)
-    if not any(r.log is not None for r in run):
+    if not any(r.log is not None for r in rounds.paper_obs_run()):
         return ""
-    second = {**first, **tuner_results.load_benchmark(results, ROUND2)}
-    return "\n".join(paper_claim_lines(bench, pub, PAPER_OBS, [(FULL, first), (ROUND2, second)])) + "\n"
+    benchmark = [(FULL, rounds.first), (ROUND2, rounds.second_with_first)]
+    return "\n".join(paper_claim_lines(rounds.paper_obs, pub, PAPER_OBS, benchmark)) + "\n"
 
 
 CLAIMS_HEADING = "Claims checked"
@@ -458,14 +479,14 @@ def compare(results, out_path=None) -> str:
            "mean evaluation return than a seed of B (ties count half), with its 95% bootstrap "
            "CI; the verdict is yes when that CI lies above 0.5, no when it lies below, and "
            f"unclear otherwise. {PRESET_KEY}\n\n")
-    bench = tuner_results.load_benchmark(results, FULL)
-    tuner_rows, rounds = tuner_summary_rows(results, pub, bench) if tuner_results.any_stored(bench) else ([], {})
+    rounds = Rounds.load(results)
+    tuner_rows, round_names = tuner_summary_rows(pub, rounds) if tuner_results.any_stored(rounds.first) else ([], {})
     if tuner_rows:
         md += (f"Rows `tuners: ...`: the tuner benchmark (section \"{TUNERS_HEADING}\" below): "
                "each method's best configs at the budget of its searches, retrained on held-out "
                "seeds no search used; per env, the headline comparisons of the latest round whose "
                "held-out runs are all evaluated: " + "; ".join(
-                   f"{pub[env]['name']}, {text}" for env, text in rounds.items())
+                   f"{pub[env]['name']}, {text}" for env, text in round_names.items())
                + f". With {len(FULL.search_seeds)} search seeds x {len(FULL.held_out_seeds)} held-out "
                f"seeds, A and B are {len(FULL.search_seeds) * len(FULL.held_out_seeds)} runs each, "
                f"and the verdict adds the search-seed test: of the {len(FULL.search_seeds) ** 2} "
@@ -526,9 +547,9 @@ def compare(results, out_path=None) -> str:
            "search's total; of the larger one, the evaluations that fit in it, counted in "
            "(iteration, wolf) order, the order the search generates them).\n\n")
     md += "\n".join(search_lines(results, pub)) + "\n"
-    md += f"\n## {TUNERS_HEADING}\n\n" + tuner_section(results, pub, bench)
-    md += recommendation_section(results, pub, bench)
-    md += paper_claim_section(results, pub, bench)
+    md += f"\n## {TUNERS_HEADING}\n\n" + tuner_section(pub, rounds)
+    md += recommendation_section(pub, rounds)
+    md += paper_claim_section(pub, rounds)
     if out_path is not None:
         Path(out_path).parent.mkdir(parents=True, exist_ok=True)
         Path(out_path).write_text(md)
