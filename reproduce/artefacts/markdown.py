@@ -1,5 +1,6 @@
-"""Markdown for the generated tables: a pipe table and the number format of its cells, shared
-by every module that writes results/tables/*.md (tables, evals, compare, tuners)."""
+"""Markdown for the generated tables: a pipe table, the number format of its cells and a list
+in prose ("a, b and c"), shared by every module that writes results/tables/*.md (tables,
+evals, compare, tuners, and the sentences of recommendation and paper_claim)."""
 
 from __future__ import annotations
 
@@ -18,3 +19,9 @@ def md_table(header: list[str], body: list[list[str]]) -> str:
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(row) + " |" for row in body]
     return "\n".join(lines) + "\n"
+
+
+def and_list(items) -> str:
+    """The items (text) as prose: "a", "a and b", "a, b and c"."""
+    items = list(items)
+    return ", ".join(items[:-1]) + " and " + items[-1] if len(items) > 1 else items[0]

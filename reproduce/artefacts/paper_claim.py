@@ -27,6 +27,7 @@ the paragraph says how far they are instead.
 from __future__ import annotations
 
 from reproduce.artefacts.learners import finished_within
+from reproduce.artefacts.markdown import and_list
 from reproduce.artefacts.stats import poi_verdict, wilson_interval
 from reproduce.artefacts.tuner_results import (
     THRESHOLDS,
@@ -110,7 +111,7 @@ def paper_claim(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benchmark=(
                         f"[{100 * low:.1f}%, {100 * high:.1f}%]") if k == "random" else
                        f"{SHORT[k]} {learners[k]} of {found[k].n}" for k in order)
     n_held = {n for _, n in solves.values()}
-    held = ("their best configs solve " + _names(str(solves[k][0]) for k in order)
+    held = ("their best configs solve " + and_list(str(solves[k][0]) for k in order)
             + (f" of {min(n_held)} held-out seeds" if len(n_held) == 1 else " of their held-out seeds"))
     beats = ("GWO's beats both" if len(gwo_better) == len(OTHERS) else
              f"GWO's beats only {SHORT[gwo_better[0]]}'s" if gwo_better else "GWO's beats neither")
@@ -119,12 +120,6 @@ def paper_claim(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benchmark=(
             f"(P(improvement) {pois}). " + benchmark_clause(benchmark, pub)).rstrip()
 
 
-def _names(items) -> str:
-    items = list(items)
-    return ", ".join(items[:-1]) + " and " + items[-1] if len(items) > 1 else items[0]
-
-
 def paper_claim_lines(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benchmark=()) -> list[str]:
     """The paragraph as a markdown section under QUESTION (for tuners.md and compare.md)."""
     return ["", f"## {QUESTION}", "", "- " + paper_claim(bench, pub, plan, benchmark)]
-

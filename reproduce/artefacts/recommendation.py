@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from itertools import combinations
 
+from reproduce.artefacts.markdown import and_list
 from reproduce.artefacts.tuner_results import better_kind, solve_counts
 from reproduce.benchmark_plan import ROUND2, TunerPlan
 
@@ -40,11 +41,6 @@ LABEL = {"gwo-budget-eval": "GWO (budget, eval)", "gwo-budget": "GWO (budget, tr
          "tpe-eval": "TPE (eval)", "tpe": "TPE (train)"}
 HEADING = "How to tune DDPG with this code"
 HEAD = f"**{HEADING}:** "
-
-
-def _names(items) -> str:
-    items = list(items)
-    return ", ".join(items[:-1]) + " and " + items[-1] if len(items) > 1 else items[0]
 
 
 def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> str:
@@ -72,7 +68,7 @@ def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> str:
         flags = FLAGS[m] + (" --fitness eval" if fitness == "the eval fitness" else "")
         method = f"tune with {m} and {fitness} (`reproduce search {flags}`)"
     elif unbeaten:
-        method = f"no tuner stood out: unbeaten were {_names(LABEL[k] for k in unbeaten)}"
+        method = f"no tuner stood out: unbeaten were {and_list(LABEL[k] for k in unbeaten)}"
     else:
         method = "no tuner stood out: each kind was beaten by another"
     groups = {"eval": [], "train": [], None: []}  # per method, which of its fitnesses won
@@ -84,7 +80,7 @@ def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> str:
     elif len(groups[None]) == len(METHODS):
         fitness_part = "neither fitness beat the other for any method"
     else:
-        fitness_part = ", ".join(text + _names(ms) for text, ms in (
+        fitness_part = ", ".join(text + and_list(ms) for text, ms in (
             ("eval fitness beat train fitness for ", groups["eval"]), ("train beat eval for ", groups["train"]),
             ("neither won for ", groups[None])) if ms)
     ns = {solves[k][1] for k in KINDS}  # held-out runs per kind: 15 in the plan
