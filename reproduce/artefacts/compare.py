@@ -285,6 +285,12 @@ class Rounds:
         """Issue 50's searches run for it (random search and TPE; its GWO arm was stored before)."""
         return [r for rs in self.paper_obs.values() for r in rs if not r.search.stored]
 
+    @property
+    def paper_obs_started(self) -> bool:
+        """Whether random search or TPE has a search stored on the paper's own 2DRobot: until
+        then issue 50's GWO arm alone is no comparison, and compare.md says nothing of it."""
+        return any(r.log is not None for r in self.paper_obs_run())
+
 
 def tuner_section(pub, rounds: Rounds) -> str:
     """The tuner benchmark's verdicts (reproduce/artefacts/tuner_results.py), or that none is stored."""
@@ -360,9 +366,9 @@ def recommendation_section(pub, rounds: Rounds) -> str:
 def paper_obs_section(pub, rounds: Rounds) -> str:
     """Issue 50's verdicts (tuners.md's part on the paper's own 2DRobot), once random search
     or TPE has a search stored there; else nothing (its GWO arm alone is no comparison)."""
-    run = rounds.paper_obs_run()
-    if not any(r.log is not None for r in run):
+    if not rounds.paper_obs_started:
         return ""
+    run = rounds.paper_obs_run()
     env = ", ".join(pub[e]["name"] for e in PAPER_OBS.envs)
     return (f"\nOn the paper's own {env} (issue 50): random search and TPE at "
             f"{PAPER_OBS.budget_env_steps:,} env steps, batches of {PAPER_OBS.wolves}, against the "
@@ -375,7 +381,7 @@ def paper_claim_section(pub, rounds: Rounds) -> str:
     """What issue 50 means for the paper's claim, the paragraph README's Results quotes
     (reproduce/artefacts/paper_claim.py), once random search or TPE has a search stored on
     the paper's own 2DRobot; else nothing."""
-    if not any(r.log is not None for r in rounds.paper_obs_run()):
+    if not rounds.paper_obs_started:
         return ""
     benchmark = [(FULL, rounds.first), (ROUND2, rounds.second_with_first)]
     return "\n".join(paper_claim_lines(rounds.paper_obs, pub, PAPER_OBS, benchmark)) + "\n"
