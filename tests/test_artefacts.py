@@ -468,7 +468,7 @@ def test_stored_readme_quotes_the_stored_compare_md_exactly():
     repo = Path(__file__).resolve().parents[1]
     quoted = excerpts((repo / "README.md").read_text())
     parts = sections((repo / "results" / "tables" / "compare.md").read_text())
-    assert [name for name, _ in quoted] == ["## Summary"]
+    assert [name for name, _ in quoted] == ["## Summary", "## How to tune DDPG with this code"]
     for name, content in quoted:
         assert content == parts[name], f"README's excerpt '{name}' is stale: run make compare"
 
@@ -625,8 +625,9 @@ def test_reproduction_notes_open_with_the_stored_claims_table():
     assert notes.split("\n## ")[1].startswith("Claims checked\n")  # the first section
     parts = sections((repo / "results" / "tables" / "compare.md").read_text())
     quoted = excerpts(notes)
-    assert [name for name, _ in quoted] == ["## Claims checked"]
-    assert quoted[0][1] == parts["## Claims checked"], "docs/REPRODUCTION.md's claims table is stale: make compare"
+    assert [name for name, _ in quoted] == ["## Claims checked", "## How to tune DDPG with this code"]
+    for name, content in quoted:
+        assert content == parts[name], f"docs/REPRODUCTION.md's excerpt '{name}' is stale: make compare"
 
 
 def test_a_pruned_wolf_is_never_the_best_of_a_stored_search(tmp_path):
