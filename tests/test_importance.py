@@ -250,3 +250,36 @@ def test_readme_and_reproduction_quote_the_stored_importance_md_exactly(doc, par
     quoted = excerpts((REPO / doc).read_text(), "importance.md")
     assert [name for name, _ in quoted] == [part]
     assert quoted[0][1] == parts[part], f"{doc}'s excerpt of importance.md is stale: make importance"
+
+
+def test_summary_line_gives_each_sample_one_heading_for_all_its_fitnesses():
+    """README's bullet: a sample ranked under two fitnesses is named once, with its count
+    while it is incomplete; the first of each top three carries its interval, and a
+    dimension whose interval lies above the even share is marked."""
+    space = SearchSpace.load()
+    d = space.dims
+    names = space.dim_names
+
+    def ranking(sample, fitness, first, second, third, low_first, complete=True, n=40):
+        point = np.full(d, 0.01)
+        point[[first, second, third]] = [0.5, 0.2, 0.1]
+        low, high = np.zeros(d), np.full(d, 0.9)
+        low[first] = low_first
+        wolves = imp.Wolves(space, np.zeros((n, d)), np.zeros(n), complete=complete)
+        return imp.Ranking(sample, fitness, wolves, point=point, low=low, high=high)
+
+    mc = imp.Sample(MC, "random search", "", {})
+    ra = imp.Sample("RobotArm-v0", "random search, paper's obs", "", {})
+    gwo = imp.Sample(MC, "GWO (clustered)", "", {}, clustered=True)
+    line = report.summary_line([
+        ranking(mc, "train", 0, 1, 2, 0.2),               # 0.2 > 1/d: stands out
+        ranking(gwo, "train", 3, 4, 5, 0.3),              # clustered: left out
+        ranking(ra, "train", 6, 7, 8, 0.0, complete=False, n=146),
+        ranking(ra, "eval", 8, 7, 6, 0.2, complete=False, n=146)])
+    assert line == (
+        f"- **Which hyperparameters matter?** PED-ANOVA's top three for reaching the best 10% of "
+        f"random-search wolves (the first's importance [95% CI]; even share {1 / d:.2f}): "
+        f"MountainCarContinuous, train fitness: {names[0]} 0.50 [0.20, 0.90] (stands out), "
+        f"{names[1]}, {names[2]}; 2DRobot (paper's obs, 146 wolves so far), train fitness: "
+        f"{names[6]} 0.50 [0.00, 0.90], {names[7]}, {names[8]}; eval fitness: {names[8]} 0.50 "
+        f"[0.20, 0.90] (stands out), {names[7]}, {names[6]}.")

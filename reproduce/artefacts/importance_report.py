@@ -144,24 +144,27 @@ def findings(rankings: list[Ranking], clustered: bool = False) -> list[str]:
 
 
 def summary_line(rankings: list[Ranking]) -> str:
-    """The one bullet README's Results quote: per env and fitness, PED-ANOVA's top three
-    among the random-search wolves, the first with its importance [interval], and which of
-    them stand out."""
-    parts = []
+    """The one bullet README's Results quote: per uniform sample (env and observation) and
+    fitness, PED-ANOVA's top three among the random-search wolves, the first with its
+    importance [interval], and which of them stand out. A sample's fitnesses share its
+    heading, so that the line stays short as samples arrive."""
+    groups: dict[str, list[str]] = {}
     for r in rankings:
         if r.sample.clustered or not r.ranked:
             continue
         names, out = r.wolves.space.dim_names, r.stands_out()
         first, *rest = r.top()
-        top = (f"{names[first]} {r.point[first]:.2f} [{r.low[first]:.2f}, {r.high[first]:.2f}]"
-               + (" (stands out)" if first in out else "")
-               + ", then " + " and ".join(names[i] + (" (stands out)" if i in out else "") for i in rest))
+        top = ", ".join([f"{names[first]} {r.point[first]:.2f} [{r.low[first]:.2f}, {r.high[first]:.2f}]"
+                         + (" (stands out)" if first in out else "")]
+                        + [names[i] + (" (stands out)" if i in out else "") for i in rest])
         obs = r.sample.name.removeprefix("random search").strip(", ")
-        parts.append(f"{_env(r)}{f' ({obs})' if obs else ''}, {r.fitness} fitness"
-                     f"{'' if r.wolves.complete else f' ({r.wolves.count()})'}: {top}")
+        heading = ", ".join(x for x in (obs, "" if r.wolves.complete else f"{r.wolves.n} wolves so far") if x)
+        key = f"{_env(r)}{f' ({heading})' if heading else ''}"
+        groups.setdefault(key, []).append(f"{r.fitness} fitness: {top}")
     dims = rankings[0].wolves.space.dims
+    parts = [f"{key}, " + "; ".join(fits) for key, fits in groups.items()]
     return (f"- **Which hyperparameters matter?** PED-ANOVA's top three for reaching the best "
-            f"{TOP_QUANTILE:.0%} of random-search wolves (the first's importance [95% CI]; an even share is "
+            f"{TOP_QUANTILE:.0%} of random-search wolves (the first's importance [95% CI]; even share "
             f"{1 / dims:.2f}): " + ("; ".join(parts) or "none ranked yet") + ".")
 
 
