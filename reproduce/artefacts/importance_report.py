@@ -158,7 +158,7 @@ def summary_line(rankings: list[Ranking]) -> str:
                          + (" (stands out)" if first in out else "")]
                         + [names[i] + (" (stands out)" if i in out else "") for i in rest])
         obs = r.sample.name.removeprefix("random search").strip(", ")
-        heading = ", ".join(x for x in (obs, "" if r.wolves.complete else f"{r.wolves.n} wolves so far") if x)
+        heading = ", ".join(x for x in (obs, "" if r.wolves.complete else r.wolves.count()) if x)
         key = f"{_env(r)}{f' ({heading})' if heading else ''}"
         groups.setdefault(key, []).append(f"{r.fitness} fitness: {top}")
     dims = rankings[0].wolves.space.dims
