@@ -4,6 +4,7 @@ examples, the fixed stratified sample, and the estimate command end to end."""
 
 from __future__ import annotations
 
+import math
 import re
 import subprocess
 import sys
@@ -113,6 +114,30 @@ def test_iterations_to_budget_from_the_planned_steps_and_the_measured_fraction()
     assert eta.model.steps_ratio == pytest.approx(0.5)
     assert eta.env_steps_per_iteration() == pytest.approx(60.0)
     assert eta.iterations_to_budget(1000) == 17     # ceil(1000 / 60)
+
+
+def test_budget_iterations_counts_the_current_iteration_and_the_measured_ones():
+    space = SearchSpace.load()
+    base = base_config("MountainCarContinuous-v0")[0]
+    eta = SearchEta(space, base, (None, None), 2, 1, "graph", 2, 4, None)  # 4 wolves
+    for t, steps in ((0, 250), (1, 750)):  # complete iterations of 1000 and 3000 env steps
+        for _ in range(4):
+            eta.add((steps, 1e6), steps, 5.0, iteration=t)
+    eta.add((500, 1e6), 500, 5.0, iteration=2)  # iteration 2: one wolf done, two pending
+    pending = [(500, 1e6), (500, 1e6)]
+    assert eta.model.steps_ratio == pytest.approx(1.0)
+    # spent through iteration 2: 1000 + 3000 + 500 + 2 x 500 = 5500; 2000 an iteration
+    # (the mean of the complete ones): ceil((10000 - 5500) / 2000) = 3 more start
+    assert eta.budget_iterations(10000, 2, pending, 50) == (3, pytest.approx(2000.0))
+    assert eta.budget_iterations(10000, 2, pending, 2)[0] == 2     # --iterations leaves 2
+    assert eta.budget_iterations(5500, 2, pending, 50)[0] == 0     # reached with iteration 2
+    assert eta.budget_iterations(5501, 2, pending, 50)[0] == 1
+    # a wolf that trained half of what it planned halves the pending wolves' expected steps
+    eta.add((1000, 1e6), 500, 5.0, iteration=2)
+    ratio = eta.model.steps_ratio
+    assert ratio == pytest.approx(5000 / 5500)  # trained over planned, all wolves
+    assert eta.budget_iterations(10000, 2, [(600, 1e6)], 50)[0] == math.ceil(
+        (10000 - 5000 - ratio * 600) / 2000)
 
 
 def test_search_eta_costs_the_iterations_not_yet_asked_like_the_last_completed_ones():

@@ -79,6 +79,25 @@ def test_budget_stops_at_the_first_iteration_boundary_that_reached_it(tmp_path, 
     assert read_json(out / "search.json")["sessions"][1]["evaluations_run"] == 0
 
 
+def test_a_budgeted_search_shows_the_evaluations_and_eta_the_budget_leaves(tmp_path, capsys):
+    """N = 250 of 5 iterations of 100 env steps: 3 iterations start, 6 evaluations. The
+    first ETA line says so before anything trains (packs drawn from the space: 2 wolves x
+    2 x 25 planned steps = 100 an iteration, the current one 100, ceil(150 / 100) = 2 more),
+    and every progress line counts its evaluations out of the expected 6, not the 10 of
+    --iterations."""
+    out = tmp_path / "s"
+    assert main(["search", "--env", ENV, *TINY, "--out", str(out), "--method", "random",
+                 "--iterations", "5", "--budget-env-steps", "250"]) == 0
+    err = capsys.readouterr().err
+    eta = [ln for ln in err.splitlines() if ln.startswith("ETA: ")]
+    assert len(eta) == 1 and re.match(
+        r"ETA: about \S+ for 6 evaluation\(s\) \(the budget is expected to stop it after 3 of "
+        r"the 5 iterations\) with 2 local worker\(s\)", eta[0]), eta
+    progress = re.findall(r"^search: iteration (\d)/5, (\d+)/~(\d+) evaluations", err, re.M)
+    assert [(int(t), int(n), int(k)) for t, n, k in progress] == [
+        (t, n, 6) for t, n in [(1, 1), (1, 2), (2, 3), (2, 4), (3, 5), (3, 6)]], err
+
+
 def test_a_search_without_budget_records_none_and_old_manifests_still_read(tmp_path, capsys):
     """No --budget-env-steps: settings say None, the budget dict and status gain nothing."""
     out = tmp_path / "s"
@@ -309,7 +328,7 @@ def test_resume_with_another_method_budget_set_or_fitness_touches_nothing(scaled
 
 
 def test_the_status_eta_of_a_budgeted_search_counts_the_iterations_the_budget_lets_start():
-    from reproduce.search.status import budget_iterations_left
+    from reproduce.search.cost import budget_iterations_left
 
     # 400 spent after the current iteration, 250 an iteration: 650, 900 (< 1000, so one more
     # starts), 1150: 3 more iterations, unless --iterations leaves fewer

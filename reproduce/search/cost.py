@@ -226,6 +226,7 @@ class SearchEta:
         self.workers, self.wolves, self.max_tasks = max(1, workers), wolves, max_tasks
         self.samples: list[Sample] = []
         self.walls: dict[int, list[float]] = {}  # iteration -> wall s of each of its recorded wolves
+        self.steps: dict[int, int] = {}  # iteration -> env steps its finished wolves trained
         self._model: CostModel | None = None
         self.future = [self.work(hp) for hp in sample_space(space, wolves * FUTURE_PACKS, FUTURE_SEED)]
 
@@ -246,6 +247,7 @@ class SearchEta:
         self.samples.append(Sample(work[0], int(env_steps), work[1], float(wall_s), setup_s))
         self._model = None
         if iteration is not None:
+            self.steps[int(iteration)] = self.steps.get(int(iteration), 0) + int(env_steps)
             self.record(iteration, wall_s)
 
     def record(self, iteration: int, wall_s: float) -> None:
@@ -312,6 +314,19 @@ class SearchEta:
         per = self.env_steps_per_iteration()
         return max(1, math.ceil(limit / per)) if per > 0 else None
 
+    def budget_iterations(self, limit: int, iteration: int, pending: Sequence[tuple[int, float]],
+                          iterations_left: int) -> tuple[int, float]:
+        """(iterations expected to start after the current one under --budget-env-steps
+        `limit`, env steps per iteration they are expected at): the current iteration
+        counts its finished wolves' steps and its `pending` wolves' planned steps at the
+        measured fraction; the later ones cost the mean of the last RECENT_PACKS complete
+        iterations (or of packs drawn from the space before any); at most `iterations_left`."""
+        complete = [self.steps.get(t, 0) for t in range(iteration)][-RECENT_PACKS:]
+        per = sum(complete) / len(complete) if complete else self.env_steps_per_iteration()
+        spent = (sum(s for t, s in self.steps.items() if t <= iteration)
+                 + self.model.steps_ratio * sum(w[0] for w in pending))
+        return budget_iterations_left(limit, spent, per, iterations_left), per
+
     def remaining(self, pending: Sequence[tuple[int, float]], iterations_left: int,
                   fresh: bool = False) -> float:
         """Wall seconds for the current iteration's `pending` wolves, then
@@ -322,6 +337,18 @@ class SearchEta:
         starts = (self.workers if fresh else 0) + (evals // self.max_tasks if self.max_tasks else 0)
         wall = makespan([self.cost(w) for w in pending], self.workers) if pending else 0.0
         return wall + iterations_left * self.iteration_s() + starts * WORKER_START_S / self.workers
+
+
+def budget_iterations_left(limit: int, spent_after_current: float, per_iteration: float,
+                           iterations_left: int) -> int:
+    """How many iterations after the current one are expected to start under
+    --budget-env-steps `limit` (each starts while the iterations before it spent less),
+    at `per_iteration` env steps each, bounded by the `iterations_left` of --iterations."""
+    if spent_after_current >= limit:
+        return 0
+    if per_iteration <= 0:
+        return iterations_left
+    return min(iterations_left, math.ceil((limit - spent_after_current) / per_iteration))
 
 
 def fmt_duration(seconds: float) -> str:

@@ -127,29 +127,34 @@ def parse_faults(text: str | None, out: Path) -> dict:
 
 
 class _Progress:
-    """tqdm bar on a terminal, one line per finished evaluation otherwise, or nothing."""
+    """tqdm bar on a terminal, one line per finished evaluation otherwise, or nothing.
+    Under --budget-env-steps the evaluations' total is the expected one, marked "~"."""
 
-    def __init__(self, total: int, done: int, quiet: bool) -> None:
+    def __init__(self, total: int, done: int, quiet: bool, approx: bool = False) -> None:
         self.quiet, self.total, self.bar = quiet, total, None
+        self.mark = "~" if approx else ""
         if not quiet and sys.stderr.isatty():
             from tqdm import tqdm
 
             self.bar = tqdm(total=total, initial=done, desc="search", unit="wolf",
                             file=sys.stderr, dynamic_ncols=True,
-                            bar_format="{desc}: {n_fmt}/{total_fmt} wolves |{bar}| "
+                            bar_format="{desc}: {n_fmt}/" + self.mark + "{total_fmt} wolves |{bar}| "
                                        "[{elapsed}{postfix}]")
 
     def update(self, iteration: int, iterations: int, done: int, row: dict, best: float,
-               eta: float, utilisation: float) -> None:
+               eta: float, utilisation: float, total: int | None = None) -> None:
         best_s = f"{best:.3f}" if math.isfinite(best) else "none"
         util_s = f"{utilisation:.0%}" if math.isfinite(utilisation) else "?"
+        if total is not None:
+            self.total = total
         if self.bar is not None:
+            self.bar.total = self.total
             self.bar.update(1)
             self.bar.set_postfix_str(f"iteration {iteration + 1}/{iterations}, best {best_s}, "
                                      f"workers busy {util_s}, ETA {fmt_duration(eta)}")
         elif not self.quiet:
             fit = row["fitness"]
-            print(f"search: iteration {iteration + 1}/{iterations}, {done}/{self.total} "
+            print(f"search: iteration {iteration + 1}/{iterations}, {done}/{self.mark}{self.total} "
                   f"evaluations, wolf {row['wolf']} fitness {fit:.3f} ({row['status']}, "
                   f"{row['wall_s']:.1f} s), best {best_s}, workers busy {util_s}, "
                   f"ETA {fmt_duration(eta)}",
@@ -418,7 +423,10 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
     if not quiet:
         _announce(out, plan, rows, total, eta, opt, space, settings, concurrency, backend.name)
 
-    progress = _Progress(total, len(rows), quiet)
+    budgeted = settings.get("budget_env_steps") is not None
+    pending, later = _outlook(eta, opt, space, settings, rows)
+    progress = _Progress(len(rows) + len(pending) + later * settings["wolves"] if budgeted else total,
+                         len(rows), quiet, approx=budgeted)
     status = "running"
     try:
         with _sigterm_interrupts(), open(out / WOLVES_CSV, "a") as fh:
@@ -444,10 +452,12 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
                     best = best_row(rows)
                     elapsed = time.perf_counter() - started
                     util = it.busy_s / (concurrency * elapsed) if elapsed > 0 else math.nan
-                    left = eta.remaining([it.work[j] for j in sorted(it.pending)],
-                                         settings["iterations"] - it.t - 1)
+                    pending = [it.work[j] for j in sorted(it.pending)]
+                    later = _iterations_left(eta, settings, it.t, pending)
                     progress.update(it.t, settings["iterations"], len(rows), row,
-                                    best["fitness"] if best else -math.inf, left, util)
+                                    best["fitness"] if best else -math.inf,
+                                    eta.remaining(pending, later), util,
+                                    len(rows) + len(pending) + later * settings["wolves"])
                 if it.tasks:
                     manifest["iterations"].append(_utilisation(
                         it.t, it.busy_s, time.perf_counter() - started, concurrency, len(it.tasks)))
@@ -469,21 +479,39 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
     return _finish(status, rows, total, out, env_id, quiet)
 
 
+def _iterations_left(eta, settings, t: int, pending) -> int:
+    """The iterations expected to start after iteration `t`: the rest of --iterations, or
+    fewer where --budget-env-steps is expected to stop the search first."""
+    left = max(settings["iterations"] - t - 1, 0)
+    limit = settings.get("budget_env_steps")
+    return left if limit is None else eta.budget_iterations(limit, t, pending, left)[0]
+
+
+def _outlook(eta, opt, space, settings, rows) -> tuple[list, int]:
+    """(work of the current iteration's wolves not yet in `rows`, iterations expected to
+    start after it); nothing once the search is done."""
+    if search_done(opt, settings, rows):
+        return [], 0
+    pending = [eta.work(hp) for w, hp in enumerate(space.decode_population(peek(opt)))
+               if (opt.iteration, w) not in rows]
+    return pending, _iterations_left(eta, settings, opt.iteration, pending)
+
+
 def _announce(out, plan, rows, total, eta, opt, space, settings, concurrency, backend_name) -> None:
     """The budget line and the first ETA, on stderr."""
-    left = total - len(rows)
-    done = search_done(opt, settings, rows)
-    pending = [] if done else [
-        eta.work(hp) for w, hp in enumerate(space.decode_population(peek(opt)))
-        if (opt.iteration, w) not in rows]
-    iterations_left = max(settings["iterations"] - opt.iteration - 1, 0) if not done else 0
-    seconds = eta.remaining(pending, iterations_left, fresh=True)
+    pending, later = _outlook(eta, opt, space, settings, rows)
+    seconds = eta.remaining(pending, later, fresh=True)
+    by_budget = ""
+    if settings.get("budget_env_steps") is not None and later < settings["iterations"] - opt.iteration - 1:
+        by_budget = (f" (the budget is expected to stop it after {opt.iteration + later + 1} "
+                     f"of the {settings['iterations']} iterations)")
     print(f"search budget: {plan['text']}", file=sys.stderr)
     if rows:
         print(f"resuming: {len(rows)} of {total} evaluations are already in "
               f"{out / WOLVES_CSV}", file=sys.stderr)
-    print(f"ETA: about {fmt_duration(seconds)} for {left} evaluation(s) with {concurrency} "
-          f"{backend_name} worker(s) and the {settings['engine']} engine, from "
+    print(f"ETA: about {fmt_duration(seconds)} for {len(pending) + later * settings['wolves']} "
+          f"evaluation(s){by_budget} with "
+          f"{concurrency} {backend_name} worker(s) and the {settings['engine']} engine, from "
           f"{eta.describe()}", file=sys.stderr, flush=True)
 
 

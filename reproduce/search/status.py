@@ -15,7 +15,6 @@ cost of the last completed ones, as the running search computes it.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 from reproduce.config import ConfigError
@@ -73,22 +72,10 @@ def _unrecorded_work(sessions: list, rows: dict) -> list[str]:
     return []
 
 
-def budget_iterations_left(limit: int, spent_after_current: float, per_iteration: float,
-                           iterations_left: int) -> int:
-    """How many iterations after the current one are expected to start under
-    --budget-env-steps `limit` (each starts while the iterations before it spent less),
-    at `per_iteration` env steps each, bounded by the `iterations_left` of --iterations."""
-    if spent_after_current >= limit:
-        return 0
-    if per_iteration <= 0:
-        return iterations_left
-    return min(iterations_left, math.ceil((limit - spent_after_current) / per_iteration))
-
-
 def search_status(search_dir, workers: int | None = None) -> list[str]:
     """The status lines of the search in `search_dir`; ConfigError if it is not one."""
     from reproduce.search.budget import budget_spent, exploration_factor, search_done
-    from reproduce.search.cost import RECENT_PACKS, SearchEta, fmt_duration
+    from reproduce.search.cost import SearchEta, fmt_duration
     from reproduce.search.driver import WORKER_MAX_TASKS, peek
     from reproduce.search.searchdir import SEARCH_JSON, best_row, is_failed
     from reproduce.search.wolf import env_dims
@@ -162,15 +149,10 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
     left = settings["iterations"] - opt.iteration - 1
     how = ""
     if limit is not None:  # the budget, not --iterations, is expected to end the search
-        steps_by_it: dict[int, int] = {}
-        for (it, _), row in rows.items():
-            steps_by_it[it] = steps_by_it.get(it, 0) + row["env_steps"]
-        current = steps_by_it.get(opt.iteration, 0) + eta.model.steps_ratio * sum(w[0] for w in pending)
-        complete = [steps_by_it[t] for t in range(opt.iteration)][-RECENT_PACKS:]
-        per = sum(complete) / len(complete) if complete else eta.env_steps_per_iteration()
-        expected = budget_iterations_left(limit, budget_spent(rows, opt.iteration) + current, per, left)
+        expected, per = eta.budget_iterations(limit, opt.iteration, pending, left)
         if expected < left:
-            how = (f" (the budget is expected to stop it after iteration {opt.iteration + expected}, "
+            how = (f" (the budget is expected to stop it after {opt.iteration + expected + 1} of the "
+                   f"{settings['iterations']} iterations, "
                    f"at about {per:,.0f} env steps an iteration)")
         left = expected
     seconds = eta.remaining(pending, left, fresh=True)
