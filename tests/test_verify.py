@@ -219,6 +219,13 @@ def test_wolf_cpus_follow_the_sessions_evaluation_counts():
     short = [*SESSIONS[:-1], _session(1, CPU_B)]
     assert wolf_cpus({"sessions": short}, rows) == dict.fromkeys(rows)
     assert wolf_cpus({}, rows) == dict.fromkeys(rows)
+    # the same record while it runs (its count lags to its last completed iteration): the
+    # rows beyond the counts are the running session's own
+    running = [*SESSIONS[:-1], {**_session(1, CPU_B), "status": "running"}]
+    assert wolf_cpus({"sessions": running}, rows) == made
+    # an earlier session marked running (killed hard, then resumed) owns nothing extra
+    killed = [*SESSIONS[:-2], {**_session(0, CPU_A, "ray"), "status": "running"}, _session(1, CPU_B)]
+    assert wolf_cpus({"sessions": killed}, rows) == dict.fromkeys(rows)
 
 
 def test_random_draws_among_the_wolves_trained_on_this_cpu_type():

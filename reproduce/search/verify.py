@@ -26,11 +26,15 @@ def wolf_cpus(manifest: dict, rows: dict) -> dict:
     is not an evaluation; it belongs to the session that asked its iteration, the one
     current when the row is met. None where a session recorded no CPU (those before the
     record), ran on Ray (its record is the driver's CPU, not the workers'), or where the
-    counts do not add up to the rows (a session killed before its record was written): then
-    no wolf's CPU is known."""
+    counts do not add up to the rows (a session killed before its record was written, and
+    resumed since): then no wolf's CPU is known. The last session, while its record says
+    `running`, owns the rows beyond the counts: it writes its count at each completed
+    iteration, and only it can have appended them."""
     sessions = manifest.get("sessions") or []
     counts = [int(s.get("evaluations_run", 0)) for s in sessions]
     evaluated = {k for k, r in rows.items() if was_trained(r)}
+    if sessions and sessions[-1].get("status") == "running" and sum(counts) < len(evaluated):
+        counts[-1] += len(evaluated) - sum(counts)
     if sum(counts) != len(evaluated):
         return dict.fromkeys(rows)
     made = [(s.get("machine") or {}).get("cpu") if s.get("backend") == "local" else None
