@@ -344,10 +344,13 @@ def test_search_killed_mid_iteration_resumes_to_the_same_result(reference, tmp_p
     assert sessions[0]["status"].startswith("stopped without a word")
     assert sessions[1]["status"] == "completed"
     assert sessions[1]["evaluations_run"] == 8 - rows_at_kill
-    # the killed session's count never reached its rows, so no wolf's CPU is known
+    # the killed session's count stopped short of its rows; as the one unfinished record it
+    # owns the rows beyond the counts, so every wolf's CPU is known: this machine's
+    from reproduce.run.manifest import cpu
     from reproduce.search.verify import wolf_cpus
     stored = by_key(read_rows(out))
-    assert set(wolf_cpus(read_json(out / "search.json"), stored).values()) == {None}
+    assert sessions[0]["evaluations_run"] < rows_at_kill
+    assert list(wolf_cpus(read_json(out / "search.json"), stored).values()) == [cpu()] * 8
 
 
 def test_verify_random_draws_a_wolf_of_this_cpu_type_and_retrains_it_identically(reference, capsys):

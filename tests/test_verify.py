@@ -206,6 +206,7 @@ SESSIONS = [_session(2, CPU_A), _session(1), _session(0, CPU_B), _session(1, CPU
 
 
 def test_wolf_cpus_follow_the_sessions_evaluation_counts():
+    from reproduce.search.searchdir import KILLED_STATUS
     from reproduce.search.verify import wolf_cpus
 
     rows = {k: {"status": v} for k, v in ROWS.items()}
@@ -223,9 +224,18 @@ def test_wolf_cpus_follow_the_sessions_evaluation_counts():
     # rows beyond the counts are the running session's own
     running = [*SESSIONS[:-1], {**_session(1, CPU_B), "status": "running"}]
     assert wolf_cpus({"sessions": running}, rows) == made
-    # an earlier session marked running (killed hard, then resumed) owns nothing extra
-    killed = [*SESSIONS[:-2], {**_session(0, CPU_A, "ray"), "status": "running"}, _session(1, CPU_B)]
-    assert wolf_cpus({"sessions": killed}, rows) == dict.fromkeys(rows)
+    # an earlier session killed hard, then resumed: its count stopped at its last completed
+    # iteration, and the resumed search kept the rows of its unfinished one, so the rows
+    # beyond the counts are the killed session's (here the Ray one's: (2, 0) is no longer B's)
+    killed = [*SESSIONS[:-2], {**_session(0, CPU_A, "ray"), "status": KILLED_STATUS},
+              _session(1, CPU_B)]
+    assert wolf_cpus({"sessions": killed}, rows) == {**made, (2, 0): None}
+    # two unfinished records: the extra rows cannot be shared out, no CPU is known ...
+    both = [*killed[:-1], {**_session(1, CPU_B), "status": "running"}]
+    assert wolf_cpus({"sessions": both}, rows) == dict.fromkeys(rows)
+    # ... unless every session recorded the same CPU on the local backend
+    alike = [{**_session(1, CPU_A), "status": KILLED_STATUS}, {**_session(2, CPU_A), "status": "running"}]
+    assert wolf_cpus({"sessions": alike}, rows) == dict.fromkeys(rows, CPU_A)
 
 
 def test_random_draws_among_the_wolves_trained_on_this_cpu_type():

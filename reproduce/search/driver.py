@@ -70,6 +70,7 @@ from reproduce.search.cost import SearchEta, fmt_duration, lpt_order
 from reproduce.search.searchdir import (
     BEST_TOML,
     INVALID_CONFIG_STATUS,
+    KILLED_STATUS,
     PRUNED_STATUS,
     SEARCH_JSON,
     STATE_JSON,
@@ -266,7 +267,7 @@ def _open(out, stored, settings, space, base, base_source, plan, argv):
         manifest["settings"] = settings  # as stored, with the engine of an older search
         for old in manifest.get("sessions", []):
             if old.get("status") in ("starting", "running"):
-                old["status"] = "stopped without a word (killed?)"
+                old["status"] = KILLED_STATUS
         opt = load_optimizer(out, settings, space)
         rows, cut = read_rows(out / WOLVES_CSV, columns)
         check_rows(rows, opt, space, out / WOLVES_CSV)

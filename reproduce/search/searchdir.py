@@ -40,6 +40,9 @@ INVALID_CONFIG_STATUS = "failed: ConfigError"
 # The status of a TPE wolf that the median pruner stopped (reproduce.search.wolf); its
 # fitness is its running mean return when it stopped, and it is never the best wolf.
 PRUNED_STATUS = "pruned"
+# The status a resumed search gives an earlier session record still marked running: that
+# session was killed before it could write its end (and its last evaluation count).
+KILLED_STATUS = "stopped without a word (killed?)"
 
 
 def was_trained(row: dict) -> bool:

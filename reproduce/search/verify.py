@@ -15,7 +15,10 @@ from pathlib import Path
 from reproduce.config import ConfigError
 from reproduce.run.manifest import cpu, describe_cpu
 from reproduce.run.verify import FLOAT32_RTOL, cpu_context, relative_difference
-from reproduce.search.searchdir import PRUNED_STATUS, was_trained
+from reproduce.search.searchdir import KILLED_STATUS, PRUNED_STATUS, was_trained
+
+# the statuses of a session record whose evaluation count may miss rows it wrote
+UNFINISHED = ("running", KILLED_STATUS)
 
 
 def wolf_cpus(manifest: dict, rows: dict) -> dict:
@@ -25,20 +28,24 @@ def wolf_cpus(manifest: dict, rows: dict) -> dict:
     (`evaluations_run`), so its rows fall to the sessions in order. A config error's row
     is not an evaluation; it belongs to the session that asked its iteration, the one
     current when the row is met. None where a session recorded no CPU (those before the
-    record), ran on Ray (its record is the driver's CPU, not the workers'), or where the
-    counts do not add up to the rows (a session killed before its record was written, and
-    resumed since): then no wolf's CPU is known. The last session, while its record says
-    `running`, owns the rows beyond the counts: it writes its count at each completed
-    iteration, and only it can have appended them."""
+    record) or ran on Ray (its record is the driver's CPU, not the workers').
+    A session's count lags its rows while it runs (it writes the count at each completed
+    iteration), and stays short if it is killed hard (a resumed search keeps the rows of
+    the killed session's unfinished iteration). So the one session whose record is not
+    final (`running`, or marked killed by the session that resumed it) owns the rows beyond
+    the counts. Where the counts still miss rows (two such sessions), no wolf's CPU is
+    known, unless every session recorded the same CPU on the local backend."""
     sessions = manifest.get("sessions") or []
     counts = [int(s.get("evaluations_run", 0)) for s in sessions]
     evaluated = {k for k, r in rows.items() if was_trained(r)}
-    if sessions and sessions[-1].get("status") == "running" and sum(counts) < len(evaluated):
-        counts[-1] += len(evaluated) - sum(counts)
-    if sum(counts) != len(evaluated):
-        return dict.fromkeys(rows)
+    unfinished = [k for k, s in enumerate(sessions) if s.get("status") in UNFINISHED]
+    if len(unfinished) == 1 and sum(counts) < len(evaluated):
+        counts[unfinished[0]] += len(evaluated) - sum(counts)
     made = [(s.get("machine") or {}).get("cpu") if s.get("backend") == "local" else None
             for s in sessions]
+    if sum(counts) != len(evaluated):
+        same = made[0] if made and made[0] is not None and made.count(made[0]) == len(made) else None
+        return dict.fromkeys(rows, same)
     out, k, left = {}, -1, 0
     for key in rows:
         while left == 0 and k + 1 < len(sessions):
