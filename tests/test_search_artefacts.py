@@ -376,15 +376,20 @@ def test_status_names_the_cpu_each_session_recorded(tmp_path, capsys):
     ((120, 83), "note: the sessions ran 203 evaluations for the 200 trained rows of wolves.csv: "
                 "3 were trained again after they were lost from it"),
     ((120, 75), "note: the sessions ran 195 evaluations, but wolves.csv has 200 trained rows: "
-                "5 were not recorded by any session"),
+                "5 are not recorded by any session"),
+    ((120, 75, "killed"), "note: the sessions ran 195 evaluations, but wolves.csv has 200 trained "
+                          "rows: 5 are session 1's, killed before it recorded them (its count "
+                          "stops at its last completed iteration)"),
 ])
 def test_status_notes_sessions_that_do_not_add_up_to_the_rows(tmp_path, capsys, counts, note):
     """A stopped search whose sessions ran more evaluations than wolves.csv holds (rows lost
-    and trained again, as in the MountainCar paper search's session 6) says so, with the count."""
+    and trained again, as in the MountainCar paper search's session 6) says so, with the count;
+    fewer, it names the killed session that wrote the rows past its count where there is one."""
     import shutil
 
     from reproduce.cli import main
     from reproduce.config import RESULTS_DIR
+    from reproduce.search.searchdir import KILLED_STATUS
 
     search = tmp_path / "s"
     shutil.copytree(RESULTS_DIR / "search" / "RobotArm-v0" / "gwo-small", search)
@@ -392,6 +397,8 @@ def test_status_notes_sessions_that_do_not_add_up_to_the_rows(tmp_path, capsys, 
     first = manifest["sessions"][0]
     manifest["sessions"] = [{**first, "evaluations_run": counts[0], "status": "interrupted"},
                             {**first, "evaluations_run": counts[1], "status": "completed"}]
+    if counts[2:] == ("killed",):  # the resumed session marks a killed one's record so
+        manifest["sessions"][0]["status"] = KILLED_STATUS
     (search / "search.json").write_text(json.dumps(manifest))
     assert main(["status", str(search)]) == 0
     notes = [line.strip() for line in capsys.readouterr().out.splitlines() if "note:" in line]
