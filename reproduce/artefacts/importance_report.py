@@ -163,8 +163,8 @@ def summary_line(rankings: list[Ranking]) -> str:
         groups.setdefault(key, []).append(f"{r.fitness} fitness: {top}")
     dims = rankings[0].wolves.space.dims
     parts = [f"{key}, " + "; ".join(fits) for key, fits in groups.items()]
-    return (f"- **Which hyperparameters matter?** PED-ANOVA's top three for reaching the best "
-            f"{TOP_QUANTILE:.0%} of random-search wolves (the first's importance [95% CI]; even share "
+    return (f"- **Which hyperparameters matter?** PED-ANOVA's top three for the best "
+            f"{TOP_QUANTILE:.0%} of random-search wolves (first's importance [95% CI]; even share "
             f"{1 / dims:.2f}): " + ("; ".join(parts) or "none ranked yet") + ".")
 
 
