@@ -421,11 +421,11 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
         drop_unfinished_line(out / WOLVES_CSV, cut)
     manifest["sessions"].append(session)
     update_manifest("running")
+    pending, later = _outlook(eta, opt, space, settings, rows)
     if not quiet:
-        _announce(out, plan, rows, total, eta, opt, space, settings, concurrency, backend.name)
+        _announce(out, plan, rows, total, eta, opt, settings, concurrency, backend.name, pending, later)
 
     budgeted = settings.get("budget_env_steps") is not None
-    pending, later = _outlook(eta, opt, space, settings, rows)
     progress = _Progress(len(rows) + len(pending) + later * settings["wolves"] if budgeted else total,
                          len(rows), quiet, approx=budgeted)
     status = "running"
@@ -493,14 +493,20 @@ def _outlook(eta, opt, space, settings, rows) -> tuple[list, int]:
     start after it); nothing once the search is done."""
     if search_done(opt, settings, rows):
         return [], 0
-    pending = [eta.work(hp) for w, hp in enumerate(space.decode_population(peek(opt)))
-               if (opt.iteration, w) not in rows]
+    pending = pending_work(eta, opt, space, rows)
     return pending, _iterations_left(eta, settings, opt.iteration, pending)
 
 
-def _announce(out, plan, rows, total, eta, opt, space, settings, concurrency, backend_name) -> None:
-    """The budget line and the first ETA, on stderr."""
-    pending, later = _outlook(eta, opt, space, settings, rows)
+def pending_work(eta, opt, space, rows) -> list:
+    """The planned work (eta.work) of the current iteration's wolves not yet in `rows`."""
+    return [eta.work(hp) for w, hp in enumerate(space.decode_population(peek(opt)))
+            if (opt.iteration, w) not in rows]
+
+
+def _announce(out, plan, rows, total, eta, opt, settings, concurrency, backend_name,
+              pending, later) -> None:
+    """The budget line and the first ETA (for the current iteration's `pending` wolves and
+    the `later` iterations, from _outlook), on stderr."""
     seconds = eta.remaining(pending, later, fresh=True)
     by_budget = ""
     if settings.get("budget_env_steps") is not None and later < settings["iterations"] - opt.iteration - 1:

@@ -79,7 +79,7 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
     """The status lines of the search in `search_dir`; ConfigError if it is not one."""
     from reproduce.search.budget import budget_spent, exploration_factor, search_done
     from reproduce.search.cost import SearchEta, fmt_duration
-    from reproduce.search.driver import WORKER_MAX_TASKS, peek
+    from reproduce.search.driver import WORKER_MAX_TASKS, pending_work
     from reproduce.search.searchdir import SEARCH_JSON, best_row, is_failed
     from reproduce.search.wolf import env_dims
 
@@ -147,8 +147,7 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
                     WORKER_MAX_TASKS)
     for row in rows.values():
         eta.add_row(row)
-    pending = [eta.work(hp) for w, hp in enumerate(space.decode_population(peek(opt)))
-               if (opt.iteration, w) not in rows]
+    pending = pending_work(eta, opt, space, rows)
     left = settings["iterations"] - opt.iteration - 1
     how = ""
     if limit is not None:  # the budget, not --iterations, is expected to end the search
