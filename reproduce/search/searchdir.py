@@ -45,6 +45,13 @@ PRUNED_STATUS = "pruned"
 KILLED_STATUS = "stopped without a word (killed?)"
 
 
+def unfinished_sessions(sessions: list) -> list[int]:
+    """The indexes of the session records whose evaluation count may miss rows they wrote:
+    one still `running` (its count is as of its last completed iteration) or marked killed
+    (its count stopped there for good). Such a session owns the rows beyond the counts."""
+    return [k for k, s in enumerate(sessions) if s.get("status") in ("running", KILLED_STATUS)]
+
+
 def was_trained(row: dict) -> bool:
     """Whether a wolves.csv row is an evaluation (a config error's row gets no training and
     is not counted in a session's `evaluations_run`)."""

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from reproduce.config import ConfigError
 from reproduce.run.manifest import widest_simd
-from reproduce.search.searchdir import KILLED_STATUS, session_seconds, was_trained
+from reproduce.search.searchdir import session_seconds, unfinished_sessions, was_trained
 
 
 def read_search(search_dir):
@@ -67,8 +67,8 @@ def _unrecorded_work(sessions: list, rows: dict) -> list[str]:
         return [f"  note: the sessions ran {ran} evaluations for the {trained} trained rows of "
                 f"wolves.csv: {ran - trained} were trained again after they were lost from it"]
     if ran < trained:
-        killed = [k for k, s in enumerate(sessions, start=1) if s.get("status") == KILLED_STATUS]
-        whose = (f"session {killed[0]}'s, killed before it recorded them (its count stops at its "
+        killed = unfinished_sessions(sessions)  # none is running here, so these were killed
+        whose = (f"session {killed[0] + 1}'s, killed before it recorded them (its count stops at its "
                  "last completed iteration)" if len(killed) == 1 else "not recorded by any session")
         return [f"  note: the sessions ran {ran} evaluations, but wolves.csv has {trained} trained "
                 f"rows: {trained - ran} are {whose}"]

@@ -15,10 +15,7 @@ from pathlib import Path
 from reproduce.config import ConfigError
 from reproduce.run.manifest import cpu, describe_cpu
 from reproduce.run.verify import FLOAT32_RTOL, cpu_context, relative_difference
-from reproduce.search.searchdir import KILLED_STATUS, PRUNED_STATUS, was_trained
-
-# the statuses of a session record whose evaluation count may miss rows it wrote
-UNFINISHED = ("running", KILLED_STATUS)
+from reproduce.search.searchdir import PRUNED_STATUS, unfinished_sessions, was_trained
 
 
 def wolf_cpus(manifest: dict, rows: dict) -> dict:
@@ -38,7 +35,7 @@ def wolf_cpus(manifest: dict, rows: dict) -> dict:
     sessions = manifest.get("sessions") or []
     counts = [int(s.get("evaluations_run", 0)) for s in sessions]
     evaluated = {k for k, r in rows.items() if was_trained(r)}
-    unfinished = [k for k, s in enumerate(sessions) if s.get("status") in UNFINISHED]
+    unfinished = unfinished_sessions(sessions)
     if len(unfinished) == 1 and sum(counts) < len(evaluated):
         counts[unfinished[0]] += len(evaluated) - sum(counts)
     made = [(s.get("machine") or {}).get("cpu") if s.get("backend") == "local" else None
