@@ -21,6 +21,7 @@ from reproduce.artefacts.search_figures import (
 )
 from reproduce.artefacts.tables import table4
 from reproduce.config import resolve, searched_preset_path, to_toml
+from reproduce.search.searchdir import KILLED_STATUS
 
 SPACE = {"episodes": {"kind": "int", "low": 100, "high": 1000},
          "critic_lr": {"kind": "log", "low": 1e-4, "high": 1e-2},
@@ -371,17 +372,21 @@ def test_status_names_the_cpu_each_session_recorded(tmp_path, capsys):
     assert lines[2].endswith("completed, on Intel Xeon (avx512)")
 
 
-@pytest.mark.parametrize("counts, note", [
-    ((120, 80), None),
-    ((120, 83), "note: the sessions ran 203 evaluations for the 200 trained rows of wolves.csv: "
-                "3 were trained again after they were lost from it"),
-    ((120, 75), "note: the sessions ran 195 evaluations, but wolves.csv has 200 trained rows: "
-                "5 are not recorded by any session"),
-    ((120, 75, "killed"), "note: the sessions ran 195 evaluations, but wolves.csv has 200 trained "
-                          "rows: 5 are session 1's, killed before it recorded them (its count "
-                          "stops at its last completed iteration)"),
+@pytest.mark.parametrize("counts, first_status, note", [
+    ((120, 80), "interrupted", None),
+    ((120, 83), "interrupted",
+     "note: the sessions ran 203 evaluations for the 200 trained rows of wolves.csv: "
+     "3 were trained again after they were lost from it"),
+    ((120, 75), "interrupted",
+     "note: the sessions ran 195 evaluations, but wolves.csv has 200 trained rows: "
+     "5 are not recorded by any session"),
+    ((120, 75), KILLED_STATUS,  # as the resumed session marks a killed one's record
+     "note: the sessions ran 195 evaluations, but wolves.csv has 200 trained rows: 5 are "
+     "session 1's, killed before it recorded them (its count stops at its last completed "
+     "iteration)"),
 ])
-def test_status_notes_sessions_that_do_not_add_up_to_the_rows(tmp_path, capsys, counts, note):
+def test_status_notes_sessions_that_do_not_add_up_to_the_rows(tmp_path, capsys, counts,
+                                                               first_status, note):
     """A stopped search whose sessions ran more evaluations than wolves.csv holds (rows lost
     and trained again, as in the MountainCar paper search's session 6) says so, with the count;
     fewer, it names the killed session that wrote the rows past its count where there is one."""
@@ -389,16 +394,13 @@ def test_status_notes_sessions_that_do_not_add_up_to_the_rows(tmp_path, capsys, 
 
     from reproduce.cli import main
     from reproduce.config import RESULTS_DIR
-    from reproduce.search.searchdir import KILLED_STATUS
 
     search = tmp_path / "s"
     shutil.copytree(RESULTS_DIR / "search" / "RobotArm-v0" / "gwo-small", search)
     manifest = json.loads((search / "search.json").read_text())
     first = manifest["sessions"][0]
-    manifest["sessions"] = [{**first, "evaluations_run": counts[0], "status": "interrupted"},
+    manifest["sessions"] = [{**first, "evaluations_run": counts[0], "status": first_status},
                             {**first, "evaluations_run": counts[1], "status": "completed"}]
-    if counts[2:] == ("killed",):  # the resumed session marks a killed one's record so
-        manifest["sessions"][0]["status"] = KILLED_STATUS
     (search / "search.json").write_text(json.dumps(manifest))
     assert main(["status", str(search)]) == 0
     notes = [line.strip() for line in capsys.readouterr().out.splitlines() if "note:" in line]
