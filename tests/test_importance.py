@@ -278,8 +278,8 @@ def test_summary_line_gives_each_sample_one_heading_for_all_its_fitnesses():
         ranking(ra, "eval", 8, 7, 6, 0.2, complete=False, n=146)])
     assert line == (
         f"- **Which hyperparameters matter?** PED-ANOVA's top three for the best 10% of "
-        f"random-search wolves (first's importance [95% CI]; even share {1 / d:.2f}): "
-        f"MountainCarContinuous, train fitness: {names[0]} 0.50 [0.20, 0.90] (stands out), "
+        f"random-search wolves (first's importance [95% CI]; †: CI above the even share {1 / d:.2f}): "
+        f"MountainCarContinuous, train fitness: {names[0]}† 0.50 [0.20, 0.90], "
         f"{names[1]}, {names[2]}; 2DRobot (paper's obs, 146 wolves so far), train fitness: "
-        f"{names[6]} 0.50 [0.00, 0.90], {names[7]}, {names[8]}; eval fitness: {names[8]} 0.50 "
-        f"[0.20, 0.90] (stands out), {names[7]}, {names[6]}.")
+        f"{names[6]} 0.50 [0.00, 0.90], {names[7]}, {names[8]}; eval fitness: {names[8]}† 0.50 "
+        f"[0.20, 0.90], {names[7]}, {names[6]}.")

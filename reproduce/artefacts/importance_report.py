@@ -146,7 +146,8 @@ def findings(rankings: list[Ranking], clustered: bool = False) -> list[str]:
 def summary_line(rankings: list[Ranking]) -> str:
     """The one bullet README's Results quote: per uniform sample (env and observation) and
     fitness, PED-ANOVA's top three among the random-search wolves, the first with its
-    importance [interval], and which of them stand out. A sample's fitnesses share its
+    importance [interval], and which of them stand out (a dagger: fewer words than saying it,
+    so that the bullet stays within README's 80). A sample's fitnesses share its
     heading, so that the line stays short as samples arrive."""
     groups: dict[str, list[str]] = {}
     for r in rankings:
@@ -154,9 +155,9 @@ def summary_line(rankings: list[Ranking]) -> str:
             continue
         names, out = r.wolves.space.dim_names, r.stands_out()
         first, *rest = r.top()
-        top = ", ".join([f"{names[first]} {r.point[first]:.2f} [{r.low[first]:.2f}, {r.high[first]:.2f}]"
-                         + (" (stands out)" if first in out else "")]
-                        + [names[i] + (" (stands out)" if i in out else "") for i in rest])
+        marked = {i: names[i] + ("†" if i in out else "") for i in r.top()}
+        top = ", ".join([f"{marked[first]} {r.point[first]:.2f} [{r.low[first]:.2f}, {r.high[first]:.2f}]"]
+                        + [marked[i] for i in rest])
         obs = r.sample.name.removeprefix("random search").strip(", ")
         heading = ", ".join(x for x in (obs, "" if r.wolves.complete else r.wolves.count()) if x)
         key = f"{_env(r)}{f' ({heading})' if heading else ''}"
@@ -164,8 +165,8 @@ def summary_line(rankings: list[Ranking]) -> str:
     dims = rankings[0].wolves.space.dims
     parts = [f"{key}, " + "; ".join(fits) for key, fits in groups.items()]
     return (f"- **Which hyperparameters matter?** PED-ANOVA's top three for the best "
-            f"{TOP_QUANTILE:.0%} of random-search wolves (first's importance [95% CI]; even share "
-            f"{1 / dims:.2f}): " + ("; ".join(parts) or "none ranked yet") + ".")
+            f"{TOP_QUANTILE:.0%} of random-search wolves (first's importance [95% CI]; †: CI above the "
+            f"even share {1 / dims:.2f}): " + ("; ".join(parts) or "none ranked yet") + ".")
 
 
 def importance_markdown(results, rankings: list[Ranking], search=None) -> str:
