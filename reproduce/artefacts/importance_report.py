@@ -154,8 +154,8 @@ def summary_line(rankings: list[Ranking]) -> str:
         if r.sample.clustered or not r.ranked:
             continue
         names, out = r.wolves.space.dim_names, r.stands_out()
-        first, *rest = r.top()
-        marked = {i: names[i] + ("†" if i in out else "") for i in r.top()}
+        first, *rest = top3 = r.top()
+        marked = {i: names[i] + ("†" if i in out else "") for i in top3}
         top = ", ".join([f"{marked[first]} {r.point[first]:.2f} [{r.low[first]:.2f}, {r.high[first]:.2f}]"]
                         + [marked[i] for i in rest])
         obs = r.sample.name.removeprefix("random search").strip(", ")
