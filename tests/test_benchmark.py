@@ -474,6 +474,17 @@ def test_a_tiny_paper_obs_round_end_to_end(tmp_path):
         k, n = counts[method]
         line = next(ln for ln in md.splitlines() if ln.startswith(f"| {name} | {n} ("))
         assert f"| {k} of {n} [" in line, line
+    # each arm's best config at N, as its held-out runs train it (best-at-budget.toml; the
+    # table shows the searched values, which the caps leave alone for these dimensions)
+    best = {s.method: tomllib.loads(s.best_config_path(root).read_text()) for s in searches(plan)}
+    lines = md.splitlines()
+    header = next(ln for ln in lines if ln.startswith("| hyperparameter | GWO (fitness "))
+    assert header.count("held-out runs not evaluated") == 3, header  # no evaluate stage here
+    methods = ("gwo", "random", "tpe")
+    for dim, value in (("batch_size", lambda c: c["batch_size"]), ("actor_layers[0]", lambda c: c["actor_layers"][0]),
+                       ("critic_layers[1]", lambda c: c["critic_layers"][1])):
+        want = f"| {dim} | " + " | ".join(str(value(best[m])) for m in methods) + " |"
+        assert want in lines, (want, [ln for ln in lines if ln.startswith(f"| {dim} |")])
     assert "## Verdicts (the paper's own 2DRobot)" in md and "pairs" not in md  # one seed: no rank test
 
 

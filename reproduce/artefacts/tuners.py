@@ -19,7 +19,8 @@ held-out seeds), written from what reproduce.artefacts.tuner_results reads and c
 * issue 50's part (benchmark_plan.PAPER_OBS: random search and TPE on the paper's own
   2DRobot at 160 M env steps, against the stored paper-scale GWO search read at the same
   budget): its searches, how many wolves learn and where the learners sit
-  (reproduce.artefacts.learners), its verdicts, the paragraph on what they mean for the
+  (reproduce.artefacts.learners), each arm's best config at N beside GWO's learners'
+  span, its verdicts, the paragraph on what they mean for the
   paper's claim (reproduce.artefacts.paper_claim), and ``figures/tuners_paper_obs.png``.
 
 Every search is read at exactly N env steps: its evaluations in generation order
@@ -269,18 +270,22 @@ def paper_obs_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benc
         md += ["", f"## {name}: where the learners sit (fitness above {threshold:g})", ""]
         spans = {k: got.ranges(threshold) for k, got in found.items()}
         spans = {k: v for k, v in spans.items() if v is not None}
-        if not spans:
-            md.append("No arm has a wolf above the threshold within N yet.")
+        if not found:
+            md.append("No arm has a wolf within N yet.")
             continue
         space = next(iter(found.values())).log.search_space()
-        header = ["hyperparameter", "searched"] + [f"{METHOD_NAMES[k]} ({found[k].above(threshold)} learners)"
-                                                   for k in spans]
-        body = []
-        for i, (dim, p) in enumerate(zip(space.dim_names, space.dim_params)):
-            text = (lambda v: f"{int(v)}") if p.kind in ("int", "log-int", "int-pair") else (lambda v: f"{v:.4g}")
-            body.append([dim, f"{text(p.low)} to {text(p.high)}"]
-                        + [f"{text(lo[i])} to {text(hi[i])}" for lo, hi in spans.values()])
-        md.append(md_table(header, body).rstrip("\n"))
+        texts = [(lambda v: f"{int(v)}") if p.kind in ("int", "log-int", "int-pair") else (lambda v: f"{v:.4g}")
+                 for p in space.dim_params]
+        if spans:
+            header = ["hyperparameter", "searched"] + [
+                f"{METHOD_NAMES[k]} ({found[k].above(threshold)} learners)" for k in spans]
+            body = [[dim, f"{text(p.low)} to {text(p.high)}"]
+                    + [f"{text(lo[i])} to {text(hi[i])}" for lo, hi in spans.values()]
+                    for i, (dim, p, text) in enumerate(zip(space.dim_names, space.dim_params, texts))]
+            md.append(md_table(header, body).rstrip("\n"))
+        else:
+            md.append("No arm has a wolf above the threshold within N yet.")
+        md += best_configs_section(bench, plan, env_id, name, found, spans.get("gwo"), texts)
     md += ["", "## Verdicts (the paper's own 2DRobot)", ""] + poi_lines(bench, pub, plan)
     md += ["", "One search seed per arm. Random search's wolves are iid draws of the space, so its "
            "count above a threshold, with its Wilson interval, bounds the share of uniform draws "
@@ -289,6 +294,35 @@ def paper_obs_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benc
            f"{len(plan.held_out_seeds)} seeds each: they say which config is better, not how "
            "each method does over search seeds."]
     return md + paper_claim_lines(bench, pub, plan, benchmark) + [""]
+
+
+def best_configs_section(bench: dict, plan: TunerPlan, env_id: str, name: str, found: dict,
+                         gwo_span, texts) -> list[str]:
+    """Each arm's best config at N (the one its held-out runs train), per dimension of the
+    space, with its held-out solves, and how many of its dimensions lie inside the span of
+    GWO's learners (`gwo_span`, Learners.ranges; None: GWO has none): whether a config that
+    learns needs GWO's corner."""
+    n, values, header = plan.budget_env_steps, [], ["hyperparameter"]
+    for kind, got in found.items():
+        k = got.log.best_index_within(n)
+        if k is None:
+            continue
+        values.append((kind, got.log.dim_values([k])[0]))
+        results_ = bench.get((env_id, kind), [])
+        solved, runs = solve_counts(results_)
+        header.append(f"{METHOD_NAMES[kind]} (fitness {float(got.log.rows[k]['fitness']):.2f}; "
+                      + (f"solves {solved} of {runs} held-out)" if runs else "held-out runs not evaluated)"))
+    if not values:
+        return []
+    dims = next(iter(found.values())).log.search_space().dim_names
+    body = [[dim] + [texts[i](v[i]) for _, v in values] for i, dim in enumerate(dims)]
+    md = ["", f"## {name}: each arm's best config at N", "", md_table(header, body).rstrip("\n")]
+    if gwo_span is not None:
+        lo, hi = gwo_span
+        inside = [f"{METHOD_NAMES[kind]} {int(np.sum((v >= lo) & (v <= hi)))} of {len(dims)}"
+                  for kind, v in values]
+        md += ["", "Dimensions inside the span of GWO's learners (the table above): " + ", ".join(inside) + "."]
+    return md
 
 
 def proxy_points(bench: dict, env_id: str, plan: TunerPlan = ROUND2) -> dict:
