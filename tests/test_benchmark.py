@@ -426,6 +426,7 @@ def test_a_tiny_paper_obs_round_end_to_end(tmp_path):
 
     from reproduce import rerun as pipeline
     from reproduce.artefacts.results import published
+    from reproduce.artefacts.stats import wilson_interval
     from reproduce.artefacts.tuner_results import load_benchmark
     from reproduce.artefacts.tuners import paper_obs_markdown
 
@@ -473,7 +474,8 @@ def test_a_tiny_paper_obs_round_end_to_end(tmp_path):
     for method, name in (("gwo", "GWO"), ("random", "random search"), ("tpe", "TPE (median pruning)")):
         k, n = counts[method]
         line = next(ln for ln in md.splitlines() if ln.startswith(f"| {name} | {n} ("))
-        assert f"| {k} of {n} [" in line, line
+        low, high = wilson_interval(k, n)  # to one decimal: 7 of 955 must not read [0%, 2%]
+        assert f"| {k} of {n} [{100 * low:.1f}%, {100 * high:.1f}%] |" in line, line
     # each arm's best config at N, as its held-out runs train it (best-at-budget.toml; the
     # table shows the searched values, which the caps leave alone for these dimensions)
     best = {s.method: tomllib.loads(s.best_config_path(root).read_text()) for s in searches(plan)}

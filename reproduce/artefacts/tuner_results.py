@@ -141,10 +141,11 @@ def solve_counts(results_: list[TunerResult]) -> tuple[int, int]:
     return k, n
 
 
-def solves_text(k: int, n: int) -> str:
-    """"4 of 15 [11%, 52%]": held-out runs that solve, with the 95% Wilson interval."""
+def solves_text(k: int, n: int, digits: int = 0) -> str:
+    """"4 of 15 [11%, 52%]": held-out runs that solve, with the 95% Wilson interval, its
+    percentages to `digits` decimals."""
     low, high = wilson_interval(k, n)
-    return f"{k} of {n} [{100 * low:.0f}%, {100 * high:.0f}%]"
+    return f"{k} of {n} [{100 * low:.{digits}f}%, {100 * high:.{digits}f}%]"
 
 
 def per_seed(values, digits: int = 2) -> str:

@@ -263,7 +263,8 @@ def paper_obs_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benc
                 got = finished_within(r.log, n)
                 found[kind] = got
                 rows.append([METHOD_NAMES[kind], f"{got.n} ({got.pruned})",
-                             *(solves_text(got.above(t), got.n) if got.n else "n/a" for t in (0.0, threshold))])
+                             *(solves_text(got.above(t), got.n, digits=1) if got.n else "n/a"
+                               for t in (0.0, threshold))])
         md += ["", f"## {name}: how many wolves learn within N", "",
                md_table(["method", "finished wolves within N (pruned)", "fitness above 0 (k of n) [95% CI]",
                          f"fitness above {threshold:g} (k of n) [95% CI]"], rows).rstrip("\n")]
