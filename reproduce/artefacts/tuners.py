@@ -286,7 +286,7 @@ def paper_obs_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benc
             md.append(md_table(header, body).rstrip("\n"))
         else:
             md.append("No arm has a wolf above the threshold within N yet.")
-        md += best_configs_section(bench, plan, env_id, name, found, spans.get("gwo"), texts)
+        md += best_configs_section(bench, plan, env_id, name, found, spans.get("gwo"), space.dim_names, texts)
     md += ["", "## Verdicts (the paper's own 2DRobot)", ""] + poi_lines(bench, pub, plan)
     md += ["", "One search seed per arm. Random search's wolves are iid draws of the space, so its "
            "count above a threshold, with its Wilson interval, bounds the share of uniform draws "
@@ -298,11 +298,12 @@ def paper_obs_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benc
 
 
 def best_configs_section(bench: dict, plan: TunerPlan, env_id: str, name: str, found: dict,
-                         gwo_span, texts) -> list[str]:
+                         gwo_span, dims, texts) -> list[str]:
     """Each arm's best config at N (the one its held-out runs train), per dimension of the
     space, with its held-out solves, and how many of its dimensions lie inside the span of
     GWO's learners (`gwo_span`, Learners.ranges; None: GWO has none): whether a config that
-    learns needs GWO's corner."""
+    learns needs GWO's corner. `dims` and `texts`: the space's dimension names and a
+    formatter for each."""
     n, values, header = plan.budget_env_steps, [], ["hyperparameter"]
     for kind, got in found.items():
         k = got.log.best_index_within(n)
@@ -312,11 +313,10 @@ def best_configs_section(bench: dict, plan: TunerPlan, env_id: str, name: str, f
         results_ = bench.get((env_id, kind), [])
         solved, runs = solve_counts(results_)
         so_far = "" if results_ and all(r.completed for r in results_) else " so far, search not completed"
-        header.append(f"{METHOD_NAMES[kind]} (fitness {float(got.log.rows[k]['fitness']):.2f}{so_far}; "
+        header.append(f"{METHOD_NAMES[kind]} (fitness {got.log.fitness[k]:.2f}{so_far}; "
                       + (f"solves {solved} of {runs} held-out)" if runs else "held-out runs not evaluated)"))
     if not values:
         return []
-    dims = next(iter(found.values())).log.search_space().dim_names
     body = [[dim] + [texts[i](v[i]) for _, v in values] for i, dim in enumerate(dims)]
     md = ["", f"## {name}: each arm's best config at N", "", md_table(header, body).rstrip("\n")]
     if gwo_span is not None:
