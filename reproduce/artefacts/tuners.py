@@ -312,7 +312,7 @@ def best_configs_section(bench: dict, plan: TunerPlan, env_id: str, name: str, f
         values.append((kind, got.log.dim_values([k])[0]))
         results_ = bench.get((env_id, kind), [])
         solved, runs = solve_counts(results_)
-        so_far = "" if results_ and all(r.completed for r in results_) else " so far, search not completed"
+        so_far = "" if got.log.completed else " so far, search not completed"
         header.append(f"{METHOD_NAMES[kind]} (fitness {got.log.fitness[k]:.2f}{so_far}; "
                       + (f"solves {solved} of {runs} held-out)" if runs else "held-out runs not evaluated)"))
     if not values:
