@@ -8,6 +8,7 @@ import json
 import sys
 import tomllib
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -353,6 +354,7 @@ class _HeldOut:
     def __init__(self, scores, solved=()):
         self._scores, self._solved = list(scores), list(solved)
         self.evals = [object()] * len(self._scores)
+        self.runs = SimpleNamespace(seeds=list(range(len(self._scores))))  # solved holds positions
         self.complete = True
 
     def scores(self):
@@ -672,6 +674,33 @@ def test_the_paper_claim_says_yes_only_when_gwo_alone_finds_learners_and_its_con
     assert said(good, bad, [None], random_status="interrupted") == (
         "**Is GWO why DDPG learns the paper's own 2DRobot?** Not known yet: 1 of 2 searches "
         "completed, 2 of 3 best configs retested on held-out seeds.")
+
+
+def test_the_paper_obs_figure_shows_every_held_out_seed_filled_where_it_solves():
+    """tuners_paper_obs.png's right panel: a point per held-out seed of each retested arm, at
+    its mean evaluation return, filled where the seed solves (above 50 here) and hollow where
+    it does not; an arm whose held-out runs are not evaluated is named in the legend."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from reproduce.artefacts.tuners import draw_held_out, held_out_points
+
+    arm = "RobotArm-v0"
+    bench = _bench(arm, gwo=[[400, -100, 300]], random=[[-450, 60, 20]], tpe=[None])
+    points = held_out_points(bench, arm, PAPER_OBS)
+    assert list(points) == ["gwo", "random"]
+    seeds, scores, solves = points["random"]
+    assert seeds.tolist() == [0, 1, 2] and scores.tolist() == [-450, 60, 20] and solves.tolist() == [False, True, False]
+    fig, ax = plt.subplots()
+    draw_held_out(ax, bench, arm, PAPER_OBS)
+    drawn = [c for c in ax.collections if len(c.get_offsets())]
+    assert [c.get_offsets()[:, 1].tolist() for c in drawn] == [[400, -100, 300], [-450, 60, 20]]
+    assert [c.get_facecolors()[:, 3].tolist() for c in drawn] == [[1, 0, 1], [0, 1, 0]]  # alpha 0: hollow
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "GWO: solves 2 of 3", "random search: solves 1 of 3", "TPE (median pruning): held-out runs not evaluated"]
+    plt.close(fig)
 
 
 def test_the_benchmark_clause_counts_gwo_against_other_methods_by_both_tests():

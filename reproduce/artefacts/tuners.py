@@ -21,7 +21,9 @@ held-out seeds), written from what reproduce.artefacts.tuner_results reads and c
   budget): its searches, how many wolves learn and where the learners sit
   (reproduce.artefacts.learners), each arm's best config at N beside GWO's learners'
   span, its verdicts, the paragraph on what they mean for the
-  paper's claim (reproduce.artefacts.paper_claim), and ``figures/tuners_paper_obs.png``.
+  paper's claim (reproduce.artefacts.paper_claim), and ``figures/tuners_paper_obs.png``
+  (each arm's best fitness so far against env steps, and every held-out seed of each arm's
+  best config at its mean evaluation return, filled where the seed solves).
 
 Every search is read at exactly N env steps: its evaluations in generation order
 ((iteration, wolf)) that fit in N, as compare.md reads the small searches. A search that
@@ -399,14 +401,57 @@ def paper_obs_figure(results, out_dir: Path, plt, names: dict, plan: TunerPlan =
     bench = load_benchmark(results, plan)
     if not any_stored(bench):
         return None
-    fig, axes = plt.subplots(1, len(plan.envs), figsize=(8.5 * len(plan.envs), 4.8), squeeze=False)
-    for ax, env_id in zip(axes[0], plan.envs):
+    fig, axes = plt.subplots(len(plan.envs), 2, figsize=(15, 4.8 * len(plan.envs)), squeeze=False)
+    for (ax, ax_held), env_id in zip(axes, plan.envs):
         _draw_panel(ax, bench, env_id, plan)
-        ax.set(title=names[env_id] + env_note(plan, env_id))
+        ax.set(title=f"{names[env_id]}{env_note(plan, env_id)}: best fitness so far, one search per method")
+        draw_held_out(ax_held, bench, env_id, plan)
+        ax_held.set_title("Each best config at N on held-out seeds: mean return of its protocol evaluation",
+                          fontsize=10)
     return save_figure(fig, plt, Path(out_dir) / "tuners_paper_obs.png",
-                       f"Best fitness so far, one search per method (dashed: N = "
-                       f"{plan.budget_env_steps / 1e6:g} M env steps; dotted: the threshold)",
+                       f"Issue 50 on the paper's own observation (dashed: N = "
+                       f"{plan.budget_env_steps / 1e6:g} M env steps; dotted: the fitness threshold; "
+                       "filled: the seed solves, hollow: it does not)",
                        title_size=10)
+
+
+def held_out_points(bench: dict, env_id: str, plan: TunerPlan) -> dict:
+    """Per kind whose held-out runs are all evaluated: (held-out seeds, mean evaluation
+    return per seed, whether each seed solves), over its searches in order."""
+    points = {}
+    for kind in plan.kind_names():
+        done = [r for r in bench.get((env_id, kind), []) if r.retested]
+        if not done:
+            continue
+        seeds = [s for r in done for s in r.held_out.runs.seeds]
+        solved = {(i, s) for i, r in enumerate(done) for s in r.held_out.solved_seeds()}
+        points[kind] = (np.array(seeds), np.concatenate([r.held_out.scores() for r in done]),
+                        np.array([(i, s) in solved for i, r in enumerate(done) for s in r.held_out.runs.seeds]))
+    return points
+
+
+def draw_held_out(ax, bench: dict, env_id: str, plan: TunerPlan) -> None:
+    """Every held-out seed of each kind's config: its mean evaluation return against the seed,
+    a colour per kind, filled where the seed solves; a kind not yet retested says so."""
+    points = held_out_points(bench, env_id, plan)
+    offsets = np.linspace(-0.2, 0.2, max(len(plan.kind_names()), 1))
+    for off, kind in zip(offsets, plan.kind_names()):
+        if kind not in points:
+            if bench.get((env_id, kind)):
+                ax.plot([], [], " ", label=f"{METHOD_NAMES[kind]}: held-out runs not evaluated")
+            continue
+        seeds, scores, solves = points[kind]
+        ax.scatter(seeds + off, scores, s=28, edgecolors=COLOURS[kind], linewidths=1.2,
+                   facecolors=[COLOURS[kind] if ok else "none" for ok in solves])
+        ax.scatter([], [], s=28, color=COLOURS[kind],  # the legend's marker, filled whatever seed comes first
+                   label=f"{METHOD_NAMES[kind]}: solves {int(solves.sum())} of {len(solves)}")
+    ax.set(xlabel="held-out seed", ylabel="mean evaluation return")
+    ax.xaxis.get_major_locator().set_params(integer=True)
+    ax.grid(alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:  # below the points, which fill the panel's width
+        low, high = ax.get_ylim()
+        ax.set_ylim(low - 0.3 * (high - low), high)
+        ax.legend(fontsize=8, loc="lower center", ncol=len(ax.get_legend_handles_labels()[0]))
 
 
 def _draw_panel(ax, bench: dict, env_id: str, plan: TunerPlan) -> None:
