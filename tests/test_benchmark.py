@@ -222,9 +222,10 @@ def test_spearman_same_draws_and_gwo_last_a_by_hand():
     assert last_move_a(log(rows[:1], budget, ())) is None  # no pack moved yet
 
 
-def _search(tmp_path, rows, budget):
+def _search(tmp_path, rows, budget, evals=None):
     """A fake completed search of 2 wolves per iteration with the given (env steps, fitness,
-    status) rows in generation order."""
+    status) rows in generation order, and an eval_return column when `evals` gives one per
+    row ("" for a wolf not evaluated)."""
     from optimizer.space import SearchSpace
     from reproduce.search.wolf import base_config
 
@@ -239,9 +240,11 @@ def _search(tmp_path, rows, budget):
     hp = space.decode_population([[0.5] * space.dims])[0]
     with open(out / "wolves.csv", "w", newline="") as fh:
         w = csv.writer(fh)
-        w.writerow(["iteration", "wolf", *space.names, "fitness", "status", "env_steps"])
+        w.writerow(["iteration", "wolf", *space.names, "fitness", "status", "env_steps"]
+                   + (["eval_return"] if evals is not None else []))
         for k, (steps, fitness, status) in enumerate(rows):
-            w.writerow([k // 2, k % 2, *(fmt_value(hp[n]) for n in space.names), fitness, status, steps])
+            w.writerow([k // 2, k % 2, *(fmt_value(hp[n]) for n in space.names), fitness, status, steps]
+                       + ([evals[k]] if evals is not None else []))
     return s, replace(QUICK, budget_env_steps=budget)
 
 
@@ -415,6 +418,25 @@ def test_learners_count_finished_wolves_within_the_budget_and_their_span(tmp_pat
     assert np.array_equal(lo, hi) and np.array_equal(lo, log.dim_values([0])[0])
     assert got.ranges(250.0) is None
     assert finished_within(log, None).n == 3
+    assert got.eval_above(150.0) is None  # this search records no evaluation return
+
+
+def test_learners_count_evaluation_returns_of_the_finished_wolves_within_the_budget(tmp_path):
+    """The same rows with an eval_return column: only the finished wolves within N count
+    (the pruned wolf's 400 and the one past N's 300 do not), and one not evaluated ("") is
+    no learner: 1 of the 2 finished wolves evaluates above 150, where neither trains above
+    250."""
+    from reproduce.artefacts.learners import finished_within
+    from reproduce.artefacts.results import load_search
+
+    s, _ = _search(tmp_path, [(100, 200.0, "ok"), (100, 900.0, "pruned"), (100, -5.0, "ok"),
+                              (100, float("nan"), "failed: NaN"), (100, 300.0, "ok")], budget=400,
+                   evals=[100.0, 400.0, 360.5, "", 300.0])
+    got = finished_within(load_search(tmp_path, s.env_id, s.key), 400)
+    assert got.eval_return.tolist() == [100.0, 360.5]
+    assert (got.eval_above(150.0), got.eval_above(50.0), got.above(250.0)) == (1, 2, 0)
+    s2, _ = _search(tmp_path / "b", [(100, 1.0, "ok")], budget=400, evals=[""])
+    assert finished_within(load_search(tmp_path / "b", s2.env_id, s2.key), 400).eval_above(0.0) == 0
 
 
 def test_a_tiny_paper_obs_round_end_to_end(tmp_path):

@@ -264,12 +264,17 @@ def paper_obs_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benc
                     continue
                 got = finished_within(r.log, n)
                 found[kind] = got
+                evals = got.eval_above(threshold)
                 rows.append([METHOD_NAMES[kind], f"{got.n} ({got.pruned})",
                              *(solves_text(got.above(t), got.n, digits=1) if got.n else "n/a"
-                               for t in (0.0, threshold))])
+                               for t in (0.0, threshold)),
+                             "not recorded" if evals is None else
+                             solves_text(evals, got.n, digits=1) if got.n else "n/a"])
         md += ["", f"## {name}: how many wolves learn within N", "",
                md_table(["method", "finished wolves within N (pruned)", "fitness above 0 (k of n) [95% CI]",
-                         f"fitness above {threshold:g} (k of n) [95% CI]"], rows).rstrip("\n")]
+                         f"fitness above {threshold:g} (k of n) [95% CI]",
+                         f"evaluation return above {threshold:g} (k of n) [95% CI]"], rows).rstrip("\n"),
+               "", _eval_return_note(found)]
         md += ["", f"## {name}: where the learners sit (fitness above {threshold:g})", ""]
         spans = {k: got.ranges(threshold) for k, got in found.items()}
         spans = {k: v for k, v in spans.items() if v is not None}
@@ -297,6 +302,21 @@ def paper_obs_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benc
            f"{len(plan.held_out_seeds)} seeds each: they say which config is better, not how "
            "each method does over search seeds."]
     return md + paper_claim_lines(bench, pub, plan, benchmark) + [""]
+
+
+def _eval_return_note(found: dict) -> str:
+    """What the learner table's two returns measure, with the evaluation's episodes as the
+    searches that record it ran them."""
+    from reproduce.run.evaluate import PROTOCOL_TIME_STEPS
+
+    episodes = sorted({got.log.settings.get("fitness_episodes") for got in found.values()
+                       if got.eval_return is not None} - {None})
+    count = " or ".join(map(str, episodes)) or "the"
+    return ("Fitness is the training's mean return, on the scale of each wolf's own episode length "
+            f"(2DRobot's reward is at most +1 a step); the evaluation return is the mean of {count} "
+            f"noiseless episodes of {PROTOCOL_TIME_STEPS} steps after the training, on one scale "
+            "for every wolf, which the searches made since `--fitness` existed record (not the "
+            "stored GWO search).")
 
 
 def best_configs_section(bench: dict, plan: TunerPlan, env_id: str, name: str, found: dict,
