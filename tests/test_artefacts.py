@@ -468,7 +468,8 @@ def test_stored_readme_quotes_the_stored_compare_md_exactly():
     repo = Path(__file__).resolve().parents[1]
     quoted = excerpts((repo / "README.md").read_text())
     parts = sections((repo / "results" / "tables" / "compare.md").read_text())
-    assert [name for name, _ in quoted] == ["## Summary", "## How to tune DDPG with this code"]
+    assert [name for name, _ in quoted] == ["## Summary", "## How to tune DDPG with this code",
+                                            "## Is GWO why DDPG learns the paper's own 2DRobot?"]
     for name, content in quoted:
         assert content == parts[name], f"README's excerpt '{name}' is stale: run make compare"
 
