@@ -443,10 +443,12 @@ def held_out_points(bench: dict, env_id: str, plan: TunerPlan) -> dict:
         done = [r for r in bench.get((env_id, kind), []) if r.retested]
         if not done:
             continue
-        seeds = [s for r in done for s in r.held_out.runs.seeds]
-        solved = {(i, s) for i, r in enumerate(done) for s in r.held_out.solved_seeds()}
-        points[kind] = (np.array(seeds), np.concatenate([r.held_out.scores() for r in done]),
-                        np.array([(i, s) in solved for i, r in enumerate(done) for s in r.held_out.runs.seeds]))
+        seeds, solves = [], []
+        for r in done:
+            solved = set(r.held_out.solved_seeds())
+            seeds += r.held_out.runs.seeds
+            solves += [s in solved for s in r.held_out.runs.seeds]
+        points[kind] = (np.array(seeds), np.concatenate([r.held_out.scores() for r in done]), np.array(solves))
     return points
 
 
