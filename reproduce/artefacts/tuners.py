@@ -49,7 +49,7 @@ from reproduce.artefacts.fitness_proxy import (
     spearman,
 )
 from reproduce.artefacts.learners import finished_within
-from reproduce.artefacts.markdown import md_table
+from reproduce.artefacts.markdown import and_list, md_table
 from reproduce.artefacts.paper_claim import paper_claim_lines
 from reproduce.artefacts.plotting import save_figure
 from reproduce.artefacts.recommendation import HEADING, recommendation
@@ -312,11 +312,13 @@ def _eval_return_note(found: dict) -> str:
     episodes = sorted({got.log.settings.get("fitness_episodes") for got in found.values()
                        if got.eval_return is not None} - {None})
     count = " or ".join(map(str, episodes)) or "the"
+    unrecorded = [METHOD_NAMES[k] for k, got in found.items() if got.eval_return is None]
     return ("Fitness is the training's mean return, on the scale of each wolf's own episode length "
             f"(2DRobot's reward is at most +1 a step); the evaluation return is the mean of {count} "
             f"noiseless episodes of {PROTOCOL_TIME_STEPS} steps after the training, on one scale "
-            "for every wolf, which the searches made since `--fitness` existed record (not the "
-            "stored GWO search).")
+            "for every wolf, which the searches made since `--fitness` existed record"
+            + (f" (not the stored {and_list(unrecorded)} search{'es' if len(unrecorded) > 1 else ''})"
+               if unrecorded else "") + ".")
 
 
 def best_configs_section(bench: dict, plan: TunerPlan, env_id: str, name: str, found: dict,
