@@ -52,7 +52,7 @@ table4: venv
 figures: venv
 	$(VENV)/bin/reproduce figures --results $(RESULTS)
 # For the stored tree it also refreshes the parts of compare.md that README and
-# docs/REPRODUCTION.md quote (reproduce/artefacts/readme.py).
+# docs/REPRODUCTION.md quote (reproduce/report/readme.py).
 compare: venv
 	$(VENV)/bin/reproduce compare --results $(RESULTS) $(if $(filter results,$(RESULTS)),--readme README.md --readme docs/REPRODUCTION.md)
 

@@ -1,4 +1,5 @@
-"""argparse value types shared by the subcommands (seeds and positive counts)."""
+"""argparse value types and options shared by the subcommands (seeds, positive counts, a results
+tree to read)."""
 
 from __future__ import annotations
 
@@ -25,3 +26,12 @@ def count(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {value}")
     return value
+
+
+def add_results_arguments(p) -> None:
+    """`--results DIR` (the tree read) and `--out DIR` (where a generated table goes), as every
+    command that reads a results tree and writes a table takes them."""
+    p.add_argument("--results", default="results", metavar="DIR",
+                   help="results tree to read (default: results)")
+    p.add_argument("--out", default=None, metavar="DIR",
+                   help="where the table goes (default: DIR/tables)")

@@ -228,12 +228,9 @@ def build_parser() -> Parser:
         "(several with --fitness-seeds); stop it at any moment and continue it with --resume "
         "(docs/SEARCH.md)"))
 
-    from reproduce.artefacts.commands import (
-        add_diagnose_arguments,
-        add_seeds_arguments,
-        add_shift_arguments,
-        add_tuners_arguments,
-    )
+    from reproduce.studies.optimizer.options import add_arguments as add_shift_arguments
+    from reproduce.studies.robotarm.options import add_diagnose_arguments, add_seeds_arguments
+    from reproduce.studies.tuners.options import add_arguments as add_tuners_arguments
 
     add_tuners_arguments(command("tuners", "the tuner benchmark's table, tuners.md, from the "
                                            "stored searches and their held-out runs"))
@@ -298,25 +295,25 @@ def cmd_artefact(args, argv) -> int:
     if not results.is_dir():
         raise ConfigError(f"results directory not found: {results}")
     if args.command == "figures":
-        from reproduce.artefacts.figures import figures
         from reproduce.config import figures_dir
+        from reproduce.paper.figures import figures
 
         for path in figures(results, args.out or figures_dir(results)):
             print(f"wrote {path}")
     elif args.command == "compare":
-        from reproduce.artefacts.compare import compare
+        from reproduce.paper.compare import compare
 
         out = Path(args.out) if args.out else results / "tables" / "compare.md"
         md = compare(results, out)
         print(md, end="")
         print(f"\nwrote {out}")
         if args.readme:
-            from reproduce.artefacts.readme import refresh_all
+            from reproduce.report.readme import refresh_all
 
             for path, changed in refresh_all(args.readme, md):
                 print(f"{'refreshed' if changed else 'unchanged'}: {path}'s excerpts of {out}")
     else:
-        from reproduce.artefacts import tables
+        from reproduce.paper import tables
 
         make = tables.table3 if args.command == "table3" else tables.table4
         for path in make(results, args.out or results / "tables"):
@@ -327,8 +324,8 @@ def cmd_artefact(args, argv) -> int:
 def cmd_importance(args, argv) -> int:
     from pathlib import Path
 
-    from reproduce.artefacts.importance import any_stored, rank_search
-    from reproduce.artefacts.importance_report import importance_markdown, write_importance
+    from reproduce.studies.importance.rank import any_stored, rank_search
+    from reproduce.studies.importance.report import importance_markdown, write_importance
 
     if args.search:
         if args.readme or args.out:
@@ -346,7 +343,7 @@ def cmd_importance(args, argv) -> int:
     table, figure, md = write_importance(results, args.out, args.figures or figures_dir(results))
     print(f"wrote {table}\nwrote {figure}")
     if args.readme:
-        from reproduce.artefacts.readme import refresh_all
+        from reproduce.report.readme import refresh_all
 
         for path, changed in refresh_all(args.readme, md, source="importance.md"):
             print(f"{'refreshed' if changed else 'unchanged'}: {path}'s excerpts of {table}")
@@ -360,10 +357,10 @@ def cmd_bench(args, argv) -> int:
 
 
 def cmd_rerun(args, argv) -> int:
-    from reproduce.rerun import rerun
+    from reproduce.pipeline import rerun
 
     stages = tuple(s.strip() for s in args.stages.split(",") if s.strip())
-    from reproduce.rerun import STAGES as valid
+    from reproduce.pipeline import STAGES as valid
 
     bad = [s for s in stages if s not in valid]
     if bad or not stages:
@@ -371,7 +368,7 @@ def cmd_rerun(args, argv) -> int:
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers must be >= 1, got {args.workers}")
     if args.estimate:
-        from reproduce.rerun import FULL, QUICK, estimate_text
+        from reproduce.pipeline import FULL, QUICK, estimate_text
 
         if not os.path.isdir(args.results):
             raise ConfigError(f"results tree not found: {args.results}")
@@ -409,7 +406,7 @@ def cmd_status(args, argv) -> int:
 
 
 def cmd_shift(args, argv) -> int:
-    from reproduce.artefacts.shift import Settings, write_shift
+    from reproduce.studies.optimizer.shift import Settings, write_shift
 
     path = write_shift(args.out, Settings(runs=args.runs))
     print(f"wrote {path}")
@@ -419,11 +416,11 @@ def cmd_shift(args, argv) -> int:
 def cmd_study(args, argv) -> int:
     """`tuners`, `diagnose`, `seeds`: the artefact modules' own entry points."""
     if args.command == "tuners":
-        from reproduce.artefacts import tuners as module
+        from reproduce.studies.tuners import report as module
     elif args.command == "diagnose":
-        from reproduce.artefacts import diagnose as module
+        from reproduce.studies.robotarm import diagnose as module
     else:
-        from reproduce.artefacts import seed_study as module
+        from reproduce.studies.robotarm import seeds as module
     return module.run(args)
 
 
@@ -438,7 +435,7 @@ COMMANDS = {"train": cmd_train, "evaluate": cmd_evaluate, "search": cmd_search,
 def main(argv=None) -> int:
     from agents.engines import EngineError
     from envs.make import EnvError
-    from reproduce.artefacts.results import ResultsError
+    from reproduce.results.tree import ResultsError
     from reproduce.run.train import RunFailed
 
     argv = list(sys.argv[1:] if argv is None else argv)

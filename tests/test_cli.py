@@ -6,15 +6,14 @@ import os
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
+from testroot import ROOT
 
 from reproduce.cli import main
 from reproduce.run.manifest import SIMD_PREFIXES
 from reproduce.run.rundir import EPISODE_COLUMNS as CSV_COLUMNS
 
-ROOT = Path(__file__).resolve().parent.parent
 SHORT = ["--episodes", "3", "--time-steps", "30", "--quiet"]
 
 

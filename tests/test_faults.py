@@ -16,12 +16,12 @@ import time
 from pathlib import Path
 
 import pytest
+from testroot import ROOT
 
 from reproduce.cli import main
 from reproduce.config import RESULTS_DIR
 from reproduce.run.lock import WriterLock, lock_holder
 
-ROOT = Path(__file__).resolve().parents[1]
 ENV = "RobotArm-v0"
 TRAIN = ["train", "--env", ENV, "--preset", "ddpg", "--episodes", "2", "--time-steps", "20",
          "--engine", "gym", "--quiet"]
@@ -338,8 +338,8 @@ def test_damaged_search_files_get_one_line_and_nothing_is_overwritten(reference,
 
 
 def test_an_eval_csv_with_a_missing_column_gets_one_line(tmp_path):
-    from reproduce.artefacts.evals import read_eval
-    from reproduce.artefacts.results import ResultsError
+    from reproduce.results.evals import read_eval
+    from reproduce.results.tree import ResultsError
 
     run = tmp_path / "run"
     shutil.copytree(STORED_RUN, run)

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from testroot import ROOT
 
 from reproduce.cli import EXAMPLES, build_parser, main
 from reproduce.config import RESULTS_DIR
 
-ROOT = Path(__file__).resolve().parents[1]
 STORED_RUN = RESULTS_DIR / "runs" / "RobotArm-v0" / "ddpg-gwo" / "seed5"
 
 

@@ -7,10 +7,10 @@ import re
 from pathlib import Path
 
 import pytest
+from testroot import ROOT
 
 from reproduce.cli import build_parser
 
-ROOT = Path(__file__).resolve().parents[1]
 #: A mention of the team's spec file or of an issue number.
 FOREIGN = re.compile(r"\bSPEC\b|\bSPEC\.md\b|\b[Ii]ssues? #?\d+\b")
 

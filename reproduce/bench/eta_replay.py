@@ -5,7 +5,7 @@ it beside the wall time those iterations then took.
 
 At each start iteration k (every `--every` iterations), the ETA of the next `--horizon`
 iterations is computed as the search would have computed it after iteration k - 1, from
-the wolves of iterations 0 .. k - 1 only (reproduce/search/cost.py, `SearchEta`):
+the wolves of iterations 0 .. k - 1 only (reproduce/search/eta/cost.py, `SearchEta`):
 
 * ``from recent``: what the search prints, the mean of the last completed iterations'
   measured wolves (`RECENT_PACKS`), rescheduled on the workers;
@@ -29,8 +29,8 @@ from reproduce.config import ConfigError
 def replay(search_dir, every: int = 5, horizon: int = 10, workers: int | None = None) -> list[dict]:
     """One dict per start iteration: start, iterations, the two ETAs and the measured wall
     time in seconds, and whether a split iteration's wall was rescheduled."""
-    from reproduce.search.cost import FUTURE_PACKS, SearchEta, schedule
     from reproduce.search.driver import WORKER_MAX_TASKS
+    from reproduce.search.eta.cost import FUTURE_PACKS, SearchEta, schedule
     from reproduce.search.status import read_search
     from reproduce.search.wolf import env_dims
 

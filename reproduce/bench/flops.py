@@ -9,8 +9,8 @@ import time
 
 def update_flops(obs_dim: int, act_dim: int, cfg: dict) -> int:
     """Matmul FLOPs of one DDPG gradient step of a run config: the search's cost model's
-    count (reproduce.search.cost.update_flops), the one home of the formula."""
-    from reproduce.search.cost import update_flops as count
+    count (reproduce.search.eta.cost.update_flops), the one home of the formula."""
+    from reproduce.search.eta.cost import update_flops as count
 
     return count(obs_dim, act_dim, cfg["critic_layers"], cfg["actor_layers"], cfg["batch_size"])
 

@@ -28,7 +28,7 @@ def search_mix(env_id: str, wolves: int = SEARCH_MIX_WOLVES, workers: int = SEAR
     search's (max_episodes, max_time_steps), say otherwise: for tests) on `workers` workers."""
     from optimizer.space import SearchSpace
     from reproduce.search.driver import WORKER_MAX_TASKS, search_backend
-    from reproduce.search.estimate import paper_eta, prepare, train_sample
+    from reproduce.search.eta.estimate import paper_eta, prepare, train_sample
     from reproduce.search.settings import DEFAULTS
     from reproduce.search.wolf import base_config, env_dims
 
@@ -67,7 +67,7 @@ def search_mix(env_id: str, wolves: int = SEARCH_MIX_WOLVES, workers: int = SEAR
 
 def format_rows(rows: list[dict], numpy_peak: float | None = None) -> str:
     """The search-mix table (Markdown)."""
-    from reproduce.search.cost import fmt_duration
+    from reproduce.search.eta.cost import fmt_duration
 
     head = ("| env | hand-out | wolves | workers | env steps | wall | env steps/s (all workers) | "
             "workers busy | set-up per wolf | GFLOP/s per worker | ETA, 20 x 100 uncapped |")

@@ -67,7 +67,7 @@ from reproduce.run.manifest import (
 )
 from reproduce.search.backends import make_backend, ray_working_dir_excludes
 from reproduce.search.budget import budget, budget_reached, budget_spent, exploration_factor, search_done
-from reproduce.search.cost import SearchEta, fmt_duration, lpt_order
+from reproduce.search.eta.cost import SearchEta, fmt_duration, lpt_order
 from reproduce.search.searchdir import (
     BEST_TOML,
     CPU_COLUMN,
@@ -261,7 +261,7 @@ def _run_search(args, argv, out: Path | None, lock: WriterLock | None) -> int:
 
     try:
         if args.estimate:
-            from reproduce.search.estimate import run_estimate
+            from reproduce.search.eta.estimate import run_estimate
 
             return run_estimate(args.estimate, settings, space, base, backend, dims,
                                 WORKER_MAX_TASKS, args.quiet)

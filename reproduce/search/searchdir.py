@@ -123,6 +123,17 @@ def fmt_value(value) -> str:
     return str(value)
 
 
+def parse_value(text: str):
+    """A hyperparameter as wolves.csv writes it ("64,128", "224", "0.001") back to a value: the
+    inverse of `fmt_value`, so parse_value(fmt_value(v)) == v for every value of the space."""
+    if "," in text:
+        return [int(v) for v in text.split(",")]
+    try:
+        return int(text)
+    except ValueError:
+        return float(text)
+
+
 def row_line(columns: list[str], row: dict) -> str:
     """One CSV line of `row` in the order of `columns`."""
     buf = io.StringIO()

@@ -13,7 +13,9 @@ from reproduce import argtypes
 from reproduce.config import SCHEMA, ConfigError
 from reproduce.search.wolf import FITNESS_EPISODES, FITNESSES
 
-METHODS = {"gwo": "GWO", "random": "RandomSearch", "tpe": "TPESearch"}
+METHODS = {"gwo": "GWO", "random": "RandomSearch", "tpe": "TPESearch"}  # --method: its class
+#: Each --method as tables and figures name it.
+METHOD_LABELS = {"gwo": "GWO", "random": "random search", "tpe": "TPE"}
 DEFAULTS = {"wolves": 20, "iterations": 100, "seed": 0, "method": "gwo",
             "max_episodes": None, "max_time_steps": None, "budget_env_steps": None,
             "schedule": None, "fitness": "train", "fitness_episodes": FITNESS_EPISODES,

@@ -6,7 +6,7 @@ done, env steps, the best wolf so far (the driver's rule: highest finite fitness
 in (iteration, wolf) order), its sessions (each start and resume, with its wall time,
 evaluations and, where it recorded one, its CPU; a running one's are those recorded at its
 last completed iteration), a note if the stopped sessions' evaluations do not add up to
-wolves.csv's rows, and the ETA of the rest: the cost model of reproduce/search/cost.py
+wolves.csv's rows, and the ETA of the rest: the cost model of reproduce/search/eta/cost.py
 fitted to the finished wolves, the current iteration's unfinished wolves (from
 state.json) scheduled costliest first, then the iterations not yet asked at the measured
 cost of the last completed ones, as the running search computes it.
@@ -78,8 +78,8 @@ def _unrecorded_work(sessions: list, rows: dict) -> list[str]:
 def search_status(search_dir, workers: int | None = None) -> list[str]:
     """The status lines of the search in `search_dir`; ConfigError if it is not one."""
     from reproduce.search.budget import budget_spent, exploration_factor, search_done
-    from reproduce.search.cost import SearchEta, fmt_duration
     from reproduce.search.driver import WORKER_MAX_TASKS, pending_work
+    from reproduce.search.eta.cost import SearchEta, fmt_duration
     from reproduce.search.searchdir import SEARCH_JSON, best_row, is_failed
     from reproduce.search.wolf import env_dims
 

@@ -85,8 +85,15 @@ def verify_wolf(search_dir, which: str = "random", log=None,
     says what it was drawn from. `log` (a file, e.g. sys.stderr) gets one line naming the
     wolf and its size before the re-training starts: a paper-scale wolf takes minutes."""
     from optimizer.space import SearchSpace
-    from reproduce.search.cost import parse_value
-    from reproduce.search.searchdir import CPU_COLUMN, SEARCH_JSON, WOLVES_CSV, parse_cpu, read_rows, wolf_columns
+    from reproduce.search.searchdir import (
+        CPU_COLUMN,
+        SEARCH_JSON,
+        WOLVES_CSV,
+        parse_cpu,
+        parse_value,
+        read_rows,
+        wolf_columns,
+    )
     from reproduce.search.wolf import evaluate_wolf, wolf_config, wolf_seed, wolf_task
 
     out = Path(search_dir)

@@ -359,7 +359,7 @@ def _train_to_stops(engine, episodes: int, stops: list[int]):
     stop before the caller has taken the stop's result: the gym engine's generator trains
     lazily, one episode per step; the graph engine trains several episodes per XLA call,
     so it is called once per stretch between stops (its results do not depend on where
-    the calls are cut; tests/test_graph_engine.py)."""
+    the calls are cut; tests/agents/test_graph_engine.py)."""
     trainer = getattr(engine, "trainer", None)
     if trainer is None:
         yield from engine.train(episodes)

@@ -1,0 +1,216 @@
+"""The tuner study's verdicts in prose, each built from stored searches and held-out runs and
+nothing else.
+
+**How to tune DDPG with this code** (`recommendation`): one sentence from the tuner benchmark's second round.
+
+The second round (plan.ROUND2) tunes MountainCar for evaluation return with GWO on
+the budget schedule, random search and TPE, and each method also ran under the paper's
+training-return fitness (GWO on the budget schedule in the second round, random search and
+TPE in the first). Those six kinds are compared pairwise on their held-out runs
+(results.better_kind). One kind beats another when both tests say so: P(improvement)
+of held-out evaluation return, its 95% CI above 0.5, and the exact rank test over the search
+seeds' configs at p <= 0.05 (all 3 configs of one above all 3 of the other's), because a
+kind's 15 held-out runs are 3 configs, not 15 draws of the method.
+
+* The method: the kinds that no other kind beat are the unbeaten. When they are all of one
+  method (and something was beaten), the sentence names it with the search flags that run
+  it, and with the fitness it was unbeaten under (`--fitness eval` only when the
+  training-fitness kind of that method was beaten). Otherwise it names the unbeaten kinds,
+  or says that nothing beat anything.
+* The fitness: for each method, whether its eval kind beat its train kind, the other way,
+  or neither.
+
+Every number in the sentence is held-out runs that solve, k of n. Until every one of the 18
+searches has its evaluated held-out runs, the sentence says how many have instead.
+
+**Is GWO why DDPG learns the paper's own 2DRobot?** (`paper_claim`): the paper-obs round's answer
+in one paragraph, built from its arms (plan.PAPER_OBS: random search and TPE at N = 160 M
+env steps, the stored paper-scale GWO search read at the same N) and the tuner benchmark's verdicts, and
+nothing else. tuners.md and compare.md carry it; README's Results quotes compare.md's.
+
+* Learners: each arm's finished wolves within N above the env's threshold (fitness 150),
+  k of n (reproduce.studies.tuners.results). Random search's draws are iid, so its count, with
+  its Wilson interval, bounds the share of uniform draws that learn.
+* Held-out: each arm's best config at N retrained with the held-out seeds (solves, k of
+  20), and GWO's against each other arm by P(improvement) of held-out evaluation return.
+  One search seed per arm, so there is no search-seed test here: the verdict says which
+  config is better.
+* The answer: "yes" when neither other arm found a learner and GWO's config beats both of
+  theirs (P(improvement)'s 95% CI above 0.5); "no" when another arm found learners and
+  GWO's config does not beat both; "in part" otherwise (only GWO found learners but its
+  config is not the better one on held-out seeds, or another arm found learners and GWO's
+  config is still the better one). The paragraph gives P(improvement)'s point values; the
+  verdict lines beside it give their intervals. It stays within README's 80 words a bullet.
+* Beside the benchmark: in how many of the benchmark's evaluated comparisons of GWO against
+  random search or TPE GWO's configs won (results.better_kind: both tests), and in
+  how many they lost.
+
+Until both searches have completed and all three configs have evaluated held-out runs,
+the paragraph says how far they are instead.
+"""
+
+from __future__ import annotations
+
+from itertools import combinations
+
+from reproduce.report.markdown import and_list
+from reproduce.results.stats import poi_verdict, wilson_interval
+from reproduce.search.settings import METHOD_LABELS
+from reproduce.studies.tuners.plan import PAPER_OBS, ROUND2, TunerPlan, kind_label
+from reproduce.studies.tuners.results import (
+    THRESHOLDS,
+    better_kind,
+    comparison,
+    env_note,
+    finished_within,
+    solve_counts,
+)
+
+# each method's kind under the evaluation fitness and under the training's
+METHODS = {"GWO (budget)": ("gwo-budget-eval", "gwo-budget"), "random search": ("random-eval", "random"),
+           "TPE": ("tpe-eval", "tpe")}
+FLAGS = {"GWO (budget)": "--method gwo --schedule budget", "random search": "--method random",
+         "TPE": "--method tpe"}
+KINDS = tuple(k for pair in METHODS.values() for k in pair)
+LABEL = {kind: kind_label(kind) for kind in KINDS}
+RECOMMENDATION_HEADING = "How to tune DDPG with this code"
+RECOMMENDATION_HEAD = f"**{RECOMMENDATION_HEADING}:** "
+
+
+def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> str:
+    """The sentence for the plan's first env (MountainCar in ROUND2), from `bench`
+    (results.load_benchmark of the plan, with the first round's kinds merged in) and
+    the envs' names in `pub` (results.published)."""
+    env_id = plan.envs[0]
+    outcomes = {pair: better_kind(bench, env_id, *pair) for pair in combinations(KINDS, 2)}
+    if any(o is None for o in outcomes.values()):
+        results = [r for k in KINDS for r in bench.get((env_id, k), [])]
+        done = sum(r.retested for r in results)
+        return (RECOMMENDATION_HEAD + f"not known yet: the second round's verdicts need every search's "
+                f"evaluated held-out runs ({done} of {len(results)} searches retested).")
+    solves = {k: solve_counts(bench[(env_id, k)]) for k in KINDS}
+    beaten = {b if better == a else a for (a, b), better in outcomes.items() if better}
+    unbeaten = [k for k in KINDS if k not in beaten]
+    methods = [m for m, pair in METHODS.items() if any(k in unbeaten for k in pair)]
+    if not beaten:
+        method = "no tuner or fitness beat another"
+    elif len(methods) == 1:
+        m = methods[0]
+        eval_kind, train_kind = METHODS[m]
+        fitness = ("either fitness" if train_kind in unbeaten and eval_kind in unbeaten else
+                   "the eval fitness" if eval_kind in unbeaten else "the training's fitness")
+        flags = FLAGS[m] + (" --fitness eval" if fitness == "the eval fitness" else "")
+        method = f"tune with {m} and {fitness} (`reproduce search {flags}`)"
+    elif unbeaten:
+        method = f"no tuner stood out: unbeaten were {and_list(LABEL[k] for k in unbeaten)}"
+    else:
+        method = "no tuner stood out: each kind was beaten by another"
+    groups = {"eval": [], "train": [], None: []}  # per method, which of its fitnesses won
+    for m, (eval_kind, train_kind) in METHODS.items():
+        won = outcomes[(eval_kind, train_kind)]
+        groups["eval" if won == eval_kind else "train" if won else None].append(m)
+    if len(groups["eval"]) == len(METHODS):
+        fitness_part = "eval fitness beat train fitness for every method"
+    elif len(groups[None]) == len(METHODS):
+        fitness_part = "neither fitness beat the other for any method"
+    else:
+        fitness_part = ", ".join(text + and_list(ms) for text, ms in (
+            ("eval fitness beat train fitness for ", groups["eval"]), ("train beat eval for ", groups["train"]),
+            ("neither won for ", groups[None])) if ms)
+    ns = {solves[k][1] for k in KINDS}  # held-out runs per kind: 15 in the plan
+
+    def of(k) -> str:
+        return str(solves[k][0]) if len(ns) == 1 else f"{solves[k][0]} of {solves[k][1]}"
+
+    numbers = (f"of {min(ns)}, " if len(ns) == 1 else "") + "eval vs train fitness: " + ", ".join(
+        f"{m} {of(e)} vs {of(t)}" for m, (e, t) in METHODS.items())
+    where = (f"on {pub[env_id]['name']} at {plan.budget_env_steps / 1e6:g} M env steps of search, "
+             "by P(improvement) and the search-seed test, ")
+    return RECOMMENDATION_HEAD + where + method + "; " + fitness_part + f" (held-out solves {numbers})."
+
+
+QUESTION = "Is GWO why DDPG learns the paper's own 2DRobot?"
+CLAIM_HEAD = f"**{QUESTION}** "
+OTHERS = ("random", "tpe")
+SHORT = METHOD_LABELS
+
+
+def _method(kind: str) -> str:
+    return kind.split("-")[0]
+
+
+def benchmark_clause(benchmark, pub: dict) -> str:
+    """How GWO fared against random search and TPE in the benchmark's rounds: `benchmark` is
+    (plan, bench) pairs, bench as results.load_benchmark gives it; every comparison of
+    a GWO kind against another method's kind counts, once its held-out runs are evaluated;
+    "" when the rounds have none."""
+    won = lost = evaluated = waiting = 0
+    envs, budgets = [], set()
+    for plan, bench in benchmark:
+        for env_id in plan.envs:
+            for mine, other in plan.comparisons:
+                if _method(mine) != "gwo" or _method(other) == "gwo":
+                    continue
+                note = env_note(plan, env_id).strip(" ()").replace(" observation", "")
+                name = f"{note} {pub[env_id]['name']}" if note else pub[env_id]["name"]
+                if name not in envs:
+                    envs.append(name)
+                budgets.add(plan.budget_env_steps)
+                outcome = better_kind(bench, env_id, mine, other)
+                if outcome is None:
+                    waiting += 1
+                    continue
+                evaluated += 1
+                won, lost = won + (outcome == mine), lost + (outcome == other)
+    if not envs:
+        return ""
+    where = ", ".join(envs) + "; " + " and ".join(f"{b / 1e6:g} M" for b in sorted(budgets)) + " env steps"
+    text = f"Tuner benchmark ({where}): GWO beat random search or TPE in {won} of {evaluated} comparisons"
+    if lost:
+        text += f", lost {lost}"
+    if waiting:
+        text += f" ({waiting} more await held-out runs)"
+    return text + "."
+
+
+def paper_claim(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benchmark=()) -> str:
+    """The paragraph for the plan's env from `bench` (results.load_benchmark of the
+    plan), the env names in `pub` (results.published) and the benchmark's rounds
+    (`benchmark`, as benchmark_clause takes them)."""
+    env_id = plan.envs[0]
+    arms = {kind: bench.get((env_id, kind), []) for kind in ("gwo", *OTHERS)}
+    searched = [r for kind in OTHERS for r in arms[kind]]
+    every = [r for rs in arms.values() for r in rs]
+    if not all(r.completed for r in searched) or not all(r.retested for r in every):
+        return (CLAIM_HEAD + f"Not known yet: {sum(r.completed for r in searched)} of {len(searched)} "
+                f"searches completed, {sum(r.retested for r in every)} of {len(every)} best configs "
+                "retested on held-out seeds.")
+    threshold, n_env = THRESHOLDS[env_id], plan.budget_env_steps
+    found = {kind: finished_within(rs[0].log, n_env) for kind, rs in arms.items()}
+    learners = {kind: got.above(threshold) for kind, got in found.items()}
+    solves = {kind: solve_counts(rs) for kind, rs in arms.items()}
+    poi = {other: comparison(bench, env_id, "gwo", other)["poi"] for other in OTHERS}
+    gwo_better = [o for o in OTHERS if poi_verdict(poi[o]) == "yes"]
+    others_learn = [o for o in OTHERS if learners[o]]
+    if not others_learn:
+        answer = "Yes" if len(gwo_better) == len(OTHERS) else "In part"
+    else:
+        answer = "In part" if len(gwo_better) == len(OTHERS) else "No, searching at all is"
+    low, high = wilson_interval(learners["random"], found["random"].n)
+    order = (*OTHERS, "gwo")
+    counts = ", ".join((f"{SHORT[k]} found {learners[k]} of {found[k].n} wolves above fitness {threshold:g} "
+                        f"[{100 * low:.1f}%, {100 * high:.1f}%]") if k == "random" else
+                       f"{SHORT[k]} {learners[k]} of {found[k].n}" for k in order)
+    n_held = {n for _, n in solves.values()}
+    held = ("their best configs solve " + and_list(str(solves[k][0]) for k in order)
+            + (f" of {min(n_held)} held-out seeds" if len(n_held) == 1 else " of their held-out seeds"))
+    beats = ("GWO's beats both" if len(gwo_better) == len(OTHERS) else
+             f"GWO's beats only {SHORT[gwo_better[0]]}'s" if gwo_better else "GWO's beats neither")
+    pois = " and ".join(f"{poi[o][0]:.2f}" for o in OTHERS)
+    return (CLAIM_HEAD + f"{answer}: within {n_env / 1e6:g} M env steps, {counts}; {held}; {beats} "
+            f"(P(improvement) {pois}). " + benchmark_clause(benchmark, pub)).rstrip()
+
+
+def paper_claim_lines(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benchmark=()) -> list[str]:
+    """The paragraph as a markdown section under QUESTION (for tuners.md and compare.md)."""
+    return ["", f"## {QUESTION}", "", "- " + paper_claim(bench, pub, plan, benchmark)]
