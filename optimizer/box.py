@@ -235,6 +235,42 @@ class BoxSearch:
         """Position of the best fitness seen so far."""
         return self._best_pos().copy()
 
+    # -- the optimizer interface the search driver uses (TPESearch has the same) ----------
+
+    #: Files the optimizer keeps beside its state in a search directory (none), whether it
+    #: prunes wolves while they train (no), and whether ask() changes its state (no: a box
+    #: search draws an iteration's positions when it is told the previous one).
+    FILES: tuple[str, ...] = ()
+    PRUNES = False
+    ASK_CHANGES_STATE = False
+
+    @classmethod
+    def new(cls, lower, upper, wolves: int, iterations: int, seed: int):
+        """A search over the box [lower, upper] that maximises the fitness."""
+        return cls(lower, upper, wolves=wolves, iterations=iterations, seed=seed, maximize=True)
+
+    def open(self, directory, create: bool) -> list[str]:
+        """Attach the optimizer's files in `directory` (a box search keeps none); returns notes,
+        one line each, on anything repaired."""
+        return []
+
+    @property
+    def batch_drawn(self) -> bool:
+        """Whether the current iteration's positions exist: always, for a box search."""
+        return not self.done
+
+    def pending_positions(self) -> np.ndarray:
+        """The current iteration's positions, without asking (for cost estimates)."""
+        return self._positions.copy()
+
+    def pruning(self) -> dict | None:
+        """What the current batch's wolves are judged against while they train: None, a box
+        search prunes nothing."""
+        return None
+
+    def report(self, wolf: int, values: list[float]) -> None:
+        """A wolf's intermediate values; a box search has no use for them."""
+
     # -- ask / tell -------------------------------------------------------
 
     def ask(self) -> np.ndarray:
@@ -250,8 +286,9 @@ class BoxSearch:
         self._asked = True
         return self._positions.copy()
 
-    def tell(self, fitness: Any) -> None:
-        """Report one fitness per wolf for the positions from :meth:`ask`.
+    def tell(self, fitness: Any, statuses: list[str] | None = None) -> None:
+        """Report one fitness per wolf for the positions from :meth:`ask` (`statuses`, each
+        wolf's outcome, is part of the interface; a box search reads the fitness alone).
 
         Updates the best-so-far (and GWO's leaders), records history and,
         unless this was the last iteration, moves to the next positions.

@@ -141,7 +141,7 @@ class GWO(BoxSearch):
                 lp[2] = X[i]
         self._leader_scores[:] = (sa, sb, sd)
 
-    def tell(self, fitness: Any, a: float | None = None) -> None:
+    def tell(self, fitness: Any, statuses: list[str] | None = None, a: float | None = None) -> None:
         """Report one fitness per wolf (see BoxSearch.tell). ``a``: the exploration factor
         of the move that follows, in [0, 2], instead of the iteration schedule's
         2 - 2t/T (a budget schedule: :func:`budget_exploration_factor`)."""
@@ -154,7 +154,7 @@ class GWO(BoxSearch):
                 raise ValueError(f"a must be a number in [0, 2], got {a!r}")
         self._a_given = a
         try:
-            super().tell(fitness)
+            super().tell(fitness, statuses)
         finally:
             self._a_given = None
 

@@ -44,6 +44,7 @@ import numpy as np
 REPORTS = 10  # intermediate reports per wolf: one every 10% of its episodes
 N_STARTUP_TRIALS = 10  # the sampler's random trials, and the pruner's trials before it judges
 STUDY_NAME = "search"
+JOURNAL = "optuna.journal"  # the study's file in a search directory
 STATE_KIND = "tpe"
 STATE_VERSION = 1
 
@@ -137,7 +138,21 @@ class TPEResult:
 
 
 class TPESearch:
-    """A TPE search over ``[0, 1]^dims`` in ``iterations`` batches of ``wolves`` trials."""
+    """A TPE search over ``[0, 1]^dims`` in ``iterations`` batches of ``wolves`` trials, with
+    the interface of optimizer.box.BoxSearch that the search driver uses (``new``, ``open``,
+    ``ask``, ``pruning``, ``report``, ``tell``, ``state_dict``/``from_state``)."""
+
+    FILES = (JOURNAL,)
+    PRUNES = True
+    ASK_CHANGES_STATE = True  # asking creates the batch's trials
+
+    @classmethod
+    def new(cls, lower, upper, wolves: int, iterations: int, seed: int) -> TPESearch:
+        """A search of the unit cube (`lower` all 0, `upper` all 1) that maximises the fitness."""
+        lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+        if lower.shape != upper.shape or np.any(lower != 0.0) or np.any(upper != 1.0):
+            raise ValueError("TPE searches the unit cube: lower must be all 0 and upper all 1")
+        return cls(lower.size, wolves, iterations, seed)
 
     def __init__(self, dims: int, wolves: int, iterations: int, seed: int) -> None:
         for name, value in (("dims", dims), ("wolves", wolves), ("iterations", iterations)):
@@ -169,6 +184,11 @@ class TPESearch:
     def asked(self) -> bool:
         """Whether the current batch's trials exist (asked, not yet told)."""
         return len(self._positions) > self._iteration
+
+    @property
+    def batch_drawn(self) -> bool:
+        """Whether the current batch's positions exist: once it is asked."""
+        return self.asked
 
     def result(self) -> TPEResult:
         n, d = self.wolves, self.dims
@@ -209,10 +229,11 @@ class TPESearch:
 
     # -- the study -----------------------------------------------------------
 
-    def open(self, journal: str | os.PathLike, create: bool) -> list[str]:
-        """Attach the study in the journal file `journal` (a new one when `create`), restore
-        the sampler's random states and mark FAIL any trial the state never recorded;
-        returns notes (one line each) on what it repaired."""
+    def open(self, directory: str | os.PathLike, create: bool) -> list[str]:
+        """Attach the study in ``directory/JOURNAL`` (a new one when `create`), restore the
+        sampler's random states and mark FAIL any trial the state never recorded; returns
+        notes (one line each) on what it repaired."""
+        journal = os.path.join(os.fspath(directory), JOURNAL)
         import optuna
         from optuna.storages import JournalStorage
         from optuna.storages.journal import JournalFileBackend
@@ -292,6 +313,11 @@ class TPESearch:
         complete = self._study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
         return median_thresholds([dict(t.intermediate_values) for t in complete], self.reports)
 
+    def pruning(self) -> dict:
+        """What the current batch's wolves are judged against while they train: the number of
+        reports a wolf makes and the thresholds per report step (:meth:`thresholds`)."""
+        return {"reports": self.reports, "thresholds": self.thresholds()}
+
     def report(self, wolf: int, values: list[float]) -> None:
         """Wolf `wolf`'s intermediate values (steps 1, 2, ...) to its trial; steps already
         stored (reported before a kill) are left as they are."""
@@ -303,7 +329,7 @@ class TPESearch:
             if step not in trial.intermediate_values:
                 storage.set_trial_intermediate_value(trial._trial_id, step, float(value))
 
-    def tell(self, fitness: Any, statuses: list[str]) -> None:
+    def tell(self, fitness: Any, statuses: list[str] | None = None) -> None:
         """Tell the current batch, in trial order: status ``ok`` COMPLETE with its fitness,
         ``pruned`` PRUNED (Optuna takes its last intermediate value), anything else FAIL.
         A trial already finished (told before a kill) is left as it is."""
@@ -313,7 +339,7 @@ class TPESearch:
         if not self.asked:
             raise ValueError("tell() before ask()")
         fitness = [float(f) for f in np.asarray(fitness, dtype=float).reshape(-1)]
-        if len(fitness) != self.wolves or len(statuses) != self.wolves:
+        if statuses is None or len(fitness) != self.wolves or len(statuses) != self.wolves:
             raise ValueError(f"tell() needs {self.wolves} fitness values and statuses")
         trials = self._study.get_trials(deepcopy=False)
         for number, value, status in zip(self._trials[self._iteration], fitness, statuses):

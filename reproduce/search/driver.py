@@ -50,9 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from optimizer.gwo import GWO
 from optimizer.random_search import RandomSearch
-from optimizer.tpe import TPESearch
 from reproduce.config import ConfigError, to_toml
 from reproduce.run.lock import WriterLock
 from reproduce.run.manifest import (
@@ -73,10 +71,10 @@ from reproduce.search.searchdir import (
     CPU_COLUMN,
     INVALID_CONFIG_STATUS,
     KILLED_STATUS,
+    OPTIMIZERS,
     PRUNED_STATUS,
     SEARCH_JSON,
     STATE_JSON,
-    TPE_JOURNAL,
     TRAINING_COLUMNS,
     WOLVES_CSV,
     best_row,
@@ -92,7 +90,7 @@ from reproduce.search.searchdir import (
     row_line,
     wolf_columns,
 )
-from reproduce.search.settings import apply_sets, resolve_settings
+from reproduce.search.settings import METHOD_LABELS, apply_sets, resolve_settings
 from reproduce.search.wolf import (
     FAULTS,
     FITNESS_SEED,
@@ -193,8 +191,11 @@ def _prepare(out: Path, resume: bool) -> dict | None:
         manifest["settings"]["space"], manifest["base_config"]["values"]
     except (json.JSONDecodeError, KeyError, TypeError):
         raise ConfigError(f"{out / SEARCH_JSON} is not a search manifest; cannot resume") from None
-    if manifest["settings"].get("method") == "tpe" and not (out / TPE_JOURNAL).is_file():
-        raise ConfigError(f"{out} is not a resumable TPE search directory: it has no {TPE_JOURNAL}")
+    method = manifest["settings"].get("method")
+    for name in OPTIMIZERS.get(method, RandomSearch).FILES:
+        if not (out / name).is_file():
+            raise ConfigError(f"{out} is not a resumable {METHOD_LABELS.get(method, method)} search directory: "
+                              f"it has no {name}")
     return manifest
 
 
@@ -305,8 +306,7 @@ def _open(out, stored, settings, space, base, base_source, plan, argv, lock):
                   "search at once)", file=sys.stderr)
         rows, cut = read_rows(out / WOLVES_CSV, columns)
         check_rows(rows, opt, space, out / WOLVES_CSV)
-        if settings["method"] == "tpe":
-            _open_study(opt, out, create=False)
+        _open_files(opt, out, create=False)
         return manifest, opt, rows, cut
     out.mkdir(parents=True, exist_ok=True)
     lock.acquire()
@@ -314,13 +314,9 @@ def _open(out, stored, settings, space, base, base_source, plan, argv, lock):
         raise ConfigError(f"search directory {out} was filled by another process while this "
                           "search started; choose another --out")
     try:
-        if settings["method"] == "tpe":
-            opt = TPESearch(space.dims, settings["wolves"], settings["iterations"], settings["seed"])
-            _open_study(opt, out, create=True)
-        else:
-            cls = GWO if settings["method"] == "gwo" else RandomSearch
-            opt = cls(space.lower, space.upper, wolves=settings["wolves"],
-                      iterations=settings["iterations"], seed=settings["seed"], maximize=True)
+        opt = OPTIMIZERS[settings["method"]].new(space.lower, space.upper, settings["wolves"],
+                                                 settings["iterations"], settings["seed"])
+        _open_files(opt, out, create=True)
         manifest = base_manifest(list(argv))
         manifest.update({"kind": "search", "status": "starting", "settings": settings,
                          "base_config": {"source": base_source, "values": base},
@@ -333,19 +329,20 @@ def _open(out, stored, settings, space, base, base_source, plan, argv, lock):
             fh.flush()
             os.fsync(fh.fileno())
     except OSError:  # a full disk before the search began: leave the directory empty again,
-        for name in (SEARCH_JSON, STATE_JSON, WOLVES_CSV, TPE_JOURNAL):  # so that the same
+        for name in (SEARCH_JSON, STATE_JSON, WOLVES_CSV, *OPTIMIZERS[settings["method"]].FILES):  # so that the same
             with contextlib.suppress(OSError):  # command (or --resume) starts it afresh
                 (out / name).unlink()
         raise
     return manifest, opt, {}, None
 
 
-def _open_study(opt, out: Path, create: bool) -> None:
-    """Attach a TPE search's Optuna study (SEARCH_DIR/TPE_JOURNAL); notes on stderr."""
+def _open_files(opt, out: Path, create: bool) -> None:
+    """Attach the files the optimizer keeps in the search directory (TPE: its Optuna study);
+    notes on stderr."""
     try:
-        notes = opt.open(out / TPE_JOURNAL, create=create)
+        notes = opt.open(out, create=create)
     except ValueError as exc:
-        raise ConfigError(f"cannot open the TPE study: {' '.join(str(exc).split())}") from None
+        raise ConfigError(f"cannot open the optimizer's files in {out}: {' '.join(str(exc).split())}") from None
     for note in notes:
         print(note, file=sys.stderr)
 
@@ -353,14 +350,14 @@ def _open_study(opt, out: Path, create: bool) -> None:
 def peek(opt) -> np.ndarray:
     """The current iteration's positions, without asking a TPE study for new trials (a
     batch not yet asked is estimated from uniform draws): for ETAs."""
-    return opt.pending_positions() if hasattr(opt, "pending_positions") else opt.ask()
+    return opt.pending_positions()
 
 
 def _check_unfinished_iteration(out, opt, space, rows, settings) -> None:
     """Rows of the iteration in progress must be this search's wolves."""
     if search_done(opt, settings, rows):
         return
-    if getattr(opt, "asked", True) is False:  # a TPE batch not yet asked has no rows
+    if not opt.batch_drawn:  # a batch not yet asked (TPE) has no rows
         if any(it == opt.iteration for it, _ in rows):
             raise ConfigError(f"{out / WOLVES_CSV} has rows of iteration {opt.iteration}, which "
                               f"{STATE_JSON} has not asked yet; cannot resume")
@@ -459,7 +456,6 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
     manifest, opt, rows, cut = _open(out, stored, settings, space, base, base_source, plan, argv,
                                      lock)
     _check_unfinished_iteration(out, opt, space, rows, settings)
-    tpe = settings["method"] == "tpe"
     manifest.setdefault("iterations", [])
     session = {"start_time": now(), "command": command_line(list(argv)), "git": git_info(),
                "machine": machine(), **backend.describe(), "evaluations_run": 0,
@@ -489,10 +485,10 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
     try:
         with _sigterm_interrupts(), open(out / WOLVES_CSV, "a") as fh:
             while not search_done(opt, settings, rows):
-                positions, pruning = opt.ask(), None
-                if tpe:  # the batch's trials now exist: record them before any wolf trains
+                positions = opt.ask()
+                if opt.ASK_CHANGES_STATE:  # the batch's trials now exist: record them first
                     write_json_atomic(out / STATE_JSON, opt.state_dict())
-                    pruning = {"reports": opt.reports, "thresholds": opt.thresholds()}
+                pruning = opt.pruning()
                 it = _Iteration(opt.iteration, space.decode_population(positions), rows,
                                 settings, base, caps, faults, eta, pruning)
                 for row in it.invalid:
@@ -502,7 +498,7 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
                 for i, outcome in backend.map_unordered(evaluate_wolf, it.tasks):
                     res = it.record(i, outcome)
                     row = it.meta[i]
-                    if tpe and res.get("reports"):  # to its trial, before its row is final
+                    if res.get("reports"):  # to its trial, before its row is final
                         opt.report(row["wolf"], res["reports"])
                     _append(fh, columns, row, rows, space.names)
                     session["evaluations_run"] += 1
@@ -519,12 +515,11 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
                 if it.tasks:
                     manifest["iterations"].append(_utilisation(
                         it.t, it.busy_s, time.perf_counter() - started, concurrency, len(it.tasks)))
-                if tpe:
-                    opt.tell(it.fitness, [rows[(it.t, w)]["status"] for w in range(opt.wolves)])
-                elif settings.get("schedule") == "budget":
-                    opt.tell(it.fitness, a=exploration_factor(opt, settings, rows, it.t))
+                statuses = [rows[(it.t, w)]["status"] for w in range(opt.wolves)]
+                if settings.get("schedule") == "budget":  # GWO's a from the budget spent
+                    opt.tell(it.fitness, statuses, a=exploration_factor(opt, settings, rows, it.t))
                 else:
-                    opt.tell(it.fitness)
+                    opt.tell(it.fitness, statuses)
                 write_json_atomic(out / STATE_JSON, opt.state_dict())
                 _write_best(out, rows, opt, space, base, caps, env_id, settings)
                 update_manifest("running")
@@ -614,7 +609,7 @@ def _update_manifest(out, manifest, session, opt, rows, status: str) -> None:
     if settings.get("method") == "gwo":  # entry t: the a that moved iteration t's pack on
         manifest["exploration_factors"] = [exploration_factor(opt, settings, rows, t)
                                            for t in range(min(opt.iteration, opt.iterations - 1))]
-    if settings.get("method") == "tpe":
+    if opt.PRUNES:
         manifest["evaluations_pruned"] = sum(1 for r in rows.values()
                                              if r["status"] == PRUNED_STATUS)
     if settings.get("budget_env_steps") is not None:

@@ -23,12 +23,12 @@ from pathlib import Path
 
 from optimizer.gwo import GWO
 from optimizer.random_search import RandomSearch
+from optimizer.tpe import TPESearch
 from reproduce.config import ConfigError
 
 WOLVES_CSV, STATE_JSON, BEST_TOML, SEARCH_JSON = ("wolves.csv", "state.json", "best.toml",
                                                   "search.json")
 #: A TPE search's Optuna study (a JournalStorage file, appended and fsynced per write).
-TPE_JOURNAL = "optuna.journal"
 #: What an evaluation used and scored, after its hyperparameters, in wolves.csv.
 USED_COLUMNS = ("episodes_used", "time_steps_used", "env_steps", "fitness", "status", "wall_s")
 #: Both fitnesses of every wolf, whatever the search's --fitness, and what the evaluation
@@ -244,12 +244,15 @@ def best_row(rows: dict):
 
 
 
-def load_optimizer(out: Path, settings: dict, space):
-    """The optimizer restored from state.json, checked against search.json's settings (a
-    TPE search without its Optuna study: the driver attaches it to continue the search)."""
-    from optimizer.tpe import TPESearch
+#: Each --method's optimizer. All three have the interface the driver uses (optimizer.box.BoxSearch:
+#: new, open, ask, pruning, report, tell, state_dict, from_state).
+OPTIMIZERS = {"gwo": GWO, "random": RandomSearch, "tpe": TPESearch}
 
-    cls = {"gwo": GWO, "random": RandomSearch, "tpe": TPESearch}.get(settings["method"], RandomSearch)
+
+def load_optimizer(out: Path, settings: dict, space):
+    """The optimizer restored from state.json, checked against search.json's settings (without
+    the files it keeps beside its state: the driver opens them to continue the search)."""
+    cls = OPTIMIZERS.get(settings["method"], RandomSearch)
     try:
         state = json.loads((out / STATE_JSON).read_text())
         opt = cls.from_state(state)

@@ -156,7 +156,7 @@ def test_tpe_thresholds_come_from_earlier_batches_as_the_study_decides(tmp_path)
     """TPESearch.thresholds() for a batch equals what MedianPruner decides on the search's
     own study while the batch runs (its own trials RUNNING, earlier batches told)."""
     opt = TPESearch(dims=3, wolves=6, iterations=3, seed=1)
-    opt.open(tmp_path / "j.journal", create=True)
+    opt.open(tmp_path, create=True)
     rng = np.random.default_rng(5)
     for _ in range(2):  # two batches: 12 trials, one failed, one pruned, 10 complete
         opt.ask()
@@ -244,16 +244,15 @@ def test_a_batch_asked_but_never_recorded_is_asked_again_identically(tmp_path):
     """A kill during an ask leaves trials in the journal that state.json never recorded:
     reopened from the state, the search marks them FAIL (so the constant liar ignores them),
     restores the sampler's random states, and asks the same batch again."""
-    journal = tmp_path / "j.journal"
     opt = TPESearch(dims=4, wolves=6, iterations=4, seed=3)
-    opt.open(journal, create=True)
+    assert opt.open(tmp_path, create=True) == [] and (tmp_path / "optuna.journal").is_file()
     for b in range(2):  # 12 told trials: batch 2 is TPE's, not the start-up's
         opt.ask()
         opt.tell(np.arange(6.0) * (b + 1), ["ok"] * 6)
     saved = json.loads(json.dumps(opt.state_dict()))
     asked = opt.ask()  # the "killed" ask: its trials exist, the state never saw them
     again = TPESearch.from_state(saved)
-    notes = again.open(journal, create=False)
+    notes = again.open(tmp_path, create=False)
     assert any("6 trial(s)" in n and "marked FAIL" in n for n in notes), notes
     np.testing.assert_array_equal(again.ask(), asked)
     states = [t.state for t in again._study.get_trials()]
@@ -261,16 +260,16 @@ def test_a_batch_asked_but_never_recorded_is_asked_again_identically(tmp_path):
 
 
 def test_a_journal_cut_by_a_kill_is_repaired_on_open(tmp_path):
-    journal = tmp_path / "j.journal"
+    journal = tmp_path / "optuna.journal"
     opt = TPESearch(dims=2, wolves=2, iterations=2, seed=0)
-    opt.open(journal, create=True)
+    opt.open(tmp_path, create=True)
     opt.ask()
     saved = json.loads(json.dumps(opt.state_dict()))
     with open(journal, "ab") as fh:
         fh.write(b'{"op_code": 5, "worker_id": "x", "trial_id": 0, "step"')  # killed mid-line
     Path(str(journal) + ".lock").symlink_to(journal)  # a lock left by the killed writer
     again = TPESearch.from_state(saved)
-    notes = again.open(journal, create=False)
+    notes = again.open(tmp_path, create=False)
     assert any("unfinished last line" in n for n in notes) and any("removed" in n for n in notes)
     again.report(0, [1.0, 2.0])
     again.tell([1.0, 2.0], ["ok", "ok"])
@@ -342,3 +341,37 @@ def test_the_graph_engine_trains_no_episode_past_a_stop():
     assert engine.trainer.episode == 2 and sum(r.steps for r in taken) == 40
     rest = list(results)
     assert len(rest) == 4 and engine.trainer.episode == 6
+
+
+def test_gwo_random_search_and_tpe_answer_the_drivers_interface_alike(tmp_path):
+    """The driver runs every optimizer through one surface: new over the unit cube, open its
+    files, ask, the batch's pruning, report, tell with statuses, and the positions pending
+    without asking. A box search keeps no files and prunes nothing; TPE keeps its journal,
+    judges wolves by thresholds from earlier batches, and saves its state after an ask."""
+    from optimizer.gwo import GWO
+    from optimizer.random_search import RandomSearch
+
+    lower, upper = np.zeros(3), np.ones(3)
+    for cls in (GWO, RandomSearch, TPESearch):
+        d = tmp_path / cls.__name__
+        d.mkdir()
+        opt = cls.new(lower, upper, 4, 3, 7)
+        assert opt.open(d, create=True) == []
+        assert sorted(p.name for p in d.iterdir() if not p.name.endswith(".lock")) == list(cls.FILES)
+        pending = opt.pending_positions()
+        assert pending.shape == (4, 3) and np.all((pending >= 0) & (pending <= 1))
+        assert opt.batch_drawn is (cls is not TPESearch)
+        positions = opt.ask()
+        assert opt.batch_drawn
+        np.testing.assert_array_equal(opt.pending_positions(), positions)
+        pruning = opt.pruning()
+        assert (pruning is None) is (not cls.PRUNES)
+        if cls.PRUNES:
+            assert pruning["reports"] == REPORTS and len(pruning["thresholds"]) == REPORTS
+        for w in range(4):
+            opt.report(w, [0.5] * REPORTS)
+        opt.tell(np.arange(4.0), ["ok", "ok", "pruned", "failed: x"])
+        assert opt.iteration == 1
+        assert cls.ASK_CHANGES_STATE is (cls is TPESearch)
+    with pytest.raises(ValueError, match="unit cube"):
+        TPESearch.new(lower, 2 * upper, 4, 3, 7)
