@@ -3,17 +3,40 @@
 * ``gym``: the reference loop (agents/loop.py) on the gymnasium env; any Box-action env.
 * ``graph``: whole episodes per XLA call on the env's TF twin (agents/graph_engine.py).
 
-An engine has ``name``, ``agent`` (its DDPGAgent), ``compile()`` (seconds of set-up
-before the first episode), ``train(episodes)`` (yields agents.episode.EpisodeResult),
-``evaluate(episodes, seed, time_steps)`` (noiseless episodes of the current actor, rows
-with ``return`` and ``steps``; the training is not disturbed), ``save(directory)`` and
-``close()``. Callers (training runs, search wolves, benchmarks,
-evaluation) build engines here and never reach into an engine's internals.
+Both implement :class:`Engine`. Callers (training runs, search wolves, benchmarks,
+evaluation) build engines here (:func:`make_engine`) and never reach into an engine's
+internals.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from typing import Protocol
+
 ENGINES = ("graph", "gym")
+
+
+class Engine(Protocol):
+    """What a training run, a search wolf and the evaluation use of an engine."""
+
+    name: str
+    agent: object  # its agents.ddpg.DDPGAgent
+
+    def compile(self) -> float:
+        """Build what the first episode needs; returns the seconds of set-up it took."""
+
+    def train(self, episodes: int) -> Iterator:
+        """Yield an agents.episode.EpisodeResult for each training episode, in order."""
+
+    def evaluate(self, episodes: int, seed: int, time_steps: int | None = None) -> list[dict]:
+        """Noiseless episodes of the current actor, rows with ``return`` and ``steps``
+        (``time_steps`` long, default the training's); the training is not disturbed."""
+
+    def save(self, directory) -> None:
+        """Write the actor's and the critic's weights into `directory`."""
+
+    def close(self) -> None:
+        """Release the envs it holds."""
 
 
 class EngineError(ValueError):
@@ -91,39 +114,12 @@ class GymEngine:
                 env.close()
 
 
-class GraphEngine:
-    """Whole episodes per XLA call on the env's TF twin (agents/graph_engine.py)."""
-
-    name = "graph"
-
-    def __init__(self, env_id: str, cfg: dict, seed: int):
-        from agents.graph_engine import GraphTrainer
-
-        self.trainer = GraphTrainer(env_id, cfg, seed)
-
-    @property
-    def agent(self):
-        return self.trainer.agent
-
-    def compile(self) -> float:
-        return self.trainer.compile()
-
-    def train(self, episodes: int):
-        return self.trainer.train(episodes)
-
-    def evaluate(self, episodes: int, seed: int, time_steps: int | None = None) -> list[dict]:
-        """All episodes in one compiled call on the twin (GraphTrainer.evaluate)."""
-        return self.trainer.evaluate(episodes, seed, time_steps)
-
-    def save(self, directory) -> None:
-        self.trainer.save(directory)
-
-    def close(self) -> None:
-        pass
-
-
-def make_engine(name: str, env_id: str, cfg: dict, seed: int):
+def make_engine(name: str, env_id: str, cfg: dict, seed: int) -> Engine:
     """A built engine `name` ("graph" or "gym") for a validated config and seed."""
     if name not in ENGINES:
         raise EngineError(f"unknown engine {name!r}; valid engines: {', '.join(ENGINES)}")
-    return GraphEngine(env_id, cfg, seed) if name == "graph" else GymEngine(env_id, cfg, seed)
+    if name == "graph":
+        from agents.graph_engine import GraphEngine
+
+        return GraphEngine(env_id, cfg, seed)
+    return GymEngine(env_id, cfg, seed)

@@ -30,7 +30,7 @@ TF's intra-op pool at one thread (TF_NUM_INTRAOP_THREADS=1, or
 tf.config.threading.set_intra_op_parallelism_threads(1) before TF runs anything) the
 engine ran about twice as fast as with TF's default pool, which makes XLA's runtime
 spread the loop's hundreds of small kernels per step over threads. The engine does not
-change this process-wide setting itself. Each GraphTrainer's compiled program (about
+change this process-wide setting itself. Each GraphEngine's compiled program (about
 40 MB for the ddpg preset) stays in the process after the trainer is deleted (TF 2.21
 keeps it), so a long-lived worker that builds many trainers should be recycled.
 """
@@ -52,14 +52,17 @@ _STREAMS = ("reset", "noise", "explore", "sample")
 EVAL_KEY = 0x6576616C  # evaluation resets: key (EVAL_KEY, seed + k), whatever the run's seed
 
 
-class GraphTrainer:
+class GraphEngine:
     """DDPG on the TF twin of `env_id`, trained by whole-episode graph calls.
 
     `cfg` is a validated run config (reproduce.config). It builds the DDPGAgent, seeded as
     agents.engines.build seeds it (agents.seeding); every DDPG setting (batch size, memory size,
     exploration) is then read from that agent. `seed` also keys the engine's stateless
-    random streams.
+    random streams. It is the `graph` engine of agents.engines (name, agent, compile, train,
+    evaluate, save, close).
     """
+
+    name = "graph"
 
     def __init__(self, env_id: str, cfg: dict, seed: int = 0, episodes_per_call: int = 4):
         from agents.ddpg import DDPGAgent
@@ -91,8 +94,8 @@ class GraphTrainer:
         keys = np.random.SeedSequence([self.seed, 0x67726170]).generate_state(len(_STREAMS))
         self._keys = {name: tf.constant(int(k), tf.int64) for name, k in zip(_STREAMS, keys)}
         self.episode = 0  # episodes finished (the next episode's index)
-        self._run_fn = tf.function(lambda n, e0: self._run_graph(n, e0, _NoRecord()), jit_compile=True)
-        self._trace_fn = None
+        self._run_fn = tf.function(lambda n, e0: self._run_graph(n, e0, Recorder()), jit_compile=True)
+        self._recorded_fns: dict = {}  # recorder class -> its compiled training call
         self._eval_fns: dict = {}  # episode length -> compiled evaluation
         self._update_fn = None
 
@@ -141,7 +144,7 @@ class GraphTrainer:
 
     def _run_graph(self, n, e0, recorder):
         """Run episodes e0 .. e0 + n - 1 (n <= episodes_per_call); see run_episodes.
-        `recorder` (_NoRecord, or _Trace for tests) sees every step and episode start."""
+        `recorder` (a Recorder) sees every step and episode start."""
         twin, k_max = self.twin, self.episodes_per_call
 
         def step(carry):
@@ -184,14 +187,8 @@ class GraphTrainer:
         self._run_fn(tf.constant(0), tf.constant(self.episode, tf.int64))
         return time.perf_counter() - start
 
-    def _call(self, n: int, trace: bool):
-        e0 = tf.constant(self.episode, tf.int64)
-        if trace:
-            if self._trace_fn is None:
-                self._trace_fn = tf.function(lambda n, e0: self._run_graph(n, e0, _Trace()),
-                                             jit_compile=True)
-            return self._trace_fn(tf.constant(n), e0)
-        return self._run_fn(tf.constant(n), e0)
+    def _call(self, n: int):
+        return self._run_fn(tf.constant(n), tf.constant(self.episode, tf.int64))
 
     def _results(self, out, n: int, wall: float) -> list[EpisodeResult]:
         s = {k: v.numpy() for k, v in out.items() if k in ("ret", "steps", "terminated", "closs", "aloss", "updates")}
@@ -224,7 +221,7 @@ class GraphTrainer:
         while len(results) < k:
             n = min(k - len(results), self.episodes_per_call)
             start = time.perf_counter()
-            out = self._call(n, trace=False)
+            out = self._call(n)
             wall = time.perf_counter() - start
             results += self._results(out, n, wall)
         return results
@@ -243,20 +240,19 @@ class GraphTrainer:
                 raise
             yield from results
 
-    def trace_episodes(self, k: int):
-        """Train `k` <= episodes_per_call episodes in one call, recording every step (for
-        tests: obs, mu, action, reward, next_obs, terminated, truncated and the minibatch
-        indices, -1 where no update ran) and each episode's start state.
-        Returns (results, trace dict of NumPy arrays, list of start states)."""
+    def record_episodes(self, k: int, recorder: type[Recorder]):
+        """Train `k` <= episodes_per_call episodes in one call (compiled once per recorder
+        class) whose every episode start and step `recorder()` sees; returns (results, the
+        call's outputs with what the recorder added)."""
         if not 1 <= k <= self.episodes_per_call:
-            raise ValueError(f"trace_episodes needs 1 <= k <= {self.episodes_per_call}, got {k}")
+            raise ValueError(f"record_episodes needs 1 <= k <= {self.episodes_per_call}, got {k}")
+        if recorder not in self._recorded_fns:
+            self._recorded_fns[recorder] = tf.function(
+                lambda n, e0: self._run_graph(n, e0, recorder()), jit_compile=True)
         start = time.perf_counter()
-        out = self._call(k, trace=True)
+        out = self._recorded_fns[recorder](tf.constant(k), tf.constant(self.episode, tf.int64))
         wall = time.perf_counter() - start
-        rows = int(out["rows"])
-        trace = {key: v.numpy()[:rows] for key, v in out["trace"].items()}
-        starts = [{key: v[i] for key, v in out["starts"].items()} for i in range(k)]
-        return self._results(out, k, wall), trace, starts
+        return self._results(out, k, wall), out
 
     def update_on_batch(self, s, a, r, s2, term) -> tuple[float, float]:
         """The engine's gradient step (compiled with XLA, as in the loop) on one given
@@ -320,10 +316,16 @@ class GraphTrainer:
         """Write actor.weights.h5 and critic.weights.h5, as DDPGAgent.save."""
         self.agent.save(Path(directory))
 
+    def close(self) -> None:
+        """Nothing to release (the compiled program stays in the process; see above)."""
 
-class _NoRecord:
-    """The training call's recorder: records nothing (the step values it is handed are
-    unused, and XLA drops them)."""
+
+class Recorder:
+    """What a training call hands every episode start and step to (`GraphEngine.record_episodes`):
+    this base records nothing (the step values it is handed are unused, and XLA drops
+    them). A subclass carries what it records through the loops as tensors: `init` adds to
+    the call's carry, `episode_start` and `step` update it, `episode_end` takes the
+    episode's carry back, `result` adds to the call's outputs."""
 
     def init(self, trainer, carry: dict) -> dict:
         return carry
@@ -338,47 +340,4 @@ class _NoRecord:
         return c
 
     def result(self, out: dict, result: dict) -> dict:
-        return result
-
-
-class _Trace(_NoRecord):
-    """The test variant's recorder (GraphTrainer.trace_episodes): every step's values in
-    row order, and each episode's start state, carried through the loops as tensors."""
-
-    def init(self, trainer, carry: dict) -> dict:
-        rows_max = trainer.episodes_per_call * trainer.time_steps
-        o, a, batch = trainer.obs_dim, trainer.act_dim, trainer.batch_size
-        carry["row"] = tf.constant(0)
-        carry["trace"] = {
-            "obs": tf.zeros([rows_max, o]), "mu": tf.zeros([rows_max, a]), "action": tf.zeros([rows_max, a]),
-            "reward": tf.zeros([rows_max], F64), "next_obs": tf.zeros([rows_max, o]),
-            "terminated": tf.zeros([rows_max], tf.bool), "truncated": tf.zeros([rows_max], tf.bool),
-            "batch_idx": tf.zeros([rows_max, batch], tf.int32)}
-        proto = trainer.twin.reset(trainer._seed("reset", 0))
-        carry["starts"] = {k: tf.zeros([trainer.episodes_per_call] + v.shape.as_list(), v.dtype)
-                           for k, v in proto.items()}
-        return carry
-
-    def episode_start(self, c, inner, e, state):
-        c = dict(c)
-        starts = dict(c["starts"])
-        for key, value in state.items():
-            starts[key] = tf.tensor_scatter_nd_update(starts[key], [[e]], value[None])
-        c["starts"] = starts
-        inner = dict(inner, trace=c["trace"], row=c["row"])
-        return c, inner
-
-    def step(self, c, record):
-        at = [[c["row"]]]
-        c["trace"] = {key: tf.tensor_scatter_nd_update(buf, at, record[key][None])
-                      for key, buf in c["trace"].items()}
-        c["row"] = c["row"] + 1
-        return c
-
-    def episode_end(self, c, out):
-        c["trace"], c["row"] = out["trace"], out["row"]
-        return c
-
-    def result(self, out, result):
-        result.update(trace=out["trace"], rows=out["row"], starts=out["starts"])
         return result

@@ -91,7 +91,7 @@ class GraphPath:
         from agents.engines import make_engine
 
         self.engine = make_engine("graph", env_id, cfg, seed)
-        self.trainer = self.engine.trainer
+        self.trainer = self.engine  # the GraphEngine itself: run_episodes for timing
         self.episodes = self.trainer.episodes_per_call
 
     def warm_up(self) -> dict:
@@ -207,9 +207,9 @@ def _no_update_steps_per_s(env_id: str, cfg: dict, seed: int, steps_per_call: in
     act, env, store, sample only."""
     import tensorflow as tf
 
-    from agents.graph_engine import GraphTrainer
+    from agents.graph_engine import GraphEngine
 
-    bare = GraphTrainer(env_id, cfg, seed=seed)
+    bare = GraphEngine(env_id, cfg, seed=seed)
     zero = tf.constant(0.0, tf.float64)
     bare._update_rows = lambda rows: (zero + tf.cast(rows[0, 0], tf.float64) * 0, zero)
     bare.compile()

@@ -103,10 +103,10 @@ def save_gif(frames, path, fps: int = 25) -> None:
 def _evaluate_graph(manifest: dict, cfg: dict, weights: Path, episodes: int, base: int) -> list[dict]:
     """Noiseless episodes on the env's TF twin, all in one compiled call."""
     from agents.engines import resolve_engine
-    from agents.graph_engine import GraphTrainer
+    from agents.graph_engine import GraphEngine
 
     resolve_engine(manifest["env_id"], "graph")  # a one-line error where there is no twin
-    trainer = GraphTrainer(manifest["env_id"], cfg, base)
+    trainer = GraphEngine(manifest["env_id"], cfg, base)
     load_actor_weights(trainer.agent.actor, weights)
     rows = trainer.evaluate(episodes, seed=base)
     for r in rows:  # the twin reports no tip distance; MountainCar's goal is its termination

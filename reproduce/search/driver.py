@@ -31,7 +31,7 @@ finished, and ends with the same rows, fitness values and best.toml as an
 uninterrupted one. Wolf seeds come from (search seed, iteration, wolf), so results do
 not depend on the backend, the worker count, the order evaluations finish in, or the
 worker processes being recycled (every :data:`WORKER_MAX_TASKS` wolves, to bound the
-memory each GraphTrainer's compiled program leaves behind in its process).
+memory each GraphEngine's compiled program leaves behind in its process).
 
 Test hook: ``REPRODUCE_SEARCH_FAULTS="ITER:WOLF=KIND,..."`` (KIND one of raise, nan,
 die, die-once) injects faults into those wolves; see ``reproduce.search.wolf``.
@@ -109,7 +109,7 @@ from reproduce.search.wolf import (
 FAULTS_VAR = "REPRODUCE_SEARCH_FAULTS"
 
 #: Wolves a worker process trains before it is replaced by a fresh one: TensorFlow keeps
-#: each GraphTrainer's compiled program (about 45 MB measured) in its process until it exits.
+#: each GraphEngine's compiled program (about 45 MB measured) in its process until it exits.
 WORKER_MAX_TASKS = 25
 
 

@@ -9,11 +9,12 @@ import math
 import numpy as np
 import pytest
 import tensorflow as tf
+from graphtrace import trace_episodes
 
 from agents.ddpg import DDPGAgent
 from agents.engines import build
 from agents.episode import TrainingDiverged
-from agents.graph_engine import GraphTrainer
+from agents.graph_engine import GraphEngine
 from envs.tf_twins import TwinError
 from reproduce.config import resolve
 
@@ -41,7 +42,7 @@ def test_update_step_is_ddpg_agents(preset):
     """Same weights + same minibatch -> same losses and new weights (critic, actor, both
     targets, after Adam), in three consecutive steps."""
     cfg = config(preset=preset)
-    trainer = GraphTrainer(MC, cfg, seed=3)
+    trainer = GraphEngine(MC, cfg, seed=3)
     tf.keras.utils.set_random_seed(99)  # different initial weights, then overwritten
     ref = DDPGAgent(2, 1, [-1.0], [1.0], cfg, seed=99)
     copy_weights(trainer.agent, ref)
@@ -65,7 +66,7 @@ def test_update_step_is_ddpg_agents(preset):
 def test_explore_is_ddpg_agents():
     """OU noise advancing every step, epsilon-random actions and clipping, for given draws."""
     cfg = config(ARM, exploration=0.3, noise_std=0.8)
-    trainer = GraphTrainer(ARM, cfg, seed=0)
+    trainer = GraphEngine(ARM, cfg, seed=0)
     agent = trainer.agent
     rng = np.random.default_rng(1)
     gauss = rng.standard_normal((40, 2))
@@ -104,11 +105,11 @@ def test_explore_is_ddpg_agents():
 def replay_in_gym(env_id, cfg, seed, episodes):
     """Trace `episodes` graph episodes, then replay them with the gym engine's env and
     agent (agents.engines.build): the traced actions, and the traced minibatch indices."""
-    trainer = GraphTrainer(env_id, cfg, seed=seed, episodes_per_call=episodes)
+    trainer = GraphEngine(env_id, cfg, seed=seed, episodes_per_call=episodes)
     env, ref = build(env_id, cfg, seed)
     for w_g, w_ref in zip(all_weights(trainer.agent), all_weights(ref)):
         np.testing.assert_array_equal(w_g, w_ref)  # same seeding as the gym engine
-    results, trace, starts = trainer.trace_episodes(episodes)
+    results, trace, starts = trace_episodes(trainer, episodes)
     row, closs = 0, []
     try:
         for k, res in enumerate(results):
@@ -180,8 +181,8 @@ def test_graph_run_replays_as_the_gym_loop_robot_arm():
 # ------------------------------------------------------------------ memory, statistics
 def test_replay_memory_wraps():
     cfg = config(MC, time_steps=40, memory_size=50, batch_size=10)
-    trainer = GraphTrainer(MC, cfg, seed=1, episodes_per_call=3)
-    _, trace, _ = trainer.trace_episodes(3)  # 120 transitions into 50 slots
+    trainer = GraphEngine(MC, cfg, seed=1, episodes_per_call=3)
+    _, trace, _ = trace_episodes(trainer, 3)  # 120 transitions into 50 slots
     mem = trainer.memory_arrays()
     assert mem["count"] == 120 and mem["obs"].shape == (50, 2)
     for i in range(70, 120):  # the last 50 transitions, at slot i mod 50
@@ -208,8 +209,8 @@ def test_replay_memory_wraps():
 def test_episode_statistics():
     cfg = config(ARM, time_steps=50, memory_size=500, batch_size=40, exploration=0.5)
     cfg["env_options"] = {"score_limit": 10}
-    trainer = GraphTrainer(ARM, cfg, seed=5, episodes_per_call=6)
-    results, trace, _ = trainer.trace_episodes(6)
+    trainer = GraphEngine(ARM, cfg, seed=5, episodes_per_call=6)
+    results, trace, _ = trace_episodes(trainer, 6)
     assert [r.episode for r in results] == list(range(6))
     ends = np.cumsum([r.steps for r in results])
     assert ends[-1] == len(trace["reward"])
@@ -236,8 +237,8 @@ def test_episode_statistics():
 # ------------------------------------------------------------------ determinism, calls, errors
 def test_results_do_not_depend_on_episodes_per_call():
     cfg = config(MC, time_steps=80, memory_size=300, batch_size=16, exploration=0.1)
-    one = GraphTrainer(MC, cfg, seed=8, episodes_per_call=1)
-    four = GraphTrainer(MC, cfg, seed=8, episodes_per_call=4)
+    one = GraphEngine(MC, cfg, seed=8, episodes_per_call=1)
+    four = GraphEngine(MC, cfg, seed=8, episodes_per_call=4)
     a = one.run_episodes(2) + one.run_episodes(3)
     b = list(four.train(5))  # train() is the generator interface of agents.loop.train
     assert [(r.episode, r.ret, r.steps, r.critic_loss) for r in a] == \
@@ -245,13 +246,13 @@ def test_results_do_not_depend_on_episodes_per_call():
     assert [r.episode for r in b] == [0, 1, 2, 3, 4]
     for w1, w4 in zip(all_weights(one.agent), all_weights(four.agent)):
         np.testing.assert_array_equal(w1, w4)
-    other = GraphTrainer(MC, cfg, seed=9, episodes_per_call=4).run_episodes(2)
+    other = GraphEngine(MC, cfg, seed=9, episodes_per_call=4).run_episodes(2)
     assert [r.ret for r in other] != [r.ret for r in b[:2]]
 
 
 def test_divergence_raises_after_the_finished_episodes():
     cfg = config(MC, time_steps=30, memory_size=300, batch_size=40)
-    trainer = GraphTrainer(MC, cfg, seed=0, episodes_per_call=3)
+    trainer = GraphEngine(MC, cfg, seed=0, episodes_per_call=3)
     w = trainer.agent.critic.get_weights()
     trainer.agent.critic.set_weights([np.full_like(x, np.nan) for x in w])
     seen = []
@@ -264,17 +265,17 @@ def test_divergence_raises_after_the_finished_episodes():
 
 def test_errors():
     with pytest.raises(TwinError, match="no TF twin"):
-        GraphTrainer("Pendulum-v1", config(MC), seed=0)
+        GraphEngine("Pendulum-v1", config(MC), seed=0)
     with pytest.raises(ValueError):
-        GraphTrainer(MC, config(MC), seed=0, episodes_per_call=0)
-    trainer = GraphTrainer(MC, config(MC, time_steps=20), seed=0, episodes_per_call=2)
-    with pytest.raises(ValueError):
-        trainer.trace_episodes(3)
+        GraphEngine(MC, config(MC), seed=0, episodes_per_call=0)
+    trainer = GraphEngine(MC, config(MC, time_steps=20), seed=0, episodes_per_call=2)
+    with pytest.raises(ValueError, match="1 <= k <= 2"):
+        trace_episodes(trainer, 3)
 
 
 def test_save_and_evaluate(tmp_path):
     cfg = config(ARM, time_steps=40)
-    trainer = GraphTrainer(ARM, cfg, seed=0, episodes_per_call=2)
+    trainer = GraphEngine(ARM, cfg, seed=0, episodes_per_call=2)
     assert trainer.compile() > 0 and trainer.episode == 0
     trainer.run_episodes(2)
     trainer.save(tmp_path)
@@ -290,7 +291,7 @@ def test_save_and_evaluate(tmp_path):
     assert rows == trainer.evaluate(3, seed=50)  # noiseless and keyed by the seed
     assert [r["return"] for r in rows] != [r["return"] for r in trainer.evaluate(3, seed=60)]
     # evaluation starts do not depend on the run's seed
-    other = GraphTrainer(ARM, cfg, seed=7)
+    other = GraphEngine(ARM, cfg, seed=7)
     other.agent.actor.set_weights(trainer.agent.actor.get_weights())
     assert other.evaluate(3, seed=50) == rows
 
@@ -310,7 +311,7 @@ def test_learns_mountain_car(seed):
     (seed 0 at episode 80 learned on one CPU type and not on another), so the test asks for
     a learned snapshot within the budget, not for the last one."""
     cfg = config(MC, "ddpg", ou_dt=0.1, noise_std=0.5)
-    trainer = GraphTrainer(MC, cfg, seed=seed, episodes_per_call=8)
+    trainer = GraphEngine(MC, cfg, seed=seed, episodes_per_call=8)
     untrained = [r["return"] for r in trainer.evaluate(5, seed=100)]
     assert max(untrained) < 1.0  # an actor that does not reach the goal scores <= 0
     results, snapshots = [], []

@@ -335,12 +335,12 @@ def test_the_graph_engine_trains_no_episode_past_a_stop():
                       base_config("RobotArm-v0")[0])
     engine = make_engine("graph", "RobotArm-v0", cfg, 11)
     engine.compile()
-    assert engine.trainer.episodes_per_call > 2
+    assert engine.episodes_per_call > 2
     results = _train_to_stops(engine, 6, report_episodes(6))
     taken = [next(results), next(results)]
-    assert engine.trainer.episode == 2 and sum(r.steps for r in taken) == 40
+    assert engine.episode == 2 and sum(r.steps for r in taken) == 40
     rest = list(results)
-    assert len(rest) == 4 and engine.trainer.episode == 6
+    assert len(rest) == 4 and engine.episode == 6
 
 
 def test_gwo_random_search_and_tpe_answer_the_drivers_interface_alike(tmp_path):

@@ -7,7 +7,7 @@ test of each starting feature between the seeds that learn and those that don't.
         [--preset ddpg-gwo] [--out DIR]      (make seeds; DIR/seeds_<env>_<preset>.md)
 
 The starting features are rebuilt from the seed alone, as the graph engine builds a run
-(agents.graph_engine.GraphTrainer: the seeded initial weights and its stateless reset
+(agents.graph_engine.GraphEngine: the seeded initial weights and its stateless reset
 stream), without training; the outcome features are read from the stored run. A seed
 *learns* when its final-100 mean training return is above 0 (on 2DRobot: it ends most of
 its last 100 episodes nearer the target than it started), and *solves* as in the tables
@@ -63,7 +63,7 @@ def _actor_features(actor, obs: np.ndarray) -> dict:
 
 def study_seed(run_dir: Path, obs: np.ndarray | None = None) -> dict:
     """The outcome and starting features of one stored run."""
-    from agents.graph_engine import GraphTrainer
+    from agents.graph_engine import GraphEngine
     from reproduce.results.evals import read_eval
     from reproduce.results.tree import ResultsError, read_episodes
     from reproduce.run.evaluate import load_run
@@ -78,7 +78,7 @@ def study_seed(run_dir: Path, obs: np.ndarray | None = None) -> dict:
     returns = read_episodes(run_dir / "episodes.csv")["return"]
     positive = np.flatnonzero(returns > 0)
     ev = read_eval(run_dir)
-    trainer = GraphTrainer(env_id, cfg, seed)  # seeded exactly as the run was; nothing trained
+    trainer = GraphEngine(env_id, cfg, seed)  # seeded exactly as the run was; nothing trained
     start = _actor_features(trainer.agent.actor, obs)
     states = [trainer.twin.reset(trainer._seed("reset", k)) for k in range(FIRST_RESETS)]
     first_obs = np.asarray(trainer.twin.observation(states[0]))[None]
