@@ -220,7 +220,7 @@ def build_parser() -> Parser:
     st.add_argument("--workers", type=int, metavar="N",
                     help="workers for the ETA (default: those of its last session)")
 
-    from reproduce.search.settings import add_arguments as add_search_arguments
+    from reproduce.search.schema import add_arguments as add_search_arguments
 
     add_search_arguments(command(
         "search", "hyperparameter search (GWO, random or TPE): one DDPG training per wolf",

@@ -37,6 +37,7 @@ from reproduce.config import (
 )
 from reproduce.results.tree import ENVS, ResultsError, load_search
 from reproduce.run.rundir import RUN_JSON
+from reproduce.search.schema import search_argv
 from reproduce.search.searchdir import completed_search
 from reproduce.studies.tuners import commands as benchmark
 from reproduce.studies.tuners import plan as benchmark_plan
@@ -140,14 +141,11 @@ def search_jobs(root: Path, plan: Plan, workers: int) -> list[tuple[list[str], s
             out = root / "search" / env_id / SMALL_SEARCHES[method]
             # gym: below ~2,000 env steps per wolf the graph engine's ~4 s compile costs more
             # than it saves (docs/SEARCH.md)
-            cmd = [*_python(), "search", "--env", env_id, "--method", method, "--engine", "gym",
-                   "--wolves", str(plan.wolves), "--iterations", str(plan.iterations),
-                   "--seed", str(plan.search_seed), "--workers", str(workers),
-                   "--out", str(out), "--resume", "--quiet"]
-            if plan.max_episodes is not None:
-                cmd += ["--max-episodes", str(plan.max_episodes)]
-            if plan.max_time_steps is not None:
-                cmd += ["--max-time-steps", str(plan.max_time_steps)]
+            cmd = [*_python(), "search", *search_argv(
+                {"env_id": env_id, "method": method, "engine": "gym", "wolves": plan.wolves,
+                 "iterations": plan.iterations, "seed": plan.search_seed,
+                 "max_episodes": plan.max_episodes, "max_time_steps": plan.max_time_steps},
+                workers=workers, out=out, resume=True, quiet=True)]
             jobs.append((cmd, f"search {env_id} {method}"))
     return jobs
 

@@ -29,7 +29,7 @@ def search_mix(env_id: str, wolves: int = SEARCH_MIX_WOLVES, workers: int = SEAR
     from optimizer.space import SearchSpace
     from reproduce.search.driver import WORKER_MAX_TASKS, search_backend
     from reproduce.search.eta.estimate import paper_eta, prepare, train_sample
-    from reproduce.search.settings import DEFAULTS
+    from reproduce.search.schema import DEFAULTS
     from reproduce.search.wolf import base_config, env_dims
 
     space = SearchSpace.load()

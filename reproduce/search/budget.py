@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from optimizer.gwo import budget_exploration_factor
+from reproduce.search.schema import setting
 
 
 def _capped(space, name: str, base: dict, cap: int | None) -> tuple[int, int, float]:
@@ -34,7 +35,7 @@ def budget(settings: dict, space, base: dict) -> dict:
     e_lo, e_hi, e_mean = _capped(space, "episodes", base, settings["max_episodes"])
     t_lo, t_hi, t_mean = _capped(space, "time_steps", base, settings["max_time_steps"])
     n = wolves * iterations
-    k = int(settings.get("fitness_seeds", 1))  # --fitness-seeds: trainings per wolf
+    k = int(setting(settings, "fitness_seeds"))  # --fitness-seeds: trainings per wolf
     per_max, per_mean = k * e_hi * t_hi, k * e_mean * t_mean
     caps = [f"--{k.replace('_', '-')} {settings[k]}" for k in ("max_episodes", "max_time_steps")
             if settings[k] is not None]

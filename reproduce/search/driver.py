@@ -66,6 +66,7 @@ from reproduce.run.manifest import (
 from reproduce.search.backends import make_backend, ray_working_dir_excludes
 from reproduce.search.budget import budget, budget_reached, budget_spent, exploration_factor, search_done
 from reproduce.search.eta.cost import SearchEta, fmt_duration, lpt_order
+from reproduce.search.schema import METHOD_LABELS, setting
 from reproduce.search.searchdir import (
     BEST_TOML,
     CPU_COLUMN,
@@ -90,7 +91,7 @@ from reproduce.search.searchdir import (
     row_line,
     wolf_columns,
 )
-from reproduce.search.settings import METHOD_LABELS, apply_sets, resolve_settings
+from reproduce.search.settings import apply_sets, resolve_settings, wolf_task
 from reproduce.search.wolf import (
     FAULTS,
     FITNESS_SEED,
@@ -103,7 +104,6 @@ from reproduce.search.wolf import (
     evaluate_wolf,
     wolf_config,
     wolf_seed,
-    wolf_task,
 )
 
 FAULTS_VAR = "REPRODUCE_SEARCH_FAULTS"
@@ -274,7 +274,7 @@ def _run_search(args, argv, out: Path | None, lock: WriterLock | None) -> int:
 
 def fitness_text(settings: dict) -> str:
     """What the search's fitness is, in words (search.json, best.toml)."""
-    k = int(settings.get("fitness_seeds", 1))
+    k = int(setting(settings, "fitness_seeds"))
     if settings.get("fitness") == "eval":
         text = (f"mean return of {settings['fitness_episodes']} noiseless episodes of "
                 f"{FITNESS_TIME_STEPS} steps after the wolf's DDPG training, from start seeds "
@@ -463,7 +463,7 @@ def _drive(args, argv, out, stored, settings, space, base, base_source, faults, 
     total = settings["wolves"] * settings["iterations"]
     concurrency = min(backend.concurrency, settings["wolves"])
     eta = SearchEta(space, base, caps, *dims, settings["engine"], concurrency, settings["wolves"],
-                    WORKER_MAX_TASKS, settings.get("fitness_seeds", 1))
+                    WORKER_MAX_TASKS, setting(settings, "fitness_seeds"))
     for row in rows.values():
         eta.add_row(row)
 
@@ -682,6 +682,6 @@ def _write_best(out, rows, opt, space, base, caps, env_id, settings) -> None:
               f"{decoded.get('time_steps')}; search caps --max-episodes {caps[0]}, "
               f"--max-time-steps {caps[1]} (the values below are the ones it trained with)\n"
               f"reproduce: python -m reproduce train --env {env_id} --engine "
-              f"{settings.get('engine', 'gym')} --config {BEST_TOML} --seed {best['seed']} "
+              f"{setting(settings, 'engine')} --config {BEST_TOML} --seed {best['seed']} "
               "--out RUN_DIR")
     write_text_atomic(out / BEST_TOML, to_toml(cfg, header=header))

@@ -1,87 +1,17 @@
-"""The `reproduce search` command's options and the settings a search runs with: its
-defaults, the search space (a file, or the one stored in search.json), the `--set`
-overrides of the base config, and the check that a resumed search is given no setting
-other than its own."""
+"""The settings a search runs with, resolved from its options (reproduce.search.schema):
+a new search's defaults, the search space (a file, or the one stored in search.json), the
+`--set` overrides of the base config, the check that a resumed search is given no setting
+other than its own, and the task each wolf runs (:func:`wolf_task`)."""
 
 from __future__ import annotations
 
-import argparse
+from collections.abc import Mapping
 from typing import Any
 
-from agents.engines import ENGINES, resolve_engine
-from reproduce import argtypes
+from agents.engines import resolve_engine
 from reproduce.config import SCHEMA, ConfigError
-from reproduce.search.wolf import FITNESS_EPISODES, FITNESSES
-
-METHODS = {"gwo": "GWO", "random": "RandomSearch", "tpe": "TPESearch"}  # --method: its class
-#: Each --method as tables and figures name it.
-METHOD_LABELS = {"gwo": "GWO", "random": "random search", "tpe": "TPE"}
-DEFAULTS = {"wolves": 20, "iterations": 100, "seed": 0, "method": "gwo",
-            "max_episodes": None, "max_time_steps": None, "budget_env_steps": None,
-            "schedule": None, "fitness": "train", "fitness_episodes": FITNESS_EPISODES,
-            "fitness_seeds": 1}
-#: What a stored search made before an option was added ran with, where its search.json
-#: lacks the option (compared with a resume's flags; not written into its settings, since
-#: wolves.csv's columns follow what search.json holds).
-OLD_DEFAULTS = {"fitness_seeds": 1}
-#: GWO's exploration schedules: a = 2 - 2t/T over --iterations T (the paper's), or
-#: a = 2 (1 - S/N) over the env-step budget N (S: the env steps of the earlier iterations).
-SCHEDULES = ("iterations", "budget")
-
-
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The `search` subcommand's options (defaults None: a resumed search keeps its own)."""
-    p.add_argument("--env", required=True, metavar="ENV_ID", help="env id, e.g. RobotArm-v0")
-    p.add_argument("--space", metavar="FILE", help="search space TOML (default: optimizer/space.toml)")
-    p.add_argument("--wolves", type=argtypes.count, metavar="N", help="pack size (default 20)")
-    p.add_argument("--iterations", type=argtypes.count, metavar="N", help="iterations (default 100)")
-    p.add_argument("--max-episodes", type=argtypes.count, metavar="N",
-                   help="cap on each wolf's training episodes (default: none)")
-    p.add_argument("--max-time-steps", type=argtypes.count, metavar="T",
-                   help="cap on each wolf's time steps per episode (default: none)")
-    p.add_argument("--seed", type=argtypes.seed, metavar="S", help="search seed (default 0)")
-    p.add_argument("--workers", type=argtypes.count, metavar="N",
-                   help="parallel evaluations (default: the CPU count; ray with --address: "
-                        "the cluster's CPUs)")
-    p.add_argument("--backend", choices=("local", "ray"), default="local",
-                   help="local process pool (default) or Ray tasks")
-    p.add_argument("--address", metavar="ADDR", help="Ray cluster to join, e.g. HOST:6379")
-    p.add_argument("--method", choices=tuple(METHODS),
-                   help="gwo (default), random, or tpe (Optuna's multivariate TPE with a median "
-                        "pruner, a batch of --wolves trials per iteration)")
-    p.add_argument("--budget-env-steps", type=argtypes.count, metavar="N",
-                   help="stop before an iteration (batch) once the env steps of the evaluations "
-                        "of all earlier iterations reach N (default: no such budget)")
-    p.add_argument("--schedule", choices=SCHEDULES,
-                   help="GWO's exploration factor a: iterations (default, the paper's a = 2 - 2t/T "
-                        "over --iterations) or budget (a = 2(1 - S/N), S the env steps spent by the "
-                        "earlier iterations of the --budget-env-steps N; the budget ends the search)")
-    p.add_argument("--fitness", choices=FITNESSES,
-                   help="what a wolf is scored by: train (default, the paper's: the mean episode "
-                        "return of its training) or eval (the mean return of --fitness-episodes "
-                        "noiseless episodes of 500 steps after its training, from fixed start "
-                        "seeds that are not the protocol's); wolves.csv records both either way")
-    p.add_argument("--fitness-episodes", type=argtypes.count, metavar="E",
-                   help=f"evaluation episodes per wolf (default {FITNESS_EPISODES})")
-    p.add_argument("--fitness-seeds", type=argtypes.count, metavar="K",
-                   help="train each wolf K times, with seeds derived from its wolf seed; its "
-                        "fitness, train_return and eval_return are the means over the K "
-                        "trainings, each training's returns are kept in wolves.csv, and the "
-                        "budget counts all K trainings' env steps (default 1; not with --method tpe)")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="fix a config key of every wolf, as in `reproduce train`, e.g. --set "
-                        "env_options.scale_obs=true (not a key the space searches)")
-    p.add_argument("--engine", choices=ENGINES,
-                   help="how each wolf trains, as in `reproduce train`: graph (whole episodes "
-                        "per XLA call on the env's TF twin; the default where a twin exists) "
-                        "or gym (the gymnasium reference loop)")
-    p.add_argument("--out", metavar="SEARCH_DIR",
-                   help="search directory (required, except with --estimate)")
-    p.add_argument("--resume", action="store_true", help="continue the search in SEARCH_DIR")
-    p.add_argument("--quiet", action="store_true", help="no budget line, progress or summary")
-    p.add_argument("--estimate", type=argtypes.count, metavar="K",
-                   help="train K fixed sample wolves and print the ETA of the search the other "
-                        "flags describe; needs no --out and writes nothing")
+from reproduce.search.schema import DEFAULTS, SearchSettings, setting, stored_settings
+from reproduce.search.wolf import WolfTask
 
 
 def _load_space(path):
@@ -118,33 +48,37 @@ def resolve_settings(args, stored: dict | None) -> tuple[dict, Any]:
         settings["sets"] = list(args.set)
         settings["engine"] = resolve_engine(args.env, args.engine)
         space = _load_space(args.space)
-        settings["space_file"] = str(args.space) if args.space else "optimizer/space.toml"
+        settings["space_file"] = str(args.space) if args.space else SearchSettings.space_file
         settings["space"] = space.to_dict()
         check_schedule(settings)
         return settings, space
-    settings = dict(stored)
-    settings.setdefault("engine", "gym")  # searches from before --engine trained with gym
-    settings.setdefault("budget_env_steps", None)  # searches from before --budget-env-steps
-    settings.setdefault("sets", [])  # and before --set
-    settings.setdefault("schedule", "iterations" if settings.get("method") == "gwo" else None)
-    settings.setdefault("fitness", "train")  # searches from before --fitness: the paper's,
-    settings.setdefault("fitness_episodes", None)  # and no evaluation of their wolves
+    settings = stored_settings(stored)  # a search from before an option: what it ran with
     given["engine"] = args.engine
     if args.set and list(args.set) != settings["sets"]:
         stored_sets = " ".join(f"--set {t}" for t in settings["sets"]) or "none"
         raise ConfigError(f"--set {' '.join(args.set)} differs from the search being resumed "
                           f"({stored_sets}); leave it out or start a new --out")
     for key, value in given.items():
-        if value is not None and value != settings.get(key, OLD_DEFAULTS.get(key)):
-            flag = "--env" if key == "env_id" else "--" + key.replace("_", "-")
-            raise ConfigError(f"{flag} {value} differs from the search being resumed "
-                              f"({settings.get(key, OLD_DEFAULTS.get(key))}); leave it out or "
-                              "start a new --out")
+        if value is not None and value != setting(settings, key):
+            raise ConfigError(f"{SearchSettings.flag(key)} {value} differs from the search being "
+                              f"resumed ({setting(settings, key)}); leave it out or start a new --out")
     space = _space_from_dict(stored["space"])
     if args.space is not None and _load_space(args.space).to_dict() != stored["space"]:
         raise ConfigError(f"--space {args.space} differs from the space of the search being "
                           "resumed (stored in search.json); leave it out or start a new --out")
     return settings, space
+
+
+def wolf_task(settings: Mapping[str, Any], config: dict, seed: int, fault: str | None = None,
+              pruning: Mapping[str, Any] | None = None) -> WolfTask:
+    """The task reproduce.search.wolf.evaluate_wolf runs for one wolf of the search `settings`
+    describe (search.json's settings; a search from before an option gets what it ran with),
+    with the optimizer's `pruning` (reports and thresholds) where it prunes."""
+    return WolfTask(env_id=settings["env_id"], engine=setting(settings, "engine"), config=config,
+                    seed=int(seed), fitness=setting(settings, "fitness"),
+                    fitness_episodes=setting(settings, "fitness_episodes"),
+                    fitness_seeds=int(setting(settings, "fitness_seeds")), fault=fault,
+                    **(pruning or {}))
 
 
 def check_schedule(settings: dict) -> None:

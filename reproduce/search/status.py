@@ -19,6 +19,7 @@ from pathlib import Path
 
 from reproduce.config import ConfigError
 from reproduce.run.manifest import widest_simd
+from reproduce.search.schema import setting
 from reproduce.search.searchdir import session_seconds, unfinished_sessions, was_trained
 
 
@@ -110,7 +111,7 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
                      f"spent {spent:,}: " + ("reached, no iteration starts" if spent >= limit
                                              else f"{limit - spent:,} left"))
     if settings.get("method") == "gwo":  # GWO's a (searches from before --schedule: iterations)
-        schedule = settings.get("schedule") or "iterations"
+        schedule = setting(settings, "schedule")
         k = opt.iteration - 1  # the last evaluated pack: the move after iteration k - 1 made it
         last = (f"iteration {k}'s pack came from a move with a = "
                 f"{exploration_factor(opt, settings, rows, k - 1):.3f}"
@@ -118,12 +119,12 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
         lines.append(f"  schedule: {schedule} (a = " + ("2(1 - S/N)" if schedule == "budget" else "2 - 2t/T")
                      + f"); {last}")
     episodes_e = settings.get("fitness_episodes")
-    lines.append(f"  fitness: {settings.get('fitness', 'train')} (" + (
-        "the mean return of the wolf's training" if settings.get("fitness", "train") == "train"
+    lines.append(f"  fitness: {setting(settings, 'fitness')} (" + (
+        "the mean return of the wolf's training" if setting(settings, "fitness") == "train"
         else f"the mean return of {episodes_e} noiseless evaluation episodes") + "); " + (
         "searches from before --fitness record no evaluation" if episodes_e is None else
         f"wolves.csv records train_return and eval_return ({episodes_e} episodes) of every wolf"))
-    if int(settings.get("fitness_seeds", 1)) > 1:
+    if int(setting(settings, "fitness_seeds")) > 1:
         lines.append(f"  trainings per wolf: {settings['fitness_seeds']} (--fitness-seeds); its "
                      "numbers are their means, env steps their sum")
     if settings.get("sets"):
@@ -147,7 +148,7 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
         return lines
     dims = env_dims(settings["env_id"], space, base, caps)
     eta = SearchEta(space, base, caps, *dims, settings["engine"], workers, settings["wolves"],
-                    WORKER_MAX_TASKS, settings.get("fitness_seeds", 1))
+                    WORKER_MAX_TASKS, setting(settings, "fitness_seeds"))
     for row in rows.values():
         eta.add_row(row)
     pending = pending_work(eta, opt, space, rows)

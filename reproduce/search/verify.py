@@ -85,6 +85,7 @@ def verify_wolf(search_dir, which: str = "random", log=None,
     says what it was drawn from. `log` (a file, e.g. sys.stderr) gets one line naming the
     wolf and its size before the re-training starts: a paper-scale wolf takes minutes."""
     from optimizer.space import SearchSpace
+    from reproduce.search.schema import setting
     from reproduce.search.searchdir import (
         CPU_COLUMN,
         SEARCH_JSON,
@@ -94,7 +95,8 @@ def verify_wolf(search_dir, which: str = "random", log=None,
         read_rows,
         wolf_columns,
     )
-    from reproduce.search.wolf import evaluate_wolf, wolf_config, wolf_seed, wolf_task
+    from reproduce.search.settings import wolf_task
+    from reproduce.search.wolf import evaluate_wolf, wolf_config, wolf_seed
 
     out = Path(search_dir)
     if not (out / SEARCH_JSON).is_file() or not (out / WOLVES_CSV).is_file():
@@ -119,10 +121,10 @@ def verify_wolf(search_dir, which: str = "random", log=None,
                       settings["max_episodes"], settings["max_time_steps"])
     if row["status"] == PRUNED_STATUS:  # a pruned TPE wolf: the episodes it trained before
         cfg["episodes"] = row["episodes_used"]  # it stopped give its fitness so far
-    engine = settings.get("engine", "gym")  # searches from before --engine trained with gym
+    engine = setting(settings, "engine")
     if log is not None:
         how = f" ({drawn})" if drawn else ""
-        k = int(settings.get("fitness_seeds", 1))
+        k = int(setting(settings, "fitness_seeds"))
         print(f"re-training {where}{how}: {f'{k} trainings of ' if k > 1 else ''}"
               f"{row['episodes_used']} episodes, {row['env_steps']:,} env "
               f"steps on the {engine} engine (it took {row['wall_s']:.0f} s in the search) ...",

@@ -42,6 +42,7 @@ import math
 import os
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -66,10 +67,6 @@ THREAD_ENV = {
 }
 
 BASE_PRESET = "ddpg"
-#: A wolf's fitness: "train", its training's mean episode return (the paper's), or
-#: "eval", the mean return of FITNESS_EPISODES noiseless episodes after its training.
-FITNESSES = ("train", "eval")
-FITNESS_EPISODES = 10
 #: The evaluation's episode length: the protocol's, whatever length the wolf trained with.
 FITNESS_TIME_STEPS = PROTOCOL_TIME_STEPS
 #: The evaluation's first start seed (episode k: FITNESS_SEED + k), for every env; the
@@ -178,21 +175,36 @@ def training_seeds(seed: int, trainings: int = 1) -> list[int]:
     return seeds
 
 
-def wolf_task(settings: Mapping[str, Any], config: dict, seed: int, fault: str | None = None,
-              pruning: Mapping[str, Any] | None = None) -> dict:
-    """The task :func:`evaluate_wolf` runs for one wolf of the search `settings` describe
-    (search.json's settings; a search from before an option gets that option's old
-    behaviour): built one way for the driver, ``--estimate`` and ``verify``."""
-    return {"env_id": settings["env_id"], "engine": settings.get("engine", "gym"),
-            "config": config, "seed": int(seed), "fault": fault,
-            "fitness": settings.get("fitness", "train"),
-            "fitness_episodes": settings.get("fitness_episodes"),
-            "fitness_seeds": int(settings.get("fitness_seeds", 1)), **(pruning or {})}
+@dataclass(frozen=True)
+class WolfTask:
+    """One wolf's work as a worker runs it (picklable, for local processes and Ray); built
+    from a search's settings by reproduce.search.settings.wolf_task, one way for the driver,
+    ``--estimate`` and ``verify``.
+
+    ``engine``: "graph" or "gym" (agents.engines.resolve_engine); ``config``: validated, from
+    :func:`wolf_config`; ``fitness``: "train" or "eval" (:data:`FITNESSES`);
+    ``fitness_episodes``: E, the noiseless episodes of :func:`fitness_evaluation` (None: no
+    evaluation, as searches made before ``--fitness``); ``fitness_seeds``: K trainings
+    (:func:`training_seeds`); ``fault``: a test hook; for a TPE wolf ``reports`` (how many
+    intermediate reports, one every 1/reports of its episodes; Optuna's steps 1..reports)
+    and ``thresholds`` (the median pruner's threshold per step,
+    ``optimizer.tpe.median_thresholds``; None: never pruned)."""
+
+    env_id: str
+    engine: str
+    config: dict
+    seed: int
+    fitness: str = "train"
+    fitness_episodes: int | None = None
+    fitness_seeds: int = 1
+    fault: str | None = None
+    reports: int | None = None
+    thresholds: list | None = None
 
 
-def evaluate_wolf(task: Mapping[str, Any]) -> dict:
-    """Train DDPG for one wolf ``task["fitness_seeds"]`` = K times (default 1), with the
-    seeds :func:`training_seeds` derives from ``task["seed"]``, and return the mean of the
+def evaluate_wolf(task: WolfTask) -> dict:
+    """Train DDPG for one wolf ``task.fitness_seeds`` = K times, with the seeds
+    :func:`training_seeds` derives from ``task.seed``, and return the mean of the
     trainings' results (:func:`_mean_of_trainings`) with this worker's CPU record (``cpu``).
 
     With K = 1 it is :func:`evaluate_training` of the wolf seed, plus ``cpu``. With K > 1 the
@@ -200,13 +212,13 @@ def evaluate_wolf(task: Mapping[str, Any]) -> dict:
     """
     from reproduce.run.manifest import cpu
 
-    seeds = training_seeds(task["seed"], task.get("fitness_seeds", 1))
+    seeds = training_seeds(task.seed, task.fitness_seeds)
     if len(seeds) == 1:
         out = evaluate_training(task)
     else:
         results = []
         for seed in seeds:
-            results.append(evaluate_training({**task, "seed": seed}))
+            results.append(evaluate_training(replace(task, seed=seed)))
             if results[-1]["status"].startswith("failed"):
                 break
         out = _mean_of_trainings(results, seeds)
@@ -245,18 +257,10 @@ def _mean_of_trainings(results: list[dict], seeds: list[int]) -> dict:
     return out
 
 
-def evaluate_training(task: Mapping[str, Any]) -> dict:
-    """Train DDPG once for one wolf with ``task["seed"]``, evaluate its actor, and return
-    its fitness and the budget used.
-
-    ``task``: ``env_id``, ``engine`` ("graph" or "gym", see ``agents.engines.resolve_engine``),
-    ``config`` (validated, from :func:`wolf_config`), ``seed``, ``fitness`` ("train", the
-    default, or "eval", :data:`FITNESSES`), ``fitness_episodes`` (E, the noiseless
-    episodes of :func:`fitness_evaluation`; None: no evaluation, as searches made before
-    ``--fitness``), optional ``fault`` (test hook), and for a TPE wolf ``reports`` (how many
-    intermediate reports, one every 1/reports of its episodes; optuna's steps 1..reports)
-    and ``thresholds`` (the median pruner's threshold per step,
-    ``optimizer.tpe.median_thresholds``; None: never pruned).
+def evaluate_training(task: WolfTask) -> dict:
+    """Train DDPG once for one wolf with ``task.seed`` (its other trainings are not run:
+    :func:`evaluate_wolf` runs those), evaluate its actor, and return its fitness and the
+    budget used.
 
     Returns a dict with ``status`` ("ok", "pruned" or "failed: ..."), ``fitness`` (-inf when
     failed; else ``train_return`` or ``eval_return``, by ``fitness``), ``train_return`` (the
@@ -274,9 +278,9 @@ def evaluate_training(task: Mapping[str, Any]) -> dict:
     from agents.engines import make_engine
 
     started = time.perf_counter()
-    cfg, seed, fault = task["config"], int(task["seed"]), task.get("fault")
-    reports, thresholds = task.get("reports"), task.get("thresholds")
-    fitness_kind, eval_episodes = task.get("fitness", "train"), task.get("fitness_episodes")
+    cfg, seed, fault = task.config, int(task.seed), task.fault
+    reports, thresholds = task.reports, task.thresholds
+    fitness_kind, eval_episodes = task.fitness, task.fitness_episodes
     episodes, steps, total, setup_s = 0, 0, 0.0, math.nan
     evals: dict[int, tuple[float, int, float]] = {}  # episodes trained -> (mean, steps, s)
     values: list[float] = []
@@ -293,7 +297,7 @@ def evaluate_training(task: Mapping[str, Any]) -> dict:
     try:
         _apply_fault(fault)
         keras.backend.clear_session()  # free the previous wolf's models in this worker
-        engine = make_engine(task["engine"], task["env_id"], cfg, seed)
+        engine = make_engine(task.engine, task.env_id, cfg, seed)
         if fault == "nan":
             _poison_critic(engine)
         engine.compile()  # as reproduce.run.train_run does before training

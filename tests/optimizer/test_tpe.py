@@ -303,21 +303,23 @@ def test_a_pruned_wolf_trains_exactly_to_its_stop_with_either_engine(engine):
     engine trains up to 4 per XLA call, so it must cut its calls at the stops), and its
     fitness and env steps are those of the same wolf trained for 2 episodes. Reports that
     prune nothing leave the wolf's training exactly as without them."""
-    from reproduce.search.wolf import base_config, evaluate_wolf, wolf_config
+    from dataclasses import replace
+
+    from reproduce.search.wolf import WolfTask, base_config, evaluate_wolf, wolf_config
 
     env_id = "RobotArm-v0"
     hp = {"episodes": 6, "time_steps": 20, "batch_size": 8, "memory_size": 1000,
           "actor_layers": [8, 8], "critic_layers": [8, 8]}
     cfg = wolf_config(hp, base_config(env_id)[0])
-    task = {"env_id": env_id, "engine": engine, "config": cfg, "seed": 11}
+    task = WolfTask(env_id=env_id, engine=engine, config=cfg, seed=11)
     thresholds = [None, None, math.inf] + [None] * (REPORTS - 3)
-    pruned = evaluate_wolf({**task, "reports": REPORTS, "thresholds": thresholds})
-    short = evaluate_wolf({**task, "config": {**cfg, "episodes": 2}})
+    pruned = evaluate_wolf(replace(task, reports=REPORTS, thresholds=thresholds))
+    short = evaluate_wolf(replace(task, config={**cfg, "episodes": 2}))
     assert pruned["status"] == "pruned" and pruned["episodes"] == 2
     assert (pruned["fitness"], pruned["env_steps"]) == (short["fitness"], short["env_steps"]) \
         and short["env_steps"] == 40
     assert len(pruned["reports"]) == 3 and pruned["reports"][-1] == pruned["fitness"]
-    judged = evaluate_wolf({**task, "reports": REPORTS, "thresholds": [None] * REPORTS})
+    judged = evaluate_wolf(replace(task, reports=REPORTS, thresholds=[None] * REPORTS))
     plain = evaluate_wolf(task)
     assert judged["status"] == plain["status"] == "ok" and judged["episodes"] == 6
     assert (judged["fitness"], judged["env_steps"]) == (plain["fitness"], plain["env_steps"])

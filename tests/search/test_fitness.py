@@ -6,6 +6,7 @@ the actor at its stops; and a random search draws and trains the same wolves und
 fitness, so the two searches' rows differ only in which number is the fitness."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from reproduce.run.evaluate import PROTOCOL_BASE_SEEDS, PROTOCOL_EPISODES, PROTO
 from reproduce.search.wolf import (
     FITNESS_SEED,
     FITNESS_TIME_STEPS,
+    WolfTask,
     base_config,
     evaluate_wolf,
     fitness_evaluation,
@@ -70,10 +72,10 @@ def test_tpe_reports_under_eval_are_evaluations_and_do_not_disturb_the_training(
     fitness, and both evaluations' env steps are counted apart from the training's."""
     env = "RobotArm-v0"
     cfg = validate({**base_config(env)[0], "episodes": 2, "time_steps": 30}, "test")
-    task = {"env_id": env, "engine": engine_name, "config": cfg, "seed": 11, "fitness_episodes": 2}
-    plain = evaluate_wolf({**task, "fitness": "train"})
-    reported = evaluate_wolf({**task, "fitness": "eval", "reports": 2, "thresholds": None})
-    one = evaluate_wolf({**task, "config": {**cfg, "episodes": 1}, "fitness": "eval"})
+    task = WolfTask(env_id=env, engine=engine_name, config=cfg, seed=11, fitness_episodes=2)
+    plain = evaluate_wolf(replace(task, fitness="train"))
+    reported = evaluate_wolf(replace(task, fitness="eval", reports=2, thresholds=None))
+    one = evaluate_wolf(replace(task, config={**cfg, "episodes": 1}, fitness="eval"))
     assert plain["status"] == reported["status"] == one["status"] == "ok"
     assert reported["train_return"] == plain["train_return"] == plain["fitness"]
     assert reported["env_steps"] == plain["env_steps"] == 60

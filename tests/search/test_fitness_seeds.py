@@ -7,6 +7,7 @@ budget counting all K trainings, independence from the worker count, kill -9 and
 import csv
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -19,14 +20,15 @@ from reproduce.cli import main
 from reproduce.run.manifest import cpu
 from reproduce.search.budget import budget
 from reproduce.search.searchdir import fmt_cpu, parse_cpu, parse_returns, parse_value, row_line
+from reproduce.search.settings import wolf_task
 from reproduce.search.wolf import (
+    WolfTask,
     base_config,
     evaluate_training,
     evaluate_wolf,
     training_seeds,
     wolf_config,
     wolf_seed,
-    wolf_task,
 )
 
 ENV = "RobotArm-v0"
@@ -75,8 +77,8 @@ def test_a_two_seed_wolfs_fitness_is_the_mean_of_its_trainings_computed_apart(re
     for (it, w), row in sorted(rows.items())[:2]:  # iteration 0: two wolves, four trainings
         assert int(row["seed"]) == wolf_seed(6, it, w)
         cfg = wolf_config({n: parse_value(row[n]) for n in space.names}, base, 2, 25)
-        single = {**wolf_task(settings, cfg, int(row["seed"])), "fitness_seeds": 1}
-        apart = [evaluate_training({**single, "seed": s}) for s in training_seeds(int(row["seed"]), 2)]
+        single = replace(wolf_task(settings, cfg, int(row["seed"])), fitness_seeds=1)
+        apart = [evaluate_training(replace(single, seed=s)) for s in training_seeds(int(row["seed"]), 2)]
         trains = [a["train_return"] for a in apart]
         evals = [a["eval_return"] for a in apart]
         assert parse_returns(row["train_returns"]) == trains
@@ -211,8 +213,8 @@ def test_a_failed_training_fails_the_wolf_and_names_it():
     from reproduce.config import validate
 
     cfg = validate({**base_config(ENV)[0], "episodes": 1, "time_steps": 10}, "test")
-    task = {"env_id": ENV, "engine": "gym", "config": cfg, "seed": 5, "fitness": "train",
-            "fitness_episodes": None, "fitness_seeds": 2, "fault": "raise"}
+    task = WolfTask(env_id=ENV, engine="gym", config=cfg, seed=5, fitness="train",
+                    fitness_episodes=None, fitness_seeds=2, fault="raise")
     res = evaluate_wolf(task)
     assert res["status"].startswith("failed: training 0 (seed 5): RuntimeError: injected fault")
     assert res["fitness"] == -math.inf and math.isnan(res["train_return"])

@@ -337,3 +337,55 @@ def test_the_status_eta_of_a_budgeted_search_counts_the_iterations_the_budget_le
     assert budget_iterations_left(1000, 750, 250, 10) == 1     # 1000 reached after one more
     assert budget_iterations_left(1000, 1000, 250, 10) == 0    # reached: nothing starts
     assert budget_iterations_left(1000, 400, 0, 7) == 7        # no expectation: --iterations
+
+
+def test_every_setting_is_one_schema_field_whose_command_line_parses_back_to_it():
+    """Each SearchSettings field is a `reproduce search` option: the command line search_argv
+    builds from a full set of non-default settings parses back, through the real parser, to
+    exactly those settings; a key that is no field is refused."""
+    import argparse
+    from dataclasses import fields
+
+    from reproduce.search.schema import DEFAULTS, SearchSettings, add_arguments, search_argv
+    from reproduce.search.settings import resolve_settings
+
+    chosen = {"wolves": 7, "iterations": 9, "seed": 5, "method": "gwo", "max_episodes": 3,
+              "max_time_steps": 40, "budget_env_steps": 1000, "schedule": "budget",
+              "fitness": "eval", "fitness_episodes": 4, "fitness_seeds": 2,
+              "env_id": "MountainCarContinuous-v0", "sets": ["batch_size=16", "gamma=0.9"],
+              "engine": "gym", "space_file": "optimizer/space.toml"}
+    assert sorted(chosen) == sorted(f.name for f in fields(SearchSettings))
+    # every value but the method (GWO alone has a schedule) is one that only its flag sets
+    assert all(chosen[k] != v for k, v in DEFAULTS.items() if k != "method")
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    args = parser.parse_args(search_argv(chosen, out="x"))
+    settings, _ = resolve_settings(args, None)
+    assert {k: settings[k] for k in chosen} == chosen
+    with pytest.raises(ValueError, match="not a search setting: 'workers'"):
+        search_argv({"workers": 2})
+
+
+def test_a_search_json_from_before_an_option_reads_as_what_it_ran_with():
+    """A stored search.json without the later options: `setting` answers what it ran with
+    (the paper's train fitness, no evaluation, no budget, one training per wolf), a resume
+    writes those in, except fitness_seeds, whose absence keeps wolves.csv's old columns."""
+    import json
+
+    from reproduce.search.schema import setting, stored_settings
+    from reproduce.search.searchdir import wolf_columns
+    from testroot import DATA
+
+    stored = json.loads((DATA / "engine_reference" / "RobotArm-v0" / "search.json").read_text())["settings"]
+    assert not {"fitness", "fitness_episodes", "budget_env_steps", "fitness_seeds"} & set(stored)
+    assert [setting(stored, k) for k in ("fitness", "fitness_episodes", "budget_env_steps",
+                                         "fitness_seeds")] == ["train", None, None, 1]
+    filled = stored_settings(stored)
+    assert (filled["fitness"], filled["fitness_episodes"], filled["budget_env_steps"]) == ("train", None, None)
+    assert "fitness_seeds" not in filled
+    from optimizer.space import SearchSpace
+
+    space = SearchSpace.from_dict(stored["space"])
+    assert wolf_columns(space, filled) == wolf_columns(space, stored)
+    with pytest.raises(KeyError, match="lack 'wolves'"):
+        setting({}, "wolves")

@@ -17,7 +17,9 @@ import time
 
 from reproduce.config import ConfigError
 from reproduce.search.eta.cost import FUTURE_PACKS, SearchEta, lpt_order, sample_space
-from reproduce.search.wolf import evaluate_wolf, wolf_config, wolf_seed, wolf_task
+from reproduce.search.schema import setting
+from reproduce.search.settings import wolf_task
+from reproduce.search.wolf import evaluate_wolf, wolf_config, wolf_seed
 
 ESTIMATE_SEED = 0x65737469    # the sample's Latin hypercube
 ESTIMATE_ITERATION = 1_000_000  # sample wolf k trains with wolf_seed(search seed, this, k)
@@ -40,7 +42,7 @@ def prepare(k: int, settings: dict, space, base: dict, dims: tuple[int, int], wo
     (planned steps, FLOPs per step)), in sample order."""
     caps = (settings["max_episodes"], settings["max_time_steps"])
     eta = SearchEta(space, base, caps, *dims, settings["engine"], workers, settings["wolves"],
-                    max_tasks, settings.get("fitness_seeds", 1))
+                    max_tasks, setting(settings, "fitness_seeds"))
     tasks, works = [], []
     for j, hp in enumerate(sample_wolves(space, k)):
         try:

@@ -54,6 +54,7 @@ from pathlib import Path
 import numpy as np
 
 from reproduce.results.tree import ResultsError, SearchLog, load_search
+from reproduce.search.schema import FITNESSES
 from reproduce.studies.tuners.plan import FULL, PAPER_OBS, ROUND2, searches
 
 TOP_QUANTILE = 0.1      # PED-ANOVA's target quantile: the sample's best 10% of wolves
@@ -62,7 +63,6 @@ BOOTSTRAP_SEED = 0
 CONFIDENCE = 0.95
 FANOVA_SEED = 0
 MIN_WOLVES = 50         # fewer finished wolves: no importance (the best 10% would be < 5)
-FITNESSES = ("train", "eval")
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from reproduce.config import ConfigError, to_toml
 from reproduce.results.tree import ResultsError, load_search
+from reproduce.search.schema import search_argv
 from reproduce.search.searchdir import completed_search, parse_value
 from reproduce.search.wolf import wolf_config
 from reproduce.studies.tuners.plan import TunerPlan, TunerSearch
@@ -23,24 +24,15 @@ def search_command(s: TunerSearch, plan: TunerPlan, root, workers: int = 1) -> l
     iterations = plan.iterations[(s.method, s.env_id)]
     if iterations < 1:
         raise ValueError(f"no --iterations chosen for {s.method} on {s.env_id}")
-    cmd = [sys.executable, "-m", "reproduce", "search", "--env", s.env_id, "--method", s.method,
-           "--wolves", str(plan.wolves), "--iterations", str(iterations), "--seed", str(s.seed),
-           "--budget-env-steps", str(plan.budget_env_steps), "--workers", str(workers),
-           "--out", str(s.search_dir(root)), "--resume", "--quiet"]
-    for option in plan.env_sets(s.env_id):
-        cmd += ["--set", option]
-    if s.schedule is not None:
-        cmd += ["--schedule", s.schedule]
-    if s.fitness != "train":
-        cmd += ["--fitness", s.fitness]
-    if s.fitness_seeds != 1:
-        cmd += ["--fitness-seeds", str(s.fitness_seeds)]
-    if plan.engine is not None:
-        cmd += ["--engine", plan.engine]
-    for flag, value in (("--max-episodes", plan.max_episodes),
-                        ("--max-time-steps", plan.max_time_steps)):
-        if value is not None:
-            cmd += [flag, str(value)]
+    settings = {"env_id": s.env_id, "method": s.method, "wolves": plan.wolves,
+                "iterations": iterations, "seed": s.seed, "budget_env_steps": plan.budget_env_steps,
+                "sets": plan.env_sets(s.env_id), "schedule": s.schedule,
+                "fitness": None if s.fitness == "train" else s.fitness,
+                "fitness_seeds": None if s.fitness_seeds == 1 else s.fitness_seeds,
+                "engine": plan.engine, "max_episodes": plan.max_episodes,
+                "max_time_steps": plan.max_time_steps}
+    cmd = [sys.executable, "-m", "reproduce", "search",
+           *search_argv(settings, workers=workers, out=s.search_dir(root), resume=True, quiet=True)]
     return cmd
 
 

@@ -26,8 +26,8 @@ import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from reproduce.search.settings import METHOD_LABELS
-from reproduce.search.settings import METHODS as SEARCH_METHODS
+from reproduce.search.schema import METHOD_LABELS
+from reproduce.search.schema import METHODS as SEARCH_METHODS
 
 TUNERS_DIR = "tuners"
 PAPER_OBS_DIR = "paper-obs"

@@ -55,7 +55,7 @@ from itertools import combinations
 
 from reproduce.report.markdown import and_list
 from reproduce.results.stats import poi_verdict, wilson_interval
-from reproduce.search.settings import METHOD_LABELS
+from reproduce.search.schema import METHOD_LABELS
 from reproduce.studies.tuners.plan import PAPER_OBS, ROUND2, TunerPlan, kind_label
 from reproduce.studies.tuners.results import (
     THRESHOLDS,
