@@ -406,7 +406,7 @@ class _Iteration:
 
     def record(self, i, outcome) -> dict:
         """The row of task i from its outcome (a crash becomes a failed row)."""
-        row, cfg = self.meta[i], self.tasks[i]["config"]
+        row, cfg = self.meta[i], self.tasks[i].config
         if outcome.ok:
             res = outcome.value
         else:

@@ -66,7 +66,7 @@ BEST_WOLF = {**resolve("MountainCarContinuous-v0", preset="ddpg"),
 
 @pytest.fixture
 def paper_tree(tmp_path):
-    from tests.test_artefacts import SPEC, write_run
+    from test_paper_artefacts import SPEC, write_run
 
     root = tmp_path / "results"
     rng = np.random.default_rng(1)
@@ -146,7 +146,7 @@ def test_table4_and_compare_show_the_unfinished_paper_search_as_such(paper_tree,
 
 
 def test_compare_sets_the_best_wolfs_fitness_beside_its_retrained_seeds(tmp_path):
-    from tests.test_artefacts import write_run
+    from test_paper_artefacts import write_run
 
     root = tmp_path / "results"
     write_paper_search(root / "search" / "MountainCarContinuous-v0" / "gwo-paper", status="completed")

@@ -591,8 +591,8 @@ def test_the_summary_shows_each_envs_latest_round_once_its_held_out_runs_are_all
     round's headline comparisons all have evaluated held-out runs: then the second round's
     three eval-fitness comparisons on MountainCar, and the paper-obs round's two on 2DRobot, whose one
     search seed has no search-seed test."""
-    from reproduce.paper import compare as compare_md
     from reproduce.results.tree import published
+    from reproduce.studies.tuners import summary
 
     car, arm = "MountainCarContinuous-v0", "RobotArm-v0"
     good, bad = [_SOLVES] * 3, [_FAILS] * 3
@@ -601,15 +601,15 @@ def test_the_summary_shows_each_envs_latest_round_once_its_held_out_runs_are_all
                     tpe_eval=bad)
     third = {}
     plans = {id(FULL): lambda: first, id(ROUND2): lambda: second, id(PAPER_OBS): lambda: third}
-    monkeypatch.setattr(compare_md.tuner_results, "load_benchmark", lambda results, plan: plans[id(plan)]())
-    rows, rounds = compare_md.tuner_summary_rows(published(), compare_md.Rounds.load("results"))
+    monkeypatch.setattr(summary, "load_benchmark", lambda results, plan: plans[id(plan)]())
+    rows, rounds = summary.tuner_summary_rows(published(), summary.Rounds.load("results"))
     assert [r[1] for r in rows] == ["tuners: GWO over random search", "tuners: GWO over TPE (median pruning)",
                                     "tuners: GWO over random search, scaled observation",
                                     "tuners: GWO over TPE (median pruning), scaled observation"]
     assert all(text.startswith("the first round (20 M env steps") for text in rounds.values())
     second.update(_bench(car, gwo_budget_eval=good))
     third.update(_bench(arm, gwo=[_SOLVES * 4], random=[_FAILS * 4], tpe=[_SOLVES * 4]))
-    rows, rounds = compare_md.tuner_summary_rows(published(), compare_md.Rounds.load("results"))
+    rows, rounds = summary.tuner_summary_rows(published(), summary.Rounds.load("results"))
     assert [r[1] for r in rows] == [
         "tuners: GWO (budget schedule, eval fitness) over random search (eval fitness)",
         "tuners: GWO (budget schedule, eval fitness) over TPE (median pruning, eval fitness)",
