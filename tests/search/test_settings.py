@@ -372,9 +372,10 @@ def test_a_search_json_from_before_an_option_reads_as_what_it_ran_with():
     writes those in, except fitness_seeds, whose absence keeps wolves.csv's old columns."""
     import json
 
+    from testroot import DATA
+
     from reproduce.search.schema import setting, stored_settings
     from reproduce.search.searchdir import wolf_columns
-    from testroot import DATA
 
     stored = json.loads((DATA / "engine_reference" / "RobotArm-v0" / "search.json").read_text())["settings"]
     assert not {"fitness", "fitness_episodes", "budget_env_steps", "fitness_seeds"} & set(stored)
