@@ -21,6 +21,10 @@ class Engine(Protocol):
 
     name: str
     agent: object  # its agents.ddpg.DDPGAgent
+    #: Episodes trained per call: 1 for the gym engine, whose train() generator trains each
+    #: episode as it is taken; more for the graph engine, whose train(episodes,
+    #: start_episode) trains them in calls of this many (cut a training there to stop it).
+    episodes_per_call: int
 
     def compile(self) -> float:
         """Build what the first episode needs; returns the seconds of set-up it took."""
@@ -77,6 +81,7 @@ class GymEngine:
     """The reference engine: agents.loop on the gymnasium env (any Box-action env id)."""
 
     name = "gym"
+    episodes_per_call = 1  # its train() generator trains one episode per result taken
 
     def __init__(self, env_id: str, cfg: dict, seed: int):
         self.env, self.agent = build(env_id, cfg, seed)

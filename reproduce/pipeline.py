@@ -39,8 +39,8 @@ from reproduce.results.tree import ENVS, ResultsError, load_search
 from reproduce.run.rundir import RUN_JSON
 from reproduce.search.schema import search_argv
 from reproduce.search.searchdir import completed_search
-from reproduce.studies.tuners import commands as benchmark
-from reproduce.studies.tuners import plan as benchmark_plan
+from reproduce.studies.tuners import commands as tuner_commands
+from reproduce.studies.tuners import plan as tuner_plan
 
 STAGES = ("runs", "search", "ddpg-gwo", "tuners", "tuner-runs", "evaluate", "artefacts")
 DEFAULT_STAGES = ("runs", "search", "ddpg-gwo", "evaluate", "artefacts")  # not the benchmark
@@ -199,7 +199,7 @@ def eval_jobs(root: Path) -> list[tuple[list[str], str, Path]]:
     """`reproduce evaluate` (the protocol) for every completed run of the tree that lacks it."""
     jobs = []
     runs = root / "runs"
-    plan_dirs = {plan.directory for plan in benchmark_plan.ROUNDS}
+    plan_dirs = {plan.directory for plan in tuner_plan.ROUNDS}
     for out in sorted([*runs.glob("*/*/seed*"), *(d for folder in sorted(plan_dirs)
                                                    for d in runs.glob(f"*/{folder}/*/seed*"))]):
         if _completed(out) and not _evaluated(out):
@@ -295,22 +295,22 @@ def estimate_text(root, plan: Plan = FULL, workers: int = 2) -> str:
 def tuner_search_jobs(root: Path, plan) -> list[tuple[list[str], str]]:
     """The benchmark's searches not yet completed, each with one worker (the pipeline runs
     `--workers` of them at once: no iteration barrier leaves a core idle)."""
-    return [(benchmark.search_command(s, plan, root, workers=1), f"search {s.env_id} {s.key}")
-            for s in benchmark_plan.searches(plan) if not s.stored and not benchmark.completed(s, root)]
+    return [(tuner_commands.search_command(s, plan, root, workers=1), f"search {s.env_id} {s.key}")
+            for s in tuner_plan.searches(plan) if not s.stored and not tuner_commands.completed(s, root)]
 
 
 def tuner_run_jobs(root: Path, plan, log) -> list[tuple[list[str], str, Path]]:
     """Held-out training runs of every completed benchmark search's best config."""
     jobs = []
-    for s in [*benchmark_plan.searches(plan), *benchmark_plan.selections(plan)]:
-        if not benchmark.completed(s, root):
+    for s in [*tuner_plan.searches(plan), *tuner_plan.selections(plan)]:
+        if not tuner_commands.completed(s, root):
             _say(log, f"skip   held-out runs of {s.env_id} {s.key}: its search has not completed")
             continue
-        benchmark.best_at_budget(s, plan, root)
+        tuner_commands.best_at_budget(s, plan, root)
         for seed in plan.held_out_seeds:
             out = s.runs_dir(root) / f"seed{seed}"
             if not _completed(out):
-                jobs.append((benchmark.held_out_command(s, seed, root),
+                jobs.append((tuner_commands.held_out_command(s, seed, root),
                              f"train {s.env_id} {s.runs_key if s.select else s.key} seed {seed}", out))
     return jobs
 
@@ -349,7 +349,7 @@ def _rerun(root: Path, quick: bool, workers: int | None, stages, log) -> float:
             jobs += train_jobs(root, plan, (preset,), config_for=configs.__getitem__, envs=envs)
         run_parallel(jobs, workers, log)
     if "tuners" in stages or "tuner-runs" in stages:
-        rounds = benchmark_plan.QUICK_ROUNDS if quick else benchmark_plan.ROUNDS
+        rounds = tuner_plan.QUICK_ROUNDS if quick else tuner_plan.ROUNDS
     if "tuners" in stages:
         run_parallel([job for plan in rounds for job in tuner_search_jobs(root, plan)], workers,
                      log, what="search(es)")

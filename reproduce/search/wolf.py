@@ -364,12 +364,11 @@ def _train_to_stops(engine, episodes: int, stops: list[int]):
     lazily, one episode per step; the graph engine trains several episodes per XLA call,
     so it is called once per stretch between stops (its results do not depend on where
     the calls are cut; tests/agents/test_graph_engine.py)."""
-    trainer = getattr(engine, "trainer", None)
-    if trainer is None:
+    if engine.episodes_per_call == 1:
         yield from engine.train(episodes)
         return
     done = 0
     for stop in sorted(set(stops) | {episodes}):
         if stop > done:
-            yield from trainer.train(stop, start_episode=done)
+            yield from engine.train(stop, start_episode=done)
             done = stop

@@ -53,3 +53,15 @@ def test_the_table_regenerates_byte_for_byte():
     first = shift_markdown(s)
     assert first == shift_markdown(s)
     assert first.count("\n| ") >= len(FUNCTIONS) + 7 and "geometric mean of the ratios" in first
+
+
+def test_the_stored_shift_table_is_what_shift_test_writes(tmp_path):
+    """Golden snapshot: results/tables/shift.md is byte for byte what `reproduce shift-test`
+    (20 runs per function, method and variant, fixed seeds) writes; `make shift` rewrites it
+    on purpose."""
+    from testroot import ROOT
+
+    from reproduce.studies.optimizer.shift import Settings, write_shift
+
+    path = write_shift(tmp_path, Settings(runs=20))
+    assert path.read_text() == (ROOT / "results" / "tables" / "shift.md").read_text()
