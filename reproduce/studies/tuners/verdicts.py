@@ -51,6 +51,7 @@ the paragraph says how far they are instead.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from itertools import combinations
 
 from reproduce.report.markdown import and_list
@@ -77,38 +78,72 @@ RECOMMENDATION_HEADING = "How to tune DDPG with this code"
 RECOMMENDATION_HEAD = f"**{RECOMMENDATION_HEADING}:** "
 
 
-def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> str:
-    """The sentence for the plan's first env (MountainCar in ROUND2), from `bench`
-    (results.load_benchmark of the plan, with the first round's kinds merged in) and
-    the envs' names in `pub` (results.published)."""
-    env_id = plan.envs[0]
+@dataclass
+class Recommendation:
+    """The verdicts the recommendation rests on, on one env: `known` once every kind's
+    searches have evaluated held-out runs (`retested`: searches retested, of all); the kinds no
+    other kind beat (`unbeaten`, in KINDS order) and those beaten; the one method to use
+    (`method`, a METHODS name, when the unbeaten kinds are all of one method and something
+    was beaten) with the fitness it was unbeaten under (`fitness`: "either", "eval" or
+    "train"); per method, which of its two fitnesses beat the other (`fitness_won`: "eval",
+    "train" or None); and each kind's held-out runs that solve (`solves`, k and n)."""
+
+    known: bool
+    retested: tuple[int, int]
+    unbeaten: list[str] = field(default_factory=list)
+    beaten: set = field(default_factory=set)
+    method: str | None = None
+    fitness: str | None = None
+    fitness_won: dict = field(default_factory=dict)
+    solves: dict = field(default_factory=dict)
+
+
+def recommend(bench: dict, env_id: str) -> Recommendation:
+    """The verdicts between the six kinds of KINDS on `env_id` (better_kind, both tests), from
+    `bench` (results.load_benchmark of the second round, with the first round's kinds merged in)."""
     outcomes = {pair: better_kind(bench, env_id, *pair) for pair in combinations(KINDS, 2)}
+    results = [r for k in KINDS for r in bench.get((env_id, k), [])]
+    retested = (sum(r.retested for r in results), len(results))
     if any(o is None for o in outcomes.values()):
-        results = [r for k in KINDS for r in bench.get((env_id, k), [])]
-        done = sum(r.retested for r in results)
-        return (RECOMMENDATION_HEAD + f"not known yet: the second round's verdicts need every search's "
-                f"evaluated held-out runs ({done} of {len(results)} searches retested).")
-    solves = {k: solve_counts(bench[(env_id, k)]) for k in KINDS}
+        return Recommendation(known=False, retested=retested)
     beaten = {b if better == a else a for (a, b), better in outcomes.items() if better}
     unbeaten = [k for k in KINDS if k not in beaten]
     methods = [m for m, pair in METHODS.items() if any(k in unbeaten for k in pair)]
-    if not beaten:
+    method = fitness = None
+    if beaten and len(methods) == 1:
+        method = methods[0]
+        eval_kind, train_kind = METHODS[method]
+        fitness = ("either" if train_kind in unbeaten and eval_kind in unbeaten else
+                   "eval" if eval_kind in unbeaten else "train")
+    won = {}
+    for m, (eval_kind, train_kind) in METHODS.items():
+        w = outcomes[(eval_kind, train_kind)]
+        won[m] = "eval" if w == eval_kind else "train" if w else None
+    return Recommendation(True, retested, unbeaten, beaten, method, fitness, won,
+                          {k: solve_counts(bench[(env_id, k)]) for k in KINDS})
+
+
+def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> str:
+    """The sentence for the plan's first env (MountainCar in ROUND2), from `bench`
+    (results.load_benchmark of the plan, with the first round's kinds merged in) and
+    the envs' names in `pub` (results.published): :func:`recommend`'s verdicts in words."""
+    env_id = plan.envs[0]
+    r = recommend(bench, env_id)
+    if not r.known:
+        return (RECOMMENDATION_HEAD + f"not known yet: the second round's verdicts need every search's "
+                f"evaluated held-out runs ({r.retested[0]} of {r.retested[1]} searches retested).")
+    if not r.beaten:
         method = "no tuner or fitness beat another"
-    elif len(methods) == 1:
-        m = methods[0]
-        eval_kind, train_kind = METHODS[m]
-        fitness = ("either fitness" if train_kind in unbeaten and eval_kind in unbeaten else
-                   "the eval fitness" if eval_kind in unbeaten else "the training's fitness")
-        flags = FLAGS[m] + (" --fitness eval" if fitness == "the eval fitness" else "")
-        method = f"tune with {m} and {fitness} (`reproduce search {flags}`)"
-    elif unbeaten:
-        method = f"no tuner stood out: unbeaten were {and_list(LABEL[k] for k in unbeaten)}"
+    elif r.method is not None:
+        fitness = {"either": "either fitness", "eval": "the eval fitness",
+                   "train": "the training's fitness"}[r.fitness]
+        flags = FLAGS[r.method] + (" --fitness eval" if r.fitness == "eval" else "")
+        method = f"tune with {r.method} and {fitness} (`reproduce search {flags}`)"
+    elif r.unbeaten:
+        method = f"no tuner stood out: unbeaten were {and_list(LABEL[k] for k in r.unbeaten)}"
     else:
         method = "no tuner stood out: each kind was beaten by another"
-    groups = {"eval": [], "train": [], None: []}  # per method, which of its fitnesses won
-    for m, (eval_kind, train_kind) in METHODS.items():
-        won = outcomes[(eval_kind, train_kind)]
-        groups["eval" if won == eval_kind else "train" if won else None].append(m)
+    groups = {w: [m for m in METHODS if r.fitness_won[m] == w] for w in ("eval", "train", None)}
     if len(groups["eval"]) == len(METHODS):
         fitness_part = "eval fitness beat train fitness for every method"
     elif len(groups[None]) == len(METHODS):
@@ -117,10 +152,10 @@ def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> str:
         fitness_part = ", ".join(text + and_list(ms) for text, ms in (
             ("eval fitness beat train fitness for ", groups["eval"]), ("train beat eval for ", groups["train"]),
             ("neither won for ", groups[None])) if ms)
-    ns = {solves[k][1] for k in KINDS}  # held-out runs per kind: 15 in the plan
+    ns = {r.solves[k][1] for k in KINDS}  # held-out runs per kind: 15 in the plan
 
     def of(k) -> str:
-        return str(solves[k][0]) if len(ns) == 1 else f"{solves[k][0]} of {solves[k][1]}"
+        return str(r.solves[k][0]) if len(ns) == 1 else f"{r.solves[k][0]} of {r.solves[k][1]}"
 
     numbers = (f"of {min(ns)}, " if len(ns) == 1 else "") + "eval vs train fitness: " + ", ".join(
         f"{m} {of(e)} vs {of(t)}" for m, (e, t) in METHODS.items())

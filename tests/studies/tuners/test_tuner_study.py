@@ -437,13 +437,17 @@ def test_verdict_lines_rank_the_search_seeds_configs_exactly():
              (env, "random"): results("random", [[20, 20], [30, 30], [40, 40]]),
              (env, "tpe"): results("tpe", [[50, 50], None, [50, 50]])}
     assert tuner_results.config_means(bench[(env, "gwo")]) == [90.0, 80.0, 10.0]
-    gwo_random, gwo_tpe = tuner_results.poi_lines(bench, published(), plan)
+    c = tuner_results.comparison(bench, env, "gwo", "random")
     # run level: 4 of 6 GWO runs beat all 6 random runs, 2 lose to all: P = 24 / 36
-    assert "P(improvement) 0.67 [" in gwo_random and "solves 3 of 6 vs 3 of 6" in gwo_random
-    assert ("By search seed (each config's mean held-out return): 90.00 / 80.00 / 10.00 vs "
-            "20.00 / 30.00 / 40.00; GWO's config ahead in 6 of 9 pairs, exact one-sided p = 0.35 "
-            "(random search ahead, the other way: p = 0.80)") in gwo_random
-    assert "no verdict yet (no held-out runs: tpe-s1)" in gwo_tpe
+    assert c["missing"] == [] and c["poi"][0] == pytest.approx(24 / 36)
+    assert c["solves"] == ((3, 6), (3, 6)) and c["iqm"] == (65.0, 30.0)
+    assert c["means"] == ([90.0, 80.0, 10.0], [20.0, 30.0, 40.0])
+    assert c["rank"] == (6.0, 9, pytest.approx(7 / 20)) and c["rank_other"] == (3.0, 9, pytest.approx(16 / 20))
+    assert tuner_results.comparison(bench, env, "gwo", "tpe") == {"missing": ["tpe-s1: no held-out runs"]}
+    # the verdict lines carry those numbers (their wording: the golden snapshot of tuners.md)
+    gwo_random, gwo_tpe = tuner_results.poi_lines(bench, published(), plan)
+    assert all(s in gwo_random for s in ("0.67 [", "3 of 6 vs 3 of 6", "6 of 9 pairs", "p = 0.35", "p = 0.80"))
+    assert "tpe-s1" in gwo_tpe and "no verdict yet" in gwo_tpe
     # the same comparison as compare.md's (and README's) summary rows
     (env_name, what, verdict, poi, a, b, budget), tpe_row = tuner_results.summary_rows(bench, published(), plan)
     assert (env_name, what) == ("MountainCarContinuous", "tuners: GWO over random search")
@@ -624,6 +628,37 @@ def test_the_summary_shows_each_envs_latest_round_once_its_held_out_runs_are_all
                                   "tuned for evaluation return)")
     assert rounds[arm] == ("the round on the paper's observation (160 M env steps per search, "
                            "one search seed, 20 held-out seeds)")
+
+
+def test_recommend_names_the_one_unbeaten_method_and_which_fitness_won():
+    """The verdicts behind the recommendation, as data: with random search solving every
+    held-out seed under either fitness and every other kind failing, random search's two
+    kinds are the unbeaten ones (each beats the four failing kinds, neither beats the
+    other), it is the one method, under either fitness, and no method's fitnesses differ;
+    two learning configs of 3 beat nothing (the search-seed test needs all 3 above); a kind
+    without held-out runs leaves it unknown, with how many searches are retested."""
+    from reproduce.studies.tuners.verdicts import KINDS, recommend
+
+    env = "MountainCarContinuous-v0"
+    good, bad, mixed = [_SOLVES] * 3, [_FAILS] * 3, [_SOLVES, _SOLVES, _FAILS]
+    r = recommend(_bench(env, gwo_budget_eval=bad, random_eval=good, tpe_eval=bad, gwo_budget=bad,
+                         random=good, tpe=bad), env)
+    assert r.known and r.unbeaten == ["random-eval", "random"]
+    assert r.beaten == {"gwo-budget-eval", "gwo-budget", "tpe-eval", "tpe"}
+    assert (r.method, r.fitness) == ("random search", "either")
+    assert r.fitness_won == {"GWO (budget)": None, "random search": None, "TPE": None}
+    assert {k: r.solves[k] for k in KINDS} == {"gwo-budget-eval": (0, 15), "gwo-budget": (0, 15),
+                                               "random-eval": (15, 15), "random": (15, 15),
+                                               "tpe-eval": (0, 15), "tpe": (0, 15)}
+    r = recommend(_bench(env, gwo_budget_eval=good, random_eval=bad, tpe_eval=bad, gwo_budget=bad,
+                         random=bad, tpe=bad), env)
+    assert (r.method, r.fitness) == ("GWO (budget)", "eval") and r.fitness_won["GWO (budget)"] == "eval"
+    r = recommend(_bench(env, gwo_budget_eval=mixed, random_eval=mixed, tpe_eval=bad, gwo_budget=bad,
+                         random=good, tpe=bad), env)
+    assert r.method is None and r.unbeaten == ["gwo-budget-eval", "random-eval", "random"]
+    r = recommend(_bench(env, gwo_budget_eval=[_SOLVES, None, _SOLVES], random_eval=good, tpe_eval=bad,
+                         gwo_budget=bad, random=good, tpe=bad), env)
+    assert not r.known and r.retested == (17, 18) and r.method is None
 
 
 def test_the_recommendation_names_a_tuner_only_when_it_alone_is_unbeaten():
