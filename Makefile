@@ -56,7 +56,7 @@ figures: venv
 compare: venv
 	$(VENV)/bin/reproduce compare --results $(RESULTS) $(if $(filter results,$(RESULTS)),--readme README.md --readme docs/REPRODUCTION.md)
 
-# The tuner benchmark (GWO against random search and TPE at equal env steps):
+# The tuner study (GWO against random search and TPE at equal env steps):
 # results/tables/tuners.md from the stored benchmark searches and their held-out runs.
 .PHONY: tuners
 tuners: venv

@@ -196,7 +196,7 @@ def build_parser() -> Parser:
                     help="parallel runs (default: the CPU count)")
     rr.add_argument("--stages", default="runs,search,ddpg-gwo,evaluate,artefacts", metavar="LIST",
                     help="comma-separated subset of runs,search,ddpg-gwo,tuners,tuner-runs,"
-                         "evaluate,artefacts (default: all but the tuner benchmark's tuners and "
+                         "evaluate,artefacts (default: all but the tuner study's tuners and "
                          "tuner-runs; --estimate prints what they take, from the tree's own "
                          "recorded wall times)")
     rr.add_argument("--estimate", action="store_true",
@@ -232,7 +232,7 @@ def build_parser() -> Parser:
     from reproduce.studies.robotarm.options import add_diagnose_arguments, add_seeds_arguments
     from reproduce.studies.tuners.options import add_arguments as add_tuners_arguments
 
-    add_tuners_arguments(command("tuners", "the tuner benchmark's table, tuners.md, from the "
+    add_tuners_arguments(command("tuners", "the tuner study's table, tuners.md, from the "
                                            "stored searches and their held-out runs"))
     add_diagnose_arguments(command("diagnose", "2DRobot: what blocks learning (joint limits, tanh "
                                                "saturation, success) in the stored actors"))

@@ -9,7 +9,7 @@ env on the 2-core machine) is not one of its stages: it runs with its own comman
 ddpg-gwo stage trains its best wolf (`ddpg-gwo`), as it trains the small-budget search's
 (`ddpg-gwo-small`).
 
-The tuner benchmark (reproduce.studies.tuners.plan, made by reproduce.studies.tuners.commands: 18 searches of
+The tuner study (reproduce.studies.tuners.plan, made by reproduce.studies.tuners.commands: 18 searches of
 20 M env steps, about 43 hours of search sessions) is not a default stage either: `--stages
 tuners` runs its searches (resumable) and `--stages tuner-runs` trains each completed
 search's best config on the held-out seeds."""

@@ -236,7 +236,7 @@ HEADLINE_PAIRS = (("ddpg-gwo-paper", "ddpg"), ("ddpg-gwo", "ddpg"))
 def summary_table(rows, tuner_rows=()) -> str:
     """The one-screen summary: a row per verdict, its answer, P(improvement) and both
     presets' seeds that solve; presets by name (PRESET_KEY says what each is); then the
-    tuner benchmark's rows (reproduce.studies.tuners.results.summary_rows), already in these columns."""
+    tuner study's rows (reproduce.studies.tuners.results.summary_rows), already in these columns."""
     body = []
     for row in rows:
         a, b, poi = row["a"], row["b"], row["poi"]

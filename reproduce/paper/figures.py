@@ -98,7 +98,7 @@ def draw_profiles(ax, env_id: str, runs: dict) -> int:
 def figures(results, out_dir) -> list[Path]:
     """Write fig4.png .. fig8.png, eval_profiles.png, fig_scaled.png (with scaled runs), the
     search figures of the stored searches (search_figures.py) and, with a stored tuner
-    benchmark, tuners.png and, from the wolves that record both fitnesses,
+    study, tuners.png and, from the wolves that record both fitnesses,
     fitness_proxy.png (tuners.py)."""
     plt = pyplot()
     runs = load_all_runs(results)

@@ -535,7 +535,7 @@ def test_verdicts_give_both_training_budgets_and_our_search_meets_the_papers_val
 
 def test_the_summary_leaves_the_small_search_to_the_verdict_lines(tmp_path):
     """`ddpg-gwo-small` gets its verdict line but no summary row (README's one screen); with no
-    tuner benchmark stored the summary has no `tuners:` rows either."""
+    tuner study stored the summary has no `tuners:` rows either."""
     root = tmp_path / "results"
     rng = np.random.default_rng(4)
     car = "MountainCarContinuous-v0"
@@ -553,28 +553,28 @@ def test_the_summary_leaves_the_small_search_to_the_verdict_lines(tmp_path):
 
 
 def test_every_stored_run_is_completed_and_evaluated_under_the_protocol():
-    """The rerun's 10 presets, and no other folder but the tuner benchmark's, under
+    """The rerun's 10 presets, and no other folder but the tuner study's, under
     results/runs; each holds exactly seeds 0-19 (SPEC section 7, 2026-12-18), every one
     completed, with a protocol eval.csv of its current actor weights: no partial or
-    unevaluated run is stored. The benchmark's held-out runs are runs of one of its completed searches, with
+    unevaluated run is stored. The tuner study's held-out runs are runs of one of its completed searches, with
     held-out seeds only, and as complete."""
     from reproduce.config import RESULTS_DIR
     from reproduce.pipeline import FULL, PAPER_PRESETS, SCALED_ENVS, SCALED_PRESETS, _completed, _evaluated
-    from reproduce.studies.tuners import commands as benchmark
-    from reproduce.studies.tuners import plan as benchmark_plan
+    from reproduce.studies.tuners import commands as tuner_commands
+    from reproduce.studies.tuners import plan as tuner_plan
 
     expected = {(env_id, preset) for env_id in ("RobotArm-v0", "MountainCarContinuous-v0")
                 for preset in (*PAPER_PRESETS, "ddpg-gwo", "ddpg-gwo-small")}
     expected |= {(env_id, preset) for env_id in SCALED_ENVS for preset in SCALED_PRESETS}
     stored = {(d.parent.name, d.name) for d in (RESULTS_DIR / "runs").glob("*/*") if d.is_dir()}
-    folders = {plan.directory for plan in benchmark_plan.ROUNDS}  # tuners, paper-obs
-    assert stored - {(e, f) for e in benchmark_plan.ENV_SETS for f in folders} == expected
+    folders = {plan.directory for plan in tuner_plan.ROUNDS}  # tuners, paper-obs
+    assert stored - {(e, f) for e in tuner_plan.ENV_SETS for f in folders} == expected
     assert len(expected) == 10
-    planned = {(s.env_id, s.runs_key): (s, plan) for plan in benchmark_plan.ROUNDS
-               for s in [*benchmark_plan.searches(plan), *benchmark_plan.selections(plan)]}
+    planned = {(s.env_id, s.runs_key): (s, plan) for plan in tuner_plan.ROUNDS
+               for s in [*tuner_plan.searches(plan), *tuner_plan.selections(plan)]}
     for d in sorted(d for f in folders for d in (RESULTS_DIR / "runs").glob(f"*/{f}/*")):
         s, plan = planned.get((d.parent.parent.name, f"{d.parent.name}/{d.name}"), (None, None))
-        assert s is not None and benchmark.completed(s, RESULTS_DIR), d
+        assert s is not None and tuner_commands.completed(s, RESULTS_DIR), d
         seeds = {int(r.name[4:]) for r in d.iterdir() if r.is_dir()}
         assert seeds <= set(plan.held_out_seeds), d
         for k in seeds:

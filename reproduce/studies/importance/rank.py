@@ -4,7 +4,7 @@
 
 * **The samples** (:data:`SAMPLES`). The primary sample of an env is random-search wolves,
   which are iid uniform draws of the space, the sample an importance analysis assumes: the
-  tuner benchmark's random searches, 3 search seeds pooled, each read at its budget N
+  tuner study's random searches, 3 search seeds pooled, each read at its budget N
   (its evaluations in generation order that fit in N), on MountainCar and on 2DRobot with
   the scaled observation; and the random search on the paper's own 2DRobot once it is
   stored. The paper-scale GWO searches' 2,000 wolves per env are reported
@@ -85,12 +85,12 @@ def _benchmark_random(plan, env_id: str) -> tuple[str, ...]:
 def _samples() -> tuple[Sample, ...]:
     mc, ra = "MountainCarContinuous-v0", "RobotArm-v0"
     return (
-        Sample(mc, "random search", "the tuner benchmark's random searches, 3 search seeds "
+        Sample(mc, "random search", "the tuner study's random searches, 3 search seeds "
                "pooled, each at N = 20 M env steps",
                {"train": _benchmark_random(FULL, mc), "eval": _benchmark_random(ROUND2, mc)}),
         Sample(mc, "GWO (clustered)", "the paper-scale GWO search (20 x 100), a clustered sample",
                {"train": ("gwo-paper",)}, clustered=True),
-        Sample(ra, "random search, scaled obs", "the tuner benchmark's random searches, 3 "
+        Sample(ra, "random search, scaled obs", "the tuner study's random searches, 3 "
                "search seeds pooled, each at N = 20 M env steps",
                {"train": _benchmark_random(FULL, ra)}),
         Sample(ra, "random search, paper's obs", "the random search on the paper's own "

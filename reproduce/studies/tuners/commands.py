@@ -1,4 +1,4 @@
-"""The tuner benchmark's commands: the `reproduce search` of each planned search, whether it
+"""The tuner study's commands: the `reproduce search` of each planned search, whether it
 has completed, the config of its best wolf at the budget, and the `reproduce train` of each
 held-out run (the plan itself is data, in reproduce.studies.tuners.plan; `reproduce rerun
 --stages tuners,tuner-runs` runs these commands)."""

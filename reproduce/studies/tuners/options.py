@@ -11,4 +11,4 @@ from reproduce import argtypes
 def add_arguments(p: argparse.ArgumentParser) -> None:
     argtypes.add_results_arguments(p)
     p.add_argument("--if-stored", action="store_true",
-                   help="a tree without a tuner benchmark is not an error: write nothing")
+                   help="a tree without a tuner study is not an error: write nothing")

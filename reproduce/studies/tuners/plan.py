@@ -1,4 +1,4 @@
-"""The tuner benchmark's plan, as data: which searches compare GWO with random search and
+"""The tuner study's plan, as data: which searches compare GWO with random search and
 TPE, with which settings, and where they and their held-out runs are stored
 (docs/REPRODUCTION.md, "Which tuner").
 
@@ -54,7 +54,7 @@ class TunerPlan:
     # the count at which `reproduce search --estimate` expects the budget to be reached;
     # random search and TPE get a bound their budget always reaches first.
     iterations: dict
-    max_episodes: int | None = None   # uncapped in the benchmark
+    max_episodes: int | None = None   # uncapped in the tuner study
     max_time_steps: int | None = None
     engine: str | None = None         # None: the search's default (graph where a twin exists)
     # (method, GWO schedule or None, fitness) of each search kind; None: every method of
@@ -177,14 +177,14 @@ MC_X3 = TunerPlan(
 QUICK_MC_X3 = replace(MC_X3, search_seeds=(0,), held_out_seeds=(100,), budget_env_steps=300,
                       wolves=3, iterations={("random", "MountainCarContinuous-v0"): 20},
                       max_episodes=2, max_time_steps=40, engine="gym")
-#: The benchmark's rounds, full and quick: what `reproduce rerun --stages tuners` runs.
+#: The tuner study's rounds, full and quick: what `reproduce rerun --stages tuners` runs.
 ROUNDS = (FULL, ROUND2, PAPER_OBS, PAPER_OBS_20M, MC_X3)
 QUICK_ROUNDS = (QUICK, QUICK2, QUICK_PAPER_OBS, QUICK_PAPER_OBS_20M, QUICK_MC_X3)
 
 
 @dataclass(frozen=True)
 class TunerSearch:
-    """One search of the benchmark."""
+    """One search of the tuner study."""
 
     env_id: str
     method: str
@@ -229,7 +229,7 @@ class TunerSearch:
 
 def searches(plan: TunerPlan = FULL) -> list[TunerSearch]:
     """The plan's searches, seed by seed (every kind and env of search seed 0, then of 1,
-    ...), so that a benchmark stopped early holds whole search seeds."""
+    ...), so that a tuner study stopped early holds whole search seeds."""
     return [TunerSearch(env_id, method, seed, schedule, fitness, plan.directory,
                         plan.stored.get(kind_name(method, schedule, fitness, k)), k)
             for seed in plan.search_seeds for env_id in plan.envs

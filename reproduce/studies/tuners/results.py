@@ -44,7 +44,7 @@ from reproduce.studies.tuners.plan import FULL, TunerPlan, TunerSearch, kind_tit
 # The fitness a wolf must reach to count as "found": about half the best fitness of the
 # paper-scale GWO search on the env (MountainCar 91.6; 2DRobot 299.4 with the paper's
 # observation), i.e. a wolf whose training learned for most of its episodes. Stated before
-# the benchmark ran.
+# the tuner study ran.
 THRESHOLDS = {"MountainCarContinuous-v0": 50.0, "RobotArm-v0": 150.0}
 #: Each search kind (plan.TunerSearch.kind) by name, and its colour in the figures.
 METHOD_NAMES = {kind: kind_title(kind) for kind in (
@@ -64,7 +64,7 @@ def env_note(plan: TunerPlan, env_id: str) -> str:
 
 @dataclass
 class TunerResult:
-    """One search of the benchmark, read at the budget, and its held-out runs."""
+    """One search of the tuner study, read at the budget, and its held-out runs."""
 
     search: TunerSearch
     log: SearchLog | None          # None: not started
@@ -110,7 +110,7 @@ class TunerResult:
         return float(spent[0][hit[0]]) if hit.size else None
 
 
-def load_benchmark(results, plan: TunerPlan = FULL) -> dict[tuple[str, str], list[TunerResult]]:
+def load_round(results, plan: TunerPlan = FULL) -> dict[tuple[str, str], list[TunerResult]]:
     """(env, kind) -> the plan's searches in seed order, as stored (missing ones as None);
     a search's kind is its method and what it ran with (TunerSearch.kind: gwo, random and
     tpe in the first round)."""
@@ -245,7 +245,7 @@ def missing_text(missing: list[str]) -> str:
 
 
 def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[str]]:
-    """compare.md's (and README's) summary rows for the benchmark, in its columns: env,
+    """compare.md's (and README's) summary rows for the tuner study, in its columns: env,
     comparison, verdict (on the held-out runs, with the search-seed rank test), P(improvement),
     both methods' held-out runs that solve, and the budget; "not evaluated" until both
     methods' searches all have evaluated held-out runs."""

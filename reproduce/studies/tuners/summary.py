@@ -8,7 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 from reproduce.studies.tuners.plan import FULL, PAPER_OBS, ROUND2, TunerPlan
-from reproduce.studies.tuners.results import any_stored, caveat, load_benchmark, poi_lines, summary_rows
+from reproduce.studies.tuners.results import any_stored, caveat, load_round, poi_lines, summary_rows
 from reproduce.studies.tuners.verdicts import RECOMMENDATION_HEADING, paper_claim_lines, recommendation
 
 TUNERS_HEADING = "Which tuner? GWO against random search and TPE at equal env steps"
@@ -16,7 +16,7 @@ TUNERS_HEADING = "Which tuner? GWO against random search and TPE at equal env st
 
 @dataclass
 class Rounds:
-    """The tuner benchmark's rounds as stored, each read once (load_benchmark):
+    """The tuner study's rounds as stored, each read once (load_round):
     the first (FULL), the second (ROUND2; `second` holds its own searches only) and the round
     on the paper's own 2DRobot (PAPER_OBS)."""
 
@@ -26,7 +26,7 @@ class Rounds:
 
     @classmethod
     def load(cls, results) -> Rounds:
-        return cls(*(load_benchmark(results, plan) for plan in (FULL, ROUND2, PAPER_OBS)))
+        return cls(*(load_round(results, plan) for plan in (FULL, ROUND2, PAPER_OBS)))
 
     @property
     def second_with_first(self) -> dict:
@@ -54,10 +54,10 @@ class Rounds:
 
 
 def tuner_section(pub, rounds: Rounds) -> str:
-    """The tuner benchmark's verdicts (reproduce/studies/tuners/results.py), or that none is stored."""
+    """The tuner study's verdicts (reproduce/studies/tuners/results.py), or that none is stored."""
     bench = rounds.first
     if not any_stored(bench):
-        return ("No tuner benchmark is stored in this tree (`reproduce rerun --stages "
+        return ("No tuner study is stored in this tree (`reproduce rerun --stages "
                 "tuners,tuner-runs,evaluate`: tens of hours on 2 cores; `reproduce search ... "
                 "--estimate K` measures one search's cost first).\n")
     done = sum(r.completed for rs in bench.values() for r in rs)
@@ -145,14 +145,14 @@ def paper_claim_section(pub, rounds: Rounds) -> str:
     the paper's own 2DRobot; else nothing."""
     if not rounds.paper_obs_started:
         return ""
-    benchmark = [(FULL, rounds.first), (ROUND2, rounds.second_with_first)]
-    return "\n".join(paper_claim_lines(rounds.paper_obs, pub, PAPER_OBS, benchmark)) + "\n"
+    earlier = [(FULL, rounds.first), (ROUND2, rounds.second_with_first)]
+    return "\n".join(paper_claim_lines(rounds.paper_obs, pub, PAPER_OBS, earlier)) + "\n"
 
 
 def summary_rows_note(pub, round_names: dict) -> str:
     """What the summary's `tuners: ...` rows are: the paragraph above compare.md's summary table
     (round_names as tuner_summary_rows gives it)."""
-    return (f"Rows `tuners: ...`: the tuner benchmark (section \"{TUNERS_HEADING}\" below): "
+    return (f"Rows `tuners: ...`: the tuner study (section \"{TUNERS_HEADING}\" below): "
                "each method's best configs at the budget of its searches, retrained on held-out "
                "seeds no search used; per env, the headline comparisons of the latest round whose "
                "held-out runs are all evaluated: " + "; ".join(

@@ -1,7 +1,7 @@
 """The tuner study's verdicts in prose, each built from stored searches and held-out runs and
 nothing else.
 
-**How to tune DDPG with this code** (`recommendation`): one sentence from the tuner benchmark's second round.
+**How to tune DDPG with this code** (`recommendation`): one sentence from the tuner study's second round.
 
 The second round (plan.ROUND2) tunes MountainCar for evaluation return with GWO on
 the budget schedule, random search and TPE, and each method also ran under the paper's
@@ -25,7 +25,7 @@ searches has its evaluated held-out runs, the sentence says how many have instea
 
 **Is GWO why DDPG learns the paper's own 2DRobot?** (`paper_claim`): the paper-obs round's answer
 in one paragraph, built from its arms (plan.PAPER_OBS: random search and TPE at N = 160 M
-env steps, the stored paper-scale GWO search read at the same N) and the tuner benchmark's verdicts, and
+env steps, the stored paper-scale GWO search read at the same N) and the tuner study's verdicts, and
 nothing else. tuners.md and compare.md carry it; README's Results quotes compare.md's.
 
 * Learners: each arm's finished wolves within N above the env's threshold (fitness 150),
@@ -41,7 +41,7 @@ nothing else. tuners.md and compare.md carry it; README's Results quotes compare
   config is not the better one on held-out seeds, or another arm found learners and GWO's
   config is still the better one). The paragraph gives P(improvement)'s point values; the
   verdict lines beside it give their intervals. It stays within README's 80 words a bullet.
-* Beside the benchmark: in how many of the benchmark's evaluated comparisons of GWO against
+* Beside the tuner study: in how many of the tuner study's evaluated comparisons of GWO against
   random search or TPE GWO's configs won (results.better_kind: both tests), and in
   how many they lost.
 
@@ -100,7 +100,7 @@ class Recommendation:
 
 def recommend(bench: dict, env_id: str) -> Recommendation:
     """The verdicts between the six kinds of KINDS on `env_id` (better_kind, both tests), from
-    `bench` (results.load_benchmark of the second round, with the first round's kinds merged in)."""
+    `bench` (results.load_round of the second round, with the first round's kinds merged in)."""
     outcomes = {pair: better_kind(bench, env_id, *pair) for pair in combinations(KINDS, 2)}
     results = [r for k in KINDS for r in bench.get((env_id, k), [])]
     retested = (sum(r.retested for r in results), len(results))
@@ -125,7 +125,7 @@ def recommend(bench: dict, env_id: str) -> Recommendation:
 
 def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> str:
     """The sentence for the plan's first env (MountainCar in ROUND2), from `bench`
-    (results.load_benchmark of the plan, with the first round's kinds merged in) and
+    (results.load_round of the plan, with the first round's kinds merged in) and
     the envs' names in `pub` (results.published): :func:`recommend`'s verdicts in words."""
     env_id = plan.envs[0]
     r = recommend(bench, env_id)
@@ -174,14 +174,14 @@ def _method(kind: str) -> str:
     return kind.split("-")[0]
 
 
-def benchmark_clause(benchmark, pub: dict) -> str:
-    """How GWO fared against random search and TPE in the benchmark's rounds: `benchmark` is
-    (plan, bench) pairs, bench as results.load_benchmark gives it; every comparison of
+def earlier_rounds_clause(earlier, pub: dict) -> str:
+    """How GWO fared against random search and TPE in the tuner study's rounds: `earlier` is
+    (plan, bench) pairs, bench as results.load_round gives it; every comparison of
     a GWO kind against another method's kind counts, once its held-out runs are evaluated;
     "" when the rounds have none."""
     won = lost = evaluated = waiting = 0
     envs, budgets = [], set()
-    for plan, bench in benchmark:
+    for plan, bench in earlier:
         for env_id in plan.envs:
             for mine, other in plan.comparisons:
                 if _method(mine) != "gwo" or _method(other) == "gwo":
@@ -200,7 +200,7 @@ def benchmark_clause(benchmark, pub: dict) -> str:
     if not envs:
         return ""
     where = ", ".join(envs) + "; " + " and ".join(f"{b / 1e6:g} M" for b in sorted(budgets)) + " env steps"
-    text = f"Tuner benchmark ({where}): GWO beat random search or TPE in {won} of {evaluated} comparisons"
+    text = f"Tuner study ({where}): GWO beat random search or TPE in {won} of {evaluated} comparisons"
     if lost:
         text += f", lost {lost}"
     if waiting:
@@ -208,10 +208,10 @@ def benchmark_clause(benchmark, pub: dict) -> str:
     return text + "."
 
 
-def paper_claim(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benchmark=()) -> str:
-    """The paragraph for the plan's env from `bench` (results.load_benchmark of the
-    plan), the env names in `pub` (results.published) and the benchmark's rounds
-    (`benchmark`, as benchmark_clause takes them)."""
+def paper_claim(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, earlier=()) -> str:
+    """The paragraph for the plan's env from `bench` (results.load_round of the
+    plan), the env names in `pub` (results.published) and the tuner study's rounds
+    (`earlier`, as earlier_rounds_clause takes them)."""
     env_id = plan.envs[0]
     arms = {kind: bench.get((env_id, kind), []) for kind in ("gwo", *OTHERS)}
     searched = [r for kind in OTHERS for r in arms[kind]]
@@ -243,9 +243,9 @@ def paper_claim(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benchmark=(
              f"GWO's beats only {SHORT[gwo_better[0]]}'s" if gwo_better else "GWO's beats neither")
     pois = " and ".join(f"{poi[o][0]:.2f}" for o in OTHERS)
     return (CLAIM_HEAD + f"{answer}: within {n_env / 1e6:g} M env steps, {counts}; {held}; {beats} "
-            f"(P(improvement) {pois}). " + benchmark_clause(benchmark, pub)).rstrip()
+            f"(P(improvement) {pois}). " + earlier_rounds_clause(earlier, pub)).rstrip()
 
 
-def paper_claim_lines(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, benchmark=()) -> list[str]:
+def paper_claim_lines(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, earlier=()) -> list[str]:
     """The paragraph as a markdown section under QUESTION (for tuners.md and compare.md)."""
-    return ["", f"## {QUESTION}", "", "- " + paper_claim(bench, pub, plan, benchmark)]
+    return ["", f"## {QUESTION}", "", "- " + paper_claim(bench, pub, plan, earlier)]

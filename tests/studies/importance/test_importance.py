@@ -146,7 +146,7 @@ def test_table4_values_and_where_they_sit_against_the_best_tenth():
 
 
 def _tree(tmp_path: Path, n: int = 60) -> Path:
-    """A results tree with one benchmark random search on MountainCar whose fitness is
+    """A results tree with one tuner-study random search on MountainCar whose fitness is
     highest where tau is near 0.003."""
     space, X, configs = uniform_wolves(n, seed=2)
     tau = X[:, space.dim_names.index("tau")]

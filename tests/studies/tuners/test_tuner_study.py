@@ -1,6 +1,6 @@
-"""The tuner benchmark's plan (reproduce/studies/tuners/plan.py) and commands
+"""The tuner study's plan (reproduce/studies/tuners/plan.py) and commands
 (reproduce/studies/tuners/commands.py): its 18 searches and their commands, the best config at exactly
-the budget, and a tiny benchmark end to end through `reproduce rerun --stages
+the budget, and a tiny tuner study end to end through `reproduce rerun --stages
 tuners,tuner-runs,evaluate`."""
 
 import csv
@@ -15,7 +15,7 @@ import pytest
 
 from reproduce.config import ConfigError
 from reproduce.search.searchdir import fmt_value
-from reproduce.studies.tuners import commands as benchmark
+from reproduce.studies.tuners import commands as tuner_commands
 from reproduce.studies.tuners.plan import (
     BEST_AT_BUDGET,
     ENV_SETS,
@@ -51,7 +51,7 @@ def test_full_plan_is_three_methods_two_envs_three_seeds_seed_by_seed(tmp_path):
 
 
 def test_search_commands_share_budget_pack_and_space_and_fix_the_scaled_observation(tmp_path):
-    cmds = {(s.env_id, s.method): benchmark.search_command(s, FULL, tmp_path)
+    cmds = {(s.env_id, s.method): tuner_commands.search_command(s, FULL, tmp_path)
             for s in searches(FULL) if s.seed == 1}
     for (env_id, method), cmd in cmds.items():
         assert _flag(cmd, "--budget-env-steps") == ["20000000"] and _flag(cmd, "--wolves") == ["10"]
@@ -65,7 +65,7 @@ def test_search_commands_share_budget_pack_and_space_and_fix_the_scaled_observat
         assert int(_flag(cmds[(env_id, "tpe")], "--iterations")[0]) >= 100
     no_gwo = replace(FULL, iterations={**FULL.iterations, ("gwo", "RobotArm-v0"): 0})
     with pytest.raises(ValueError, match="no --iterations chosen for gwo on RobotArm-v0"):
-        benchmark.search_command(TunerSearch("RobotArm-v0", "gwo", 0), no_gwo, tmp_path)
+        tuner_commands.search_command(TunerSearch("RobotArm-v0", "gwo", 0), no_gwo, tmp_path)
 
 
 def test_the_second_round_is_four_kinds_on_mountaincar_with_the_first_rounds_budget(tmp_path):
@@ -82,12 +82,12 @@ def test_the_second_round_is_four_kinds_on_mountaincar_with_the_first_rounds_bud
         FULL.budget_env_steps, FULL.wolves, FULL.held_out_seeds)
     assert ROUNDS[:3] == (FULL, ROUND2, PAPER_OBS)
     for s in plan:
-        cmd = benchmark.search_command(s, ROUND2, tmp_path)
+        cmd = tuner_commands.search_command(s, ROUND2, tmp_path)
         assert _flag(cmd, "--schedule") == (["budget"] if s.method == "gwo" else [])
         assert _flag(cmd, "--fitness") == ([] if s.name.startswith("gwo-budget-s") else ["eval"])
         assert _flag(cmd, "--budget-env-steps") == ["20000000"] and _flag(cmd, "--set") == []
         assert int(_flag(cmd, "--iterations")[0]) >= 100  # the budget ends every search
-    first = benchmark.search_command(TunerSearch("MountainCarContinuous-v0", "gwo", 0), FULL, tmp_path)
+    first = tuner_commands.search_command(TunerSearch("MountainCarContinuous-v0", "gwo", 0), FULL, tmp_path)
     assert "--schedule" not in first and "--fitness" not in first
 
 
@@ -105,12 +105,12 @@ def test_the_paper_obs_plan_runs_random_and_tpe_and_reads_gwo_from_the_stored_se
     assert gwo.runs_dir(tmp_path) == tmp_path / "runs" / "RobotArm-v0" / "paper-obs" / "gwo-s0"
     assert gwo.best_config_path(tmp_path) == gwo.runs_dir(tmp_path) / BEST_AT_BUDGET
     with pytest.raises(ValueError, match="stands for the stored search gwo-paper"):
-        benchmark.search_command(gwo, PAPER_OBS, tmp_path)
+        tuner_commands.search_command(gwo, PAPER_OBS, tmp_path)
     for method in ("random", "tpe"):
         s = plan[method]
         assert s.search_dir(tmp_path) == tmp_path / "search" / "RobotArm-v0" / "paper-obs" / f"{method}-s0"
         assert s.best_config_path(tmp_path) == s.search_dir(tmp_path) / BEST_AT_BUDGET
-        cmd = benchmark.search_command(s, PAPER_OBS, tmp_path)
+        cmd = tuner_commands.search_command(s, PAPER_OBS, tmp_path)
         assert _flag(cmd, "--set") == [] and _flag(cmd, "--budget-env-steps") == ["160000000"]
         assert _flag(cmd, "--wolves") == ["20"] and _flag(cmd, "--seed") == ["0"]
         assert int(_flag(cmd, "--iterations")[0]) >= 100 and "--fitness" not in cmd
@@ -131,7 +131,7 @@ def test_the_paper_obs_20m_round_is_18_searches_with_seven_configs_per_search_se
     assert PAPER_OBS_20M.held_out_seeds == tuple(range(100, 110))
     for s in plan:
         assert s.search_dir(tmp_path) == tmp_path / "search" / "RobotArm-v0" / "paper-obs-20m" / s.name
-        cmd = benchmark.search_command(s, PAPER_OBS_20M, tmp_path)
+        cmd = tuner_commands.search_command(s, PAPER_OBS_20M, tmp_path)
         assert _flag(cmd, "--set") == [] and _flag(cmd, "--budget-env-steps") == ["20000000"]
         assert _flag(cmd, "--wolves") == ["10"] and _flag(cmd, "--seed") == [str(s.seed)]
         assert "--max-episodes" not in cmd and int(_flag(cmd, "--iterations")[0]) >= 100
@@ -158,10 +158,10 @@ def test_a_selection_by_eval_return_is_the_best_finished_wolf_by_it_within_the_b
     s, plan = _search(tmp_path, [(100, 1.0, "ok"), (100, 2.0, "pruned"), (100, 3.0, "ok"),
                                  (100, 0.5, "ok")], budget=300, evals=["5.0", "8.0", "4.0", "9.0"])
     chosen = replace(s, stored=s.key, select="eval_return")
-    header = benchmark.best_at_budget(chosen, plan, tmp_path).read_text().splitlines()[0]
+    header = tuner_commands.best_at_budget(chosen, plan, tmp_path).read_text().splitlines()[0]
     assert "best wolf by eval_return" in header and "iteration 0, wolf 0, fitness 1.0, eval_return 5.0" in header
     assert chosen.best_config_path(tmp_path) == chosen.runs_dir(tmp_path) / BEST_AT_BUDGET
-    by_fitness = (benchmark.best_at_budget(s, plan, tmp_path)).read_text().splitlines()[0]
+    by_fitness = (tuner_commands.best_at_budget(s, plan, tmp_path)).read_text().splitlines()[0]
     assert "iteration 1, wolf 0, fitness 3.0" in by_fitness
 
 
@@ -187,7 +187,7 @@ def test_the_stored_gwo_arm_is_its_best_wolf_within_160m_env_steps(tmp_path):
         if r["status"] == "ok" and (best is None or float(r["fitness"]) > float(best["fitness"])):
             best = r
     assert n == 938  # as the paper-obs round reads the stored search
-    path = benchmark.best_at_budget(gwo, PAPER_OBS, tmp_path)
+    path = tuner_commands.best_at_budget(gwo, PAPER_OBS, tmp_path)
     assert path == gwo.runs_dir(tmp_path) / BEST_AT_BUDGET
     assert f"iteration {best['iteration']}, wolf {best['wolf']}, fitness {best['fitness']}" in path.read_text()
     cfg = tomllib.loads(path.read_text())
@@ -302,16 +302,16 @@ def test_the_held_out_config_is_the_best_wolf_within_the_budget_not_past_it(tmp_
     # the pruned 9.0 never counts, the 7.0 of the 4th (past the budget) is not read
     s, plan = _search(tmp_path, [(100, 1.0, "ok"), (100, 9.0, "pruned"), (100, 3.0, "ok"),
                                  (100, 7.0, "ok")], budget=300)
-    cfg = tomllib.loads(benchmark.best_at_budget(s, plan, tmp_path).read_text())
+    cfg = tomllib.loads(tuner_commands.best_at_budget(s, plan, tmp_path).read_text())
     header = (s.search_dir(tmp_path) / BEST_AT_BUDGET).read_text().splitlines()[0]
     assert "iteration 1, wolf 0, fitness 3.0" in header
     assert cfg["episodes"] >= 100 and cfg["noise_type"] == "ou"
     wider = replace(plan, budget_env_steps=400)
-    benchmark.best_at_budget(s, wider, tmp_path)
+    tuner_commands.best_at_budget(s, wider, tmp_path)
     assert "iteration 1, wolf 1, fitness 7.0" in (s.search_dir(tmp_path) / BEST_AT_BUDGET).read_text()
     nothing = replace(plan, budget_env_steps=50)
     with pytest.raises(ConfigError, match="holds no finished wolf within 50 env steps"):
-        benchmark.best_at_budget(s, nothing, tmp_path)
+        tuner_commands.best_at_budget(s, nothing, tmp_path)
 
 
 def test_a_tiny_benchmark_end_to_end(tmp_path):
@@ -381,7 +381,7 @@ def test_the_artefacts_read_each_search_at_exactly_the_budget(tmp_path):
     s, plan = _search(tmp_path, [(100, 1.0, "ok"), (100, 60.0, "pruned"), (100, 55.0, "ok"),
                                  (100, 70.0, "ok")], budget=300)
     plan = replace(plan, envs=(s.env_id,), methods=("tpe",))
-    (r,) = tuner_results.load_benchmark(tmp_path, plan)[(s.env_id, "tpe")]
+    (r,) = tuner_results.load_round(tmp_path, plan)[(s.env_id, "tpe")]
     assert r.completed and r.held_out is None
     assert r.best_at(300) == (55.0, 3) and r.best_at(400) == (70.0, 4) and r.best_at(50)[1] == 0
     assert r.pruned_within(300) == 1 and r.pruned_within(100) == 0
@@ -506,7 +506,7 @@ def test_a_tiny_paper_obs_round_end_to_end(tmp_path):
     from reproduce.results.stats import wilson_interval
     from reproduce.results.tree import published
     from reproduce.studies.tuners.report import paper_obs_markdown
-    from reproduce.studies.tuners.results import load_benchmark
+    from reproduce.studies.tuners.results import load_round
 
     root = tmp_path / "results"
     plan = QUICK_PAPER_OBS
@@ -551,7 +551,7 @@ def test_a_tiny_paper_obs_round_end_to_end(tmp_path):
             if r["status"] == "ok":
                 ok.append(float(r["fitness"]))
         counts[s.method] = (sum(f > 0 for f in ok), len(ok))
-    md = "\n".join(paper_obs_markdown(load_benchmark(root, plan), published(), plan))
+    md = "\n".join(paper_obs_markdown(load_round(root, plan), published(), plan))
     for method, name in (("gwo", "GWO"), ("random", "random search"), ("tpe", "TPE (median pruning)")):
         k, n = counts[method]
         line = next(ln for ln in md.splitlines() if ln.startswith(f"| {name} | {n} ("))
@@ -575,7 +575,7 @@ _SOLVES, _FAILS = [93, 92, 94, 93, 91], [0, -0.1, 0, -0.2, 0]  # held-out return
 
 
 def _bench(env, **per_kind):
-    """A benchmark as tuner_results.load_benchmark gives it, without files: kind (with _ for
+    """A round as tuner_results.load_round gives it, without files: kind (with _ for
     -) -> each search seed's held-out returns (None: no held-out runs); a seed solves above 50."""
     from reproduce.studies.tuners.results import TunerResult
 
@@ -605,7 +605,7 @@ def test_the_summary_shows_each_envs_latest_round_once_its_held_out_runs_are_all
                     tpe_eval=bad)
     third = {}
     plans = {id(FULL): lambda: first, id(ROUND2): lambda: second, id(PAPER_OBS): lambda: third}
-    monkeypatch.setattr(summary, "load_benchmark", lambda results, plan: plans[id(plan)]())
+    monkeypatch.setattr(summary, "load_round", lambda results, plan: plans[id(plan)]())
     rows, rounds = summary.tuner_summary_rows(published(), summary.Rounds.load("results"))
     assert [r[1] for r in rows] == ["tuners: GWO over random search", "tuners: GWO over TPE (median pruning)",
                                     "tuners: GWO over random search, scaled observation",
@@ -744,7 +744,7 @@ def test_the_paper_claim_says_yes_only_when_gwo_alone_finds_learners_and_its_con
     = 160 M env steps (40 wolves of 4 M here: a 41st learner does not count); random search's
     count has its Wilson interval (0 of 40: the upper bound is z^2 / (40 + z^2) = 8.8%); the
     answer follows the learners and GWO's held-out P(improvement) over each other arm; the
-    benchmark clause counts GWO's comparisons against other methods by both tests; a search
+    earlier rounds' clause counts GWO's comparisons against other methods by both tests; a search
     not completed or a config not retested leaves it "not known yet"."""
     from reproduce.results.tree import published
     from reproduce.studies.tuners.verdicts import paper_claim
@@ -766,7 +766,7 @@ def test_the_paper_claim_says_yes_only_when_gwo_alone_finds_learners_and_its_con
         "**Is GWO why DDPG learns the paper's own 2DRobot?** Yes: within 160 M env steps, random "
         "search found 0 of 40 wolves above fitness 150 [0.0%, 8.8%], TPE 0 of 40, GWO 3 of 40; "
         "their best configs solve 0, 0 and 20 of 20 held-out seeds; GWO's beats both "
-        "(P(improvement) 1.00 and 1.00). Tuner benchmark (MountainCarContinuous, scaled 2DRobot; "
+        "(P(improvement) 1.00 and 1.00). Tuner study (MountainCarContinuous, scaled 2DRobot; "
         "20 M env steps): GWO beat random search or TPE in 0 of 4 comparisons, lost 1.")
     assert len(text.split()) <= 80  # README's bullet limit
     assert said(good, good, bad).startswith(
@@ -818,7 +818,7 @@ def test_the_benchmark_clause_counts_gwo_against_other_methods_by_both_tests():
     GWO-against-GWO and eval-against-train ones do not); one with a missing held-out run
     waits; a win needs P(improvement)'s CI clear of 0.5 and all 3 configs above the other's."""
     from reproduce.results.tree import published
-    from reproduce.studies.tuners.verdicts import benchmark_clause
+    from reproduce.studies.tuners.verdicts import earlier_rounds_clause
 
     car, arm = "MountainCarContinuous-v0", "RobotArm-v0"
     good, bad, mixed = [_SOLVES] * 3, [_FAILS] * 3, [_SOLVES, _SOLVES, _FAILS]
@@ -829,6 +829,6 @@ def test_the_benchmark_clause_counts_gwo_against_other_methods_by_both_tests():
     first = {**_bench(car, gwo=good, random=bad, tpe=bad), **_bench(arm, gwo=mixed, random=bad, tpe=bad)}
     second = {**first, **_bench(car, gwo_budget=good, gwo_budget_eval=bad, random_eval=good,
                                 tpe_eval=[_SOLVES, None, _SOLVES])}
-    assert benchmark_clause([(FULL, first), (ROUND2, second)], published()) == (
-        "Tuner benchmark (MountainCarContinuous, scaled 2DRobot; 20 M env steps): GWO beat random "
+    assert earlier_rounds_clause([(FULL, first), (ROUND2, second)], published()) == (
+        "Tuner study (MountainCarContinuous, scaled 2DRobot; 20 M env steps): GWO beat random "
         "search or TPE in 2 of 5 comparisons, lost 1 (1 more await held-out runs).")
