@@ -88,6 +88,13 @@ seeds: venv
 shift: venv
 	$(VENV)/bin/reproduce shift-test
 
+# A surrogate of DDPG's hyperparameter landscape from every stored search's finished wolves,
+# and how well it predicts the searches it did not see (about a minute):
+# results/tables/surrogate.md, its inputs under results/surrogate/.
+.PHONY: surrogate
+surrogate: venv
+	$(VENV)/bin/reproduce surrogate fit --results $(RESULTS)
+
 # The stored-results pipeline: every run and search behind results/, then the artefacts.
 # Finished runs are kept (a stopped rerun resumes); rerun-quick is the same pipeline on a
 # tiny budget into a scratch directory.

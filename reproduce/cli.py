@@ -44,6 +44,7 @@ EXAMPLES = {
     "diagnose": "reproduce diagnose --results results --workers 2",
     "seeds": "reproduce seeds --env RobotArm-v0 --preset ddpg-gwo",
     "shift-test": "reproduce shift-test --runs 20",
+    "surrogate": "reproduce surrogate fit --group RobotArm-v0",
     "bench": "reproduce bench --quick --out runs/bench",
     "rerun": "reproduce rerun --estimate",
     "verify": "reproduce verify results/search/RobotArm-v0/gwo-paper --wolf random",
@@ -230,6 +231,7 @@ def build_parser() -> Parser:
 
     from reproduce.studies.optimizer.options import add_arguments as add_shift_arguments
     from reproduce.studies.robotarm.options import add_diagnose_arguments, add_seeds_arguments
+    from reproduce.studies.surrogate.options import add_arguments as add_surrogate_arguments
     from reproduce.studies.tuners.options import add_arguments as add_tuners_arguments
 
     add_tuners_arguments(command("tuners", "the tuner study's table, tuners.md, from the "
@@ -237,6 +239,9 @@ def build_parser() -> Parser:
     add_diagnose_arguments(command("diagnose", "2DRobot: what blocks learning (joint limits, tanh "
                                                "saturation, success) in the stored actors"))
     add_seeds_arguments(command("seeds", "which seeds of a preset learn, and what they started from"))
+    add_surrogate_arguments(command("surrogate", "a surrogate of DDPG's hyperparameter landscape "
+                                                 "from the stored wolves, and how well it predicts "
+                                                 "searches it did not see"))
     add_shift_arguments(command("shift-test", "does GWO favour where the box puts the optimum? GWO "
                                               "and random search on shifted and reflected benchmark "
                                               "functions (no training): results/tables/shift.md"))
@@ -405,6 +410,14 @@ def cmd_status(args, argv) -> int:
     return 0
 
 
+def cmd_surrogate(args, argv) -> int:
+    from reproduce.studies.surrogate.report import write_surrogate
+
+    path = write_surrogate(args.results, args.out, args.group)
+    print(f"wrote {path}")
+    return 0
+
+
 def cmd_shift(args, argv) -> int:
     from reproduce.studies.optimizer.shift import Settings, write_shift
 
@@ -429,7 +442,7 @@ COMMANDS = {"train": cmd_train, "evaluate": cmd_evaluate, "search": cmd_search,
             "compare": cmd_artefact, "verify": cmd_verify, "bench": cmd_bench,
             "rerun": cmd_rerun, "status": cmd_status, "importance": cmd_importance,
             "tuners": cmd_study, "diagnose": cmd_study, "seeds": cmd_study,
-            "shift-test": cmd_shift}
+            "shift-test": cmd_shift, "surrogate": cmd_surrogate}
 
 
 def main(argv=None) -> int:
