@@ -1,7 +1,8 @@
 """The settings a search runs with, one field per option: the schema every part of a search
 reads its options from (flag, default, help text, the value an older search.json implies),
 the `reproduce search` arguments it generates, and the command line that runs a search.
-A setting is added here, in one field, and nowhere else."""
+A new option is one field here (its flag, default, help and old value), beside the code
+that reads it."""
 
 from __future__ import annotations
 
@@ -26,6 +27,11 @@ SCHEDULES = ("iterations", "budget")
 _ABSENT = object()  # an option every stored search records
 
 
+def _schedule_before_option(settings: Mapping[str, Any]) -> str | None:
+    """What a search from before --schedule ran with: GWO the paper's iteration schedule."""
+    return "iterations" if settings.get("method") == "gwo" else None
+
+
 def _option(default, help: str, *, old=_ABSENT, keep_old: bool = True, type=None, choices=None,
             metavar=None, flag=None):
     """A setting's field: `default` for a new search; `old`, what a stored search whose
@@ -45,8 +51,9 @@ class SearchSettings:
     (:func:`resolve_settings`), the command line that runs a search (:func:`search_argv`)
     and the value of an option an older search never recorded (:func:`setting`).
 
-    `env_id`, `sets`, `engine`, `space_file` and `space` come from --env, --set, --engine
-    and --space; search.json keeps the settings as a dict in this field order."""
+    `env_id`, `sets`, `engine` and `space_file` come from --env, --set, --engine and
+    --space; search.json keeps the settings as a dict in this field order, followed by the
+    space itself (`space`)."""
 
     wolves: int = _option(20, "pack size (default 20)", type=argtypes.count, metavar="N")
     iterations: int = _option(100, "iterations (default 100)", type=argtypes.count, metavar="N")
@@ -67,7 +74,7 @@ class SearchSettings:
         None, "GWO's exploration factor a: iterations (default, the paper's a = 2 - 2t/T over "
               "--iterations) or budget (a = 2(1 - S/N), S the env steps spent by the earlier "
               "iterations of the --budget-env-steps N; the budget ends the search)",
-        old="iterations if gwo", choices=SCHEDULES)
+        old=_schedule_before_option, choices=SCHEDULES)
     fitness: str = _option(
         "train", "what a wolf is scored by: train (default, the paper's: the mean episode return "
                  "of its training) or eval (the mean return of --fitness-episodes noiseless "
@@ -131,8 +138,10 @@ def stored_settings(stored: Mapping[str, Any]) -> dict:
 
 
 def _old_value(name: str, old, settings: Mapping[str, Any]):
-    if old == "iterations if gwo":
-        return "iterations" if settings.get("method") == "gwo" else None
+    """An option's `old` value for these stored settings (a function of them, where it
+    depends on them; a fresh copy of a list)."""
+    if callable(old):
+        return old(settings)
     return list(old) if isinstance(old, list) else old
 
 
