@@ -16,6 +16,7 @@ from reproduce.run.manifest import write_text_atomic
 from reproduce.studies.surrogate.data import GROUPS, Samples, load_samples
 from reproduce.studies.surrogate.fidelity import MIN_WOLVES, leave_one_search_out
 from reproduce.studies.surrogate.model import SEED, SETTINGS
+from reproduce.studies.surrogate.noise import MIN_SEEDS, seed_sets
 
 TARGETS = (("train", "training return"), ("eval", "evaluation return"))
 
@@ -40,15 +41,37 @@ def inputs_csv(samples: Samples) -> str:
     return buf.getvalue()
 
 
-def group_section(samples: Samples) -> list[str]:
+def noise_lines(results, group: str, maes: list[float]) -> list[str]:
+    """The group's seed noise: each config trained with MIN_SEEDS or more seeds, the range
+    and standard deviation of its seeds' training returns and how many solve, and beside it
+    the surrogate's median leave-one-search-out MAE on the training return (`maes`)."""
+    sets = seed_sets(results, group)
+    if not sets:
+        return [f"- seed noise: no config of this group is stored with {MIN_SEEDS} or more seeds", ""]
+    rows = [[f"`{s.config}`", str(len(s.train)), f"{_num(s.train.min())} to {_num(s.train.max())}",
+             _num(float(s.train.std())), f"{s.solves} of {s.evaluated}" if s.evaluated else "not evaluated"]
+            for s in sets]
+    med_std = float(np.median([s.train.std() for s in sets]))
+    mae = _num(float(np.median(maes))) if maes else "n/a"
+    return [f"Seed noise: the configs stored with {MIN_SEEDS} or more training seeds (median "
+            f"standard deviation of a config's training return over its seeds {_num(med_std)}; "
+            f"the surrogate's median error on a left-out search's training returns {mae}):", "",
+            md_table(["config (results/runs/<env>/...)", "seeds", "training return, min to max",
+                      "std over seeds", "seeds that solve"], rows), ""]
+
+
+def group_section(samples: Samples, results="results") -> list[str]:
     """One group's part of surrogate.md."""
     env_id, scaled = GROUPS[samples.group]
     md = [f"## {samples.group}", "",
           f"{len(samples)} trainings of {len(samples.searches())} searches ({env_id}, "
           f"{'scaled' if scaled else 'its own'} observation); {int(np.isfinite(samples.eval).sum())} "
           "record an evaluation return.", ""]
+    maes = []
     for target, label in TARGETS:
         held = leave_one_search_out(samples, target)
+        if target == "train":
+            maes = [h.mae for h in held]
         if not held:
             md += [f"- {label}: no search with {MIN_WOLVES} or more trainings that record it", ""]
             continue
@@ -58,7 +81,7 @@ def group_section(samples: Samples) -> list[str]:
         md += [f"Left-out searches, {label} (median Spearman {_num(med[0])}, median pair order "
                f"{_num(med[1])}):", "",
                md_table(["search left out", "trainings", "Spearman", "MAE", "pair order"], rows), ""]
-    return md
+    return md + noise_lines(results, samples.group, maes)
 
 
 def write_surrogate(results="results", out_dir=None, groups=None) -> Path:
@@ -80,12 +103,15 @@ def write_surrogate(results="results", out_dir=None, groups=None) -> Path:
           f"searches predicts each search with at least {MIN_WOLVES} trainings; Spearman is the "
           "rank correlation of prediction and real return, MAE the mean absolute error, pair "
           "order the share of pairs of its trainings the prediction orders as the real returns "
-          "do (ties half). The inputs, one row per training, are under `results/surrogate/`.", ""]
+          "do (ties half). Seed noise (reproduce/studies/surrogate/noise.py): how much one "
+          "config's training return varies with its seed alone, from the configs stored with "
+          f"{MIN_SEEDS} or more seeds (a seed solves when at least half of its protocol episodes "
+          "succeed). The inputs, one row per training, are under `results/surrogate/`.", ""]
     settings = {"model": "sklearn.ensemble.ExtraTreesRegressor", "settings": SETTINGS, "seed": SEED,
                 "scikit-learn": sklearn.__version__, "groups": {}}
     for group in groups or GROUPS:
         samples = load_samples(results, group)
-        md += group_section(samples)
+        md += group_section(samples, results)
         write_text_atomic(store / f"{group}.csv", inputs_csv(samples))
         settings["groups"][group] = {"trainings": len(samples), "searches": samples.searches()}
     write_text_atomic(store / "settings.json", json.dumps(settings, indent=2) + "\n")

@@ -77,3 +77,31 @@ def test_the_command_names_a_bad_group_or_a_tree_without_wolves_in_one_line(tmp_
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no finished wolves of group RobotArm-v0" in err[0]
     assert not (root / "tables" / "surrogate.md").exists()
+
+
+def test_seed_noise_reads_each_config_over_its_seeds_and_skips_what_is_not_one(tmp_path):
+    """A config is a folder of run directories sharing one config.toml but for the seed: its
+    seeds' training returns are the means of their episodes' returns. A folder of fewer than
+    5 seeds, one whose runs differ in config, and one of the other observation are left out;
+    runs without a protocol evaluation count as not evaluated."""
+    from reproduce.studies.surrogate.noise import seed_sets
+
+    def run(folder, seed, returns, gamma=0.99, scaled=False):
+        d = tmp_path / "runs" / "RobotArm-v0" / folder / f"seed{seed}"
+        d.mkdir(parents=True)
+        d.joinpath("config.toml").write_text(
+            f"seed = {seed}\ngamma = {gamma}\n\n[env_options]\nscale_obs = {str(scaled).lower()}\n")
+        d.joinpath("episodes.csv").write_text(
+            "episode,return\n" + "".join(f"{i},{r}\n" for i, r in enumerate(returns)))
+
+    for k in range(5):
+        run("one-config", k, [k, k + 2])            # means 1, 2, 3, 4, 5
+        run("mixed", k, [0.0], gamma=0.9 + k / 100)  # five configs, not one
+        run("scaled", k, [1.0], scaled=True)        # the other observation
+    for k in range(4):
+        run("four-seeds", k, [1.0])
+    sets = seed_sets(tmp_path, "RobotArm-v0")
+    assert [s.config for s in sets] == ["one-config"]
+    assert sets[0].train.tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]
+    assert (sets[0].solves, sets[0].evaluated) == (0, 0) and np.all(np.isnan(sets[0].eval))
+    assert [s.config for s in seed_sets(tmp_path, "RobotArm-v0-scaled")] == ["scaled"]
