@@ -38,6 +38,7 @@ class SeedSet:
     the protocol) and how many solve (of those evaluated)."""
 
     config: str  # its folder under results/runs/<env>/
+    values: dict  # its config (config.toml of its first seed)
     train: np.ndarray
     eval: np.ndarray
     solves: int
@@ -71,7 +72,7 @@ def seed_sets(results, group: str) -> list[SeedSet]:
             continue
         evals = [read_eval(r) for r in runs]
         protocol = [e if e is not None and e.is_protocol else None for e in evals]
-        out.append(SeedSet(folder.relative_to(root).as_posix(),
+        out.append(SeedSet(folder.relative_to(root).as_posix(), cfgs[0],
                            np.array([_train_return(r) for r in runs]),
                            np.array([float(np.mean(e.returns)) if e else np.nan for e in protocol]),
                            sum(1 for e in protocol if e and e.solves),

@@ -60,6 +60,45 @@ def noise_lines(results, group: str, maes: list[float]) -> list[str]:
                       "std over seeds", "seeds that solve"], rows), ""]
 
 
+DRAWS = 1000  # surrogate trainings per config in the calibration
+DRAW_SEED = 0
+
+
+def _spread(values: np.ndarray) -> str:
+    lo, mid, hi = np.percentile(values, [10, 50, 90])
+    return f"{_num(mid)} [{_num(lo)}, {_num(hi)}]"
+
+
+def calibration_lines(results, samples: Samples) -> list[str]:
+    """Does a surrogate training vary as a real one does? For each config stored with
+    MIN_SEEDS or more seeds: its seeds' training returns against DRAWS draws of the
+    surrogate fitted to every training of the group (:meth:`Surrogate.draw`) at the config's
+    position: median and 10th-90th percentiles of each, and the Kolmogorov-Smirnov distance."""
+    from scipy.stats import ks_2samp
+
+    from optimizer.space import SearchSpace
+    from reproduce.studies.surrogate.model import fit
+
+    sets = seed_sets(results, samples.group)
+    if not sets:
+        return []
+    space = SearchSpace.load()
+    model = fit(samples.x, samples.train, samples.group, "train")
+    rng = np.random.default_rng(DRAW_SEED)
+    rows = []
+    for s in sets:
+        draws = model.draw(space.encode(s.values, clip=True), DRAWS, rng)
+        rows.append([f"`{s.config}`", str(len(s.train)), _spread(s.train), _spread(draws),
+                     _num(float(ks_2samp(s.train, draws).statistic))])
+    return [f"Surrogate trainings against real ones: at each of those configs' positions, {DRAWS} "
+            "draws of the surrogate fitted to all the group's trainings (a random tree's leaf, one "
+            "real training in it), against the config's seeds; median [10th, 90th percentile] of "
+            "the training return, and the Kolmogorov-Smirnov distance (0: the same distribution, "
+            "1: disjoint). A config found by a stored search has that search's wolf among the "
+            "trainings the surrogate learned from.", "",
+            md_table(["config", "seeds", "seeds' training return", "surrogate draws", "KS distance"], rows), ""]
+
+
 def group_section(samples: Samples, results="results") -> list[str]:
     """One group's part of surrogate.md."""
     env_id, scaled = GROUPS[samples.group]
@@ -81,7 +120,7 @@ def group_section(samples: Samples, results="results") -> list[str]:
         md += [f"Left-out searches, {label} (median Spearman {_num(med[0])}, median pair order "
                f"{_num(med[1])}):", "",
                md_table(["search left out", "trainings", "Spearman", "MAE", "pair order"], rows), ""]
-    return md + noise_lines(results, samples.group, maes)
+    return md + noise_lines(results, samples.group, maes) + calibration_lines(results, samples)
 
 
 def write_surrogate(results="results", out_dir=None, groups=None) -> Path:
@@ -106,7 +145,8 @@ def write_surrogate(results="results", out_dir=None, groups=None) -> Path:
           "do (ties half). Seed noise (reproduce/studies/surrogate/noise.py): how much one "
           "config's training return varies with its seed alone, from the configs stored with "
           f"{MIN_SEEDS} or more seeds (a seed solves when at least half of its protocol episodes "
-          "succeed). The inputs, one row per training, are under `results/surrogate/`.", ""]
+          "succeed), and how the surrogate's own trainings (model.py's draws) compare with them. "
+          "The inputs, one row per training, are under `results/surrogate/`.", ""]
     settings = {"model": "sklearn.ensemble.ExtraTreesRegressor", "settings": SETTINGS, "seed": SEED,
                 "scikit-learn": sklearn.__version__, "groups": {}}
     for group in groups or GROUPS:

@@ -105,3 +105,22 @@ def test_seed_noise_reads_each_config_over_its_seeds_and_skips_what_is_not_one(t
     assert sets[0].train.tolist() == [1.0, 2.0, 3.0, 4.0, 5.0]
     assert (sets[0].solves, sets[0].evaluated) == (0, 0) and np.all(np.isnan(sets[0].eval))
     assert [s.config for s in seed_sets(tmp_path, "RobotArm-v0-scaled")] == ["scaled"]
+
+
+def test_a_surrogate_training_is_a_learner_or_a_failure_where_real_ones_are():
+    """In [0, 1]^2, a config with x0 < 0.5 learns (+100) on half its seeds and fails (-100)
+    on the others; elsewhere every seed returns 0. The surrogate's mean there is about 0,
+    but its draws are real trainings of nearby configs: almost all +100 or -100, about half
+    each; far from there, 0; and draws are a function of the generator's seed."""
+    rng = np.random.default_rng(1)
+    x = rng.uniform(size=(2000, 2))
+    y = np.where(x[:, 0] < 0.5, np.where(rng.uniform(size=2000) < 0.5, 100.0, -100.0), 0.0)
+    model = fit(x, y, "toy", "train")
+    at = np.array([0.25, 0.5])
+    assert abs(model.predict(at)[0]) < 30
+    draws = model.draw(at, 2000, np.random.default_rng(0))
+    assert set(np.unique(draws)) <= {-100.0, 0.0, 100.0} and np.mean(draws == 0) < 0.1
+    assert 0.35 < np.mean(draws > 0) < 0.65 and 0.35 < np.mean(draws < 0) < 0.65
+    np.testing.assert_array_equal(draws, model.draw(at, 2000, np.random.default_rng(0)))
+    far = model.draw(np.array([0.9, 0.5]), 200, np.random.default_rng(0))
+    assert np.mean(far == 0) > 0.9
