@@ -39,6 +39,7 @@ class SeedSet:
 
     config: str  # its folder under results/runs/<env>/
     values: dict  # its config (config.toml of its first seed)
+    origin: str | None  # the search (its folder under results/search/<env>/) it is the best wolf of
     train: np.ndarray
     eval: np.ndarray
     solves: int
@@ -49,6 +50,31 @@ def _train_return(run: Path) -> float:
     with open(run / EPISODES_CSV, newline="") as fh:
         returns = [float(r["return"]) for r in csv.DictReader(fh)]
     return float(np.mean(returns)) if returns else float("nan")
+
+
+def origin_search(run: Path, env_id: str) -> str | None:
+    """The stored search whose wolf the run's config is (its folder under
+    results/search/<env>/), from the config file the run was trained with: one inside that
+    search's folder, or one whose first line names it; None for a preset of its own."""
+    import json
+    import re
+
+    try:
+        config_file = json.loads((run / "run.json").read_text()).get("config_file")
+    except (OSError, ValueError):
+        return None
+    if not config_file:
+        return None
+    pattern = re.compile(rf"search/{re.escape(env_id)}/(\S+?)/?(?:\s|$)")
+    found = pattern.search(Path(config_file).parent.as_posix() + " ")
+    if found is None:
+        path = Path(config_file)
+        path = path if path.is_absolute() or path.is_file() else run.parents[3] / path
+        try:
+            found = pattern.search(path.read_text().split("\n", 1)[0] + " ")
+        except OSError:
+            return None
+    return found.group(1) if found else None
 
 
 def _config_key(cfg: dict) -> str:
@@ -72,7 +98,7 @@ def seed_sets(results, group: str) -> list[SeedSet]:
             continue
         evals = [read_eval(r) for r in runs]
         protocol = [e if e is not None and e.is_protocol else None for e in evals]
-        out.append(SeedSet(folder.relative_to(root).as_posix(), cfgs[0],
+        out.append(SeedSet(folder.relative_to(root).as_posix(), cfgs[0], origin_search(runs[0], env_id),
                            np.array([_train_return(r) for r in runs]),
                            np.array([float(np.mean(e.returns)) if e else np.nan for e in protocol]),
                            sum(1 for e in protocol if e and e.solves),

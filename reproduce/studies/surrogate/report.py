@@ -72,8 +72,10 @@ def _spread(values: np.ndarray) -> str:
 def calibration_lines(results, samples: Samples) -> list[str]:
     """Does a surrogate training vary as a real one does? For each config stored with
     MIN_SEEDS or more seeds: its seeds' training returns against DRAWS draws of the
-    surrogate fitted to every training of the group (:meth:`Surrogate.draw`) at the config's
-    position: median and 10th-90th percentiles of each, and the Kolmogorov-Smirnov distance."""
+    surrogate (:meth:`Surrogate.draw`) at the config's position, fitted to the group's
+    trainings without the search the config is the best wolf of (a wolf chosen because its
+    one training did well would otherwise speak for its config's every seed): median and
+    10th-90th percentiles of each, and the Kolmogorov-Smirnov distance."""
     from scipy.stats import ks_2samp
 
     from optimizer.space import SearchSpace
@@ -83,20 +85,24 @@ def calibration_lines(results, samples: Samples) -> list[str]:
     if not sets:
         return []
     space = SearchSpace.load()
-    model = fit(samples.x, samples.train, samples.group, "train")
+    models: dict = {}
     rng = np.random.default_rng(DRAW_SEED)
     rows = []
     for s in sets:
-        draws = model.draw(space.encode(s.values, clip=True), DRAWS, rng)
-        rows.append([f"`{s.config}`", str(len(s.train)), _spread(s.train), _spread(draws),
-                     _num(float(ks_2samp(s.train, draws).statistic))])
+        left_out = s.origin if s.origin in samples.searches() else None
+        if left_out not in models:
+            keep = samples.search != left_out
+            models[left_out] = fit(samples.x[keep], samples.train[keep], samples.group, "train")
+        draws = models[left_out].draw(space.encode(s.values, clip=True), DRAWS, rng)
+        rows.append([f"`{s.config}`", str(len(s.train)), f"`{left_out}`" if left_out else "none",
+                     _spread(s.train), _spread(draws), _num(float(ks_2samp(s.train, draws).statistic))])
     return [f"Surrogate trainings against real ones: at each of those configs' positions, {DRAWS} "
-            "draws of the surrogate fitted to all the group's trainings (a random tree's leaf, one "
-            "real training in it), against the config's seeds; median [10th, 90th percentile] of "
-            "the training return, and the Kolmogorov-Smirnov distance (0: the same distribution, "
-            "1: disjoint). A config found by a stored search has that search's wolf among the "
-            "trainings the surrogate learned from.", "",
-            md_table(["config", "seeds", "seeds' training return", "surrogate draws", "KS distance"], rows), ""]
+            "draws of the surrogate (a random tree's leaf, one real training in it), fitted to the "
+            "group's trainings without the search the config is the best wolf of, against the "
+            "config's seeds; median [10th, 90th percentile] of the training return, and the "
+            "Kolmogorov-Smirnov distance (0: the same distribution, 1: disjoint).", "",
+            md_table(["config", "seeds", "search left out", "seeds' training return", "surrogate draws",
+                      "KS distance"], rows), ""]
 
 
 def group_section(samples: Samples, results="results") -> list[str]:

@@ -124,3 +124,23 @@ def test_a_surrogate_training_is_a_learner_or_a_failure_where_real_ones_are():
     np.testing.assert_array_equal(draws, model.draw(at, 2000, np.random.default_rng(0)))
     far = model.draw(np.array([0.9, 0.5]), 200, np.random.default_rng(0))
     assert np.mean(far == 0) > 0.9
+
+
+def test_a_configs_origin_is_the_search_its_config_file_came_from(tmp_path):
+    """A run trained from a config inside a search's folder, or from one whose first line
+    names the search (the held-out runs of a stored search), belongs to that search; a
+    preset run to none."""
+    from reproduce.studies.surrogate.noise import origin_search
+
+    env = "RobotArm-v0"
+    beside = tmp_path / "runs" / env / "paper-obs" / "gwo-s0"
+    beside.mkdir(parents=True)
+    (beside / "best-at-budget.toml").write_text(
+        f"# the best wolf of results/search/{env}/gwo-paper within its first 160 M env steps\n")
+    cases = {f"results/search/{env}/tuners/gwo-s1/best-at-budget.toml": "tuners/gwo-s1",
+             str(beside / "best-at-budget.toml"): "gwo-paper", None: None}
+    for k, (config_file, origin) in enumerate(cases.items()):
+        run = tmp_path / "runs" / env / "x" / f"seed{k}"
+        run.mkdir(parents=True)
+        (run / "run.json").write_text(json.dumps({"config_file": config_file}))
+        assert origin_search(run, env) == origin
