@@ -6,6 +6,7 @@ so that a fit regenerates byte for byte (`reproduce surrogate fit`)."""
 from __future__ import annotations
 
 import csv
+import io
 import json
 from pathlib import Path
 
@@ -28,8 +29,6 @@ def _num(v: float, digits: int = 2) -> str:
 def inputs_csv(samples: Samples) -> str:
     """One row per training: search, wolf, training, the position's coordinates (repr), the
     returns (repr; empty for a missing evaluation)."""
-    import io
-
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["search", "wolf", "training", *samples.names, "train_return", "eval_return"])
