@@ -135,6 +135,15 @@ def load_all_runs(root) -> dict[tuple[str, str], RunSet]:
     return found
 
 
+def cell_number(text) -> float:
+    """A wolves.csv cell as a number: NaN for an empty cell (a wolf not evaluated) or any
+    other text that is not one."""
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
 @dataclass
 class SearchLog:
     """One stored search: its manifest and the fitness of every evaluation."""

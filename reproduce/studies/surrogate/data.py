@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reproduce.results.tree import ResultsError, read_search_dir
+from reproduce.results.tree import ResultsError, cell_number, read_search_dir
 from reproduce.search.searchdir import parse_returns, parse_value
 
 SCALED_SET = "env_options.scale_obs=true"
@@ -63,13 +63,6 @@ class Samples:
                        self.search[mask], self.wolf[mask], self.training[mask])
 
 
-def _float(text) -> float:
-    try:
-        return float(text)
-    except (TypeError, ValueError):
-        return math.nan
-
-
 def _search_dirs(results: Path, env_id: str) -> list[Path]:
     root = results / "search" / env_id
     return sorted(p.parent for p in root.rglob("search.json")) if root.is_dir() else []
@@ -99,8 +92,9 @@ def load_samples(results, group: str) -> Samples:
             row = log.rows[i]
             point = space.encode({n: parse_value(row[n]) for n in space.names}, clip=True)
             trains = parse_returns(row["train_returns"]) if row.get("train_returns") else [
-                _float(row.get("train_return", row["fitness"]))]
-            ev = parse_returns(row["eval_returns"]) if row.get("eval_returns") else [_float(row.get("eval_return"))]
+                cell_number(row.get("train_return", row["fitness"]))]
+            ev = (parse_returns(row["eval_returns"]) if row.get("eval_returns")
+                  else [cell_number(row.get("eval_return"))])
             for k, (tr, er) in enumerate(zip(trains, ev)):
                 if not math.isfinite(tr):
                     continue

@@ -19,6 +19,8 @@ deviation alone.
 from __future__ import annotations
 
 import csv
+import json
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from reproduce.results.evals import read_eval
-from reproduce.run.rundir import CONFIG_TOML, EPISODES_CSV
+from reproduce.run.rundir import CONFIG_TOML, EPISODES_CSV, RUN_JSON
 from reproduce.studies.surrogate.data import GROUPS
 
 MIN_SEEDS = 5
@@ -55,12 +57,10 @@ def _train_return(run: Path) -> float:
 def origin_search(run: Path, env_id: str) -> str | None:
     """The stored search whose wolf the run's config is (its folder under
     results/search/<env>/), from the config file the run was trained with: one inside that
-    search's folder, or one whose first line names it; None for a preset of its own."""
-    import json
-    import re
-
+    search's folder, or one whose first line names it (the held-out runs' config, written
+    beside them); None for a preset of its own."""
     try:
-        config_file = json.loads((run / "run.json").read_text()).get("config_file")
+        config_file = json.loads((run / RUN_JSON).read_text()).get("config_file")
     except (OSError, ValueError):
         return None
     if not config_file:
@@ -68,8 +68,8 @@ def origin_search(run: Path, env_id: str) -> str | None:
     pattern = re.compile(rf"search/{re.escape(env_id)}/(\S+?)/?(?:\s|$)")
     found = pattern.search(Path(config_file).parent.as_posix() + " ")
     if found is None:
-        path = Path(config_file)
-        path = path if path.is_absolute() or path.is_file() else run.parents[3] / path
+        path = Path(config_file)  # as the run named it, or beside the runs of this tree
+        path = path if path.is_file() else run.parent / path.name
         try:
             found = pattern.search(path.read_text().split("\n", 1)[0] + " ")
         except OSError:

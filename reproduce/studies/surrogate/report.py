@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from reproduce.report.markdown import md_table
+from reproduce.report.markdown import fmt, md_table
 from reproduce.run.manifest import write_text_atomic
 from reproduce.studies.surrogate.data import GROUPS, Samples, load_samples
 from reproduce.studies.surrogate.fidelity import MIN_WOLVES, leave_one_search_out
@@ -20,10 +20,6 @@ from reproduce.studies.surrogate.model import SEED, SETTINGS
 from reproduce.studies.surrogate.noise import MIN_SEEDS, seed_sets
 
 TARGETS = (("train", "training return"), ("eval", "evaluation return"))
-
-
-def _num(v: float, digits: int = 2) -> str:
-    return "n/a" if not np.isfinite(v) else f"{v:.{digits}f}"
 
 
 def inputs_csv(samples: Samples) -> str:
@@ -47,13 +43,13 @@ def noise_lines(results, group: str, maes: list[float]) -> list[str]:
     sets = seed_sets(results, group)
     if not sets:
         return [f"- seed noise: no config of this group is stored with {MIN_SEEDS} or more seeds", ""]
-    rows = [[f"`{s.config}`", str(len(s.train)), f"{_num(s.train.min())} to {_num(s.train.max())}",
-             _num(float(s.train.std())), f"{s.solves} of {s.evaluated}" if s.evaluated else "not evaluated"]
+    rows = [[f"`{s.config}`", str(len(s.train)), f"{fmt(s.train.min(), 2)} to {fmt(s.train.max(), 2)}",
+             fmt(float(s.train.std()), 2), f"{s.solves} of {s.evaluated}" if s.evaluated else "not evaluated"]
             for s in sets]
     med_std = float(np.median([s.train.std() for s in sets]))
-    mae = _num(float(np.median(maes))) if maes else "n/a"
+    mae = fmt(float(np.median(maes)), 2) if maes else "n/a"
     return [f"Seed noise: the configs stored with {MIN_SEEDS} or more training seeds (median "
-            f"standard deviation of a config's training return over its seeds {_num(med_std)}; "
+            f"standard deviation of a config's training return over its seeds {fmt(med_std, 2)}; "
             f"the surrogate's median error on a left-out search's training returns {mae}):", "",
             md_table(["config (results/runs/<env>/...)", "seeds", "training return, min to max",
                       "std over seeds", "seeds that solve"], rows), ""]
@@ -65,7 +61,7 @@ DRAW_SEED = 0
 
 def _spread(values: np.ndarray) -> str:
     lo, mid, hi = np.percentile(values, [10, 50, 90])
-    return f"{_num(mid)} [{_num(lo)}, {_num(hi)}]"
+    return f"{fmt(mid, 2)} [{fmt(lo, 2)}, {fmt(hi, 2)}]"
 
 
 def calibration_lines(results, samples: Samples) -> list[str]:
@@ -94,7 +90,7 @@ def calibration_lines(results, samples: Samples) -> list[str]:
             models[left_out] = fit(samples.x[keep], samples.train[keep], samples.group, "train")
         draws = models[left_out].draw(space.encode(s.values, clip=True), DRAWS, rng)
         rows.append([f"`{s.config}`", str(len(s.train)), f"`{left_out}`" if left_out else "none",
-                     _spread(s.train), _spread(draws), _num(float(ks_2samp(s.train, draws).statistic))])
+                     _spread(s.train), _spread(draws), fmt(float(ks_2samp(s.train, draws).statistic), 2)])
     return [f"Surrogate trainings against real ones: at each of those configs' positions, {DRAWS} "
             "draws of the surrogate (a random tree's leaf, one real training in it), fitted to the "
             "group's trainings without the search the config is the best wolf of, against the "
@@ -119,11 +115,11 @@ def group_section(samples: Samples, results="results") -> list[str]:
         if not held:
             md += [f"- {label}: no search with {MIN_WOLVES} or more trainings that record it", ""]
             continue
-        rows = [[f"`{h.search}`", str(h.n), _num(h.spearman), _num(h.mae), _num(h.pair_order)]
+        rows = [[f"`{h.search}`", str(h.n), fmt(h.spearman, 2), fmt(h.mae, 2), fmt(h.pair_order, 2)]
                 for h in held]
         med = [float(np.median([getattr(h, k) for h in held])) for k in ("spearman", "pair_order")]
-        md += [f"Left-out searches, {label} (median Spearman {_num(med[0])}, median pair order "
-               f"{_num(med[1])}):", "",
+        md += [f"Left-out searches, {label} (median Spearman {fmt(med[0], 2)}, median pair order "
+               f"{fmt(med[1], 2)}):", "",
                md_table(["search left out", "trainings", "Spearman", "MAE", "pair order"], rows), ""]
     return md + noise_lines(results, samples.group, maes) + calibration_lines(results, samples)
 

@@ -38,7 +38,7 @@ from reproduce.results.stats import (
     probability_of_improvement,
     wilson_interval,
 )
-from reproduce.results.tree import SearchLog, load_runs, load_search
+from reproduce.results.tree import SearchLog, cell_number, load_runs, load_search
 from reproduce.studies.tuners.plan import FULL, TunerPlan, TunerSearch, kind_title, searches
 
 # The fitness a wolf must reach to count as "found": about half the best fitness of the
@@ -329,12 +329,6 @@ def finished_within(log: SearchLog, budget: float | None) -> Learners:
     kept, fitness = log.finished(rows)
     evals = None
     if "eval_return" in log.columns:
-        evals = np.array([_number(log.rows[i].get("eval_return")) for i in kept], dtype=float)
+        evals = np.array([cell_number(log.rows[i].get("eval_return")) for i in kept], dtype=float)
     return Learners(log, kept, fitness, log.pruned(rows), evals)
 
-
-def _number(text) -> float:
-    try:
-        return float(text)
-    except (TypeError, ValueError):  # an empty cell: the wolf was not evaluated
-        return float("nan")
