@@ -17,7 +17,7 @@ from reproduce.run.manifest import write_text_atomic
 from reproduce.studies.surrogate.data import GROUPS, Samples, load_samples
 from reproduce.studies.surrogate.fidelity import MIN_WOLVES, leave_one_search_out
 from reproduce.studies.surrogate.model import SEED, SETTINGS
-from reproduce.studies.surrogate.noise import MIN_SEEDS, seed_sets
+from reproduce.studies.surrogate.noise import MIN_SEEDS, SeedSet, seed_sets
 
 TARGETS = (("train", "training return"), ("eval", "evaluation return"))
 
@@ -36,11 +36,11 @@ def inputs_csv(samples: Samples) -> str:
     return buf.getvalue()
 
 
-def noise_lines(results, group: str, maes: list[float]) -> list[str]:
-    """The group's seed noise: each config trained with MIN_SEEDS or more seeds, the range
-    and standard deviation of its seeds' training returns and how many solve, and beside it
-    the surrogate's median leave-one-search-out MAE on the training return (`maes`)."""
-    sets = seed_sets(results, group)
+def noise_lines(sets: list[SeedSet], maes: list[float]) -> list[str]:
+    """The group's seed noise: each config trained with MIN_SEEDS or more seeds (`sets`, as
+    noise.seed_sets reads them), the range and standard deviation of its seeds' training
+    returns and how many solve, and beside it the surrogate's median leave-one-search-out
+    MAE on the training return (`maes`)."""
     if not sets:
         return [f"- seed noise: no config of this group is stored with {MIN_SEEDS} or more seeds", ""]
     rows = [[f"`{s.config}`", str(len(s.train)), f"{fmt(s.train.min(), 2)} to {fmt(s.train.max(), 2)}",
@@ -64,7 +64,7 @@ def _spread(values: np.ndarray) -> str:
     return f"{fmt(mid, 2)} [{fmt(lo, 2)}, {fmt(hi, 2)}]"
 
 
-def calibration_lines(results, samples: Samples) -> list[str]:
+def calibration_lines(sets: list[SeedSet], samples: Samples) -> list[str]:
     """Does a surrogate training vary as a real one does? For each config stored with
     MIN_SEEDS or more seeds: its seeds' training returns against DRAWS draws of the
     surrogate (:meth:`Surrogate.draw`) at the config's position, fitted to the group's
@@ -76,7 +76,6 @@ def calibration_lines(results, samples: Samples) -> list[str]:
     from optimizer.space import SearchSpace
     from reproduce.studies.surrogate.model import fit
 
-    sets = seed_sets(results, samples.group)
     if not sets:
         return []
     space = SearchSpace.load()
@@ -121,7 +120,8 @@ def group_section(samples: Samples, results="results") -> list[str]:
         md += [f"Left-out searches, {label} (median Spearman {fmt(med[0], 2)}, median pair order "
                f"{fmt(med[1], 2)}):", "",
                md_table(["search left out", "trainings", "Spearman", "MAE", "pair order"], rows), ""]
-    return md + noise_lines(results, samples.group, maes) + calibration_lines(results, samples)
+    sets = seed_sets(results, samples.group)
+    return md + noise_lines(sets, maes) + calibration_lines(sets, samples)
 
 
 def write_surrogate(results="results", out_dir=None, groups=None) -> Path:
