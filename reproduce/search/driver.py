@@ -50,7 +50,6 @@ from pathlib import Path
 
 import numpy as np
 
-from optimizer.random_search import RandomSearch
 from reproduce.config import ConfigError, to_toml
 from reproduce.run.lock import WriterLock
 from reproduce.run.manifest import (
@@ -87,6 +86,7 @@ from reproduce.search.searchdir import (
     fmt_value,
     is_failed,
     load_optimizer,
+    optimizer_class,
     read_rows,
     row_line,
     wolf_columns,
@@ -192,7 +192,7 @@ def _prepare(out: Path, resume: bool) -> dict | None:
     except (json.JSONDecodeError, KeyError, TypeError):
         raise ConfigError(f"{out / SEARCH_JSON} is not a search manifest; cannot resume") from None
     method = manifest["settings"].get("method")
-    for name in OPTIMIZERS.get(method, RandomSearch).FILES:
+    for name in optimizer_class(method).FILES:
         if not (out / name).is_file():
             raise ConfigError(f"{out} is not a resumable {METHOD_LABELS.get(method, method)} search directory: "
                               f"it has no {name}")

@@ -249,10 +249,16 @@ def best_row(rows: dict):
 OPTIMIZERS = {"gwo": GWO, "random": RandomSearch, "tpe": TPESearch}
 
 
+def optimizer_class(method: str | None):
+    """The optimizer class of a stored search's --method; random search's for a method this
+    code does not know (its from_state refuses a state of another kind)."""
+    return OPTIMIZERS.get(method, RandomSearch)
+
+
 def load_optimizer(out: Path, settings: dict, space):
     """The optimizer restored from state.json, checked against search.json's settings (without
     the files it keeps beside its state: the driver opens them to continue the search)."""
-    cls = OPTIMIZERS.get(settings["method"], RandomSearch)
+    cls = optimizer_class(settings["method"])
     try:
         state = json.loads((out / STATE_JSON).read_text())
         opt = cls.from_state(state)
