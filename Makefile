@@ -89,11 +89,14 @@ shift: venv
 	$(VENV)/bin/reproduce shift-test
 
 # A surrogate of DDPG's hyperparameter landscape from every stored search's finished wolves,
-# and how well it predicts the searches it did not see (about a minute):
-# results/tables/surrogate.md, its inputs under results/surrogate/.
+# and how well it predicts the searches it did not see (about 2 minutes):
+# results/tables/surrogate.md, its inputs under results/surrogate/. Then the tuner study's
+# rounds rerun on it over 100 search seeds, no training (about 20 minutes):
+# results/tables/surrogate-search.md, its rows under results/surrogate/search/.
 .PHONY: surrogate
 surrogate: venv
 	$(VENV)/bin/reproduce surrogate fit --results $(RESULTS)
+	$(VENV)/bin/reproduce surrogate search --results $(RESULTS)
 
 # The stored-results pipeline: every run and search behind results/, then the artefacts.
 # Finished runs are kept (a stopped rerun resumes); rerun-quick is the same pipeline on a

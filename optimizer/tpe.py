@@ -229,19 +229,25 @@ class TPESearch:
 
     # -- the study -----------------------------------------------------------
 
-    def open(self, directory: str | os.PathLike, create: bool) -> list[str]:
+    def open(self, directory: str | os.PathLike | None, create: bool) -> list[str]:
         """Attach the study in ``directory/JOURNAL`` (a new one when `create`), restore the
         sampler's random states and mark FAIL any trial the state never recorded; returns
-        notes (one line each) on what it repaired."""
-        journal = os.path.join(os.fspath(directory), JOURNAL)
+        notes (one line each) on what it repaired. ``directory`` None: a new study held in
+        memory only (same trials, nothing written)."""
         import optuna
         from optuna.storages import JournalStorage
         from optuna.storages.journal import JournalFileBackend
         from optuna.trial import TrialState
 
         optuna.logging.set_verbosity(optuna.logging.WARNING)
-        notes = _repair_journal(journal)
-        storage = JournalStorage(JournalFileBackend(os.fspath(journal)))
+        if directory is None:
+            if not create or self._positions:
+                raise ValueError("a TPE search held in memory only starts new")
+            journal, notes, storage = "memory", [], optuna.storages.InMemoryStorage()
+        else:
+            journal = os.path.join(os.fspath(directory), JOURNAL)
+            notes = _repair_journal(journal)
+            storage = JournalStorage(JournalFileBackend(os.fspath(journal)))
         self._sampler = optuna.samplers.TPESampler(n_startup_trials=N_STARTUP_TRIALS,
                                                    multivariate=True, seed=self.seed)
         pruner = optuna.pruners.MedianPruner(n_startup_trials=N_STARTUP_TRIALS,

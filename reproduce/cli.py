@@ -411,9 +411,22 @@ def cmd_status(args, argv) -> int:
 
 
 def cmd_surrogate(args, argv) -> int:
-    from reproduce.studies.surrogate.report import write_surrogate
+    if args.action == "search":
+        from reproduce.studies.surrogate.search_report import write_search
 
-    path = write_surrogate(args.results, args.out, args.group)
+        if args.group:
+            raise ConfigError("--group chooses what `surrogate fit` fits; `surrogate search` takes --scenario")
+
+        path = write_search(args.results, args.out, args.scenario, args.method, args.seeds,
+                            args.budget_env_steps, progress=lambda line: print(line, flush=True))
+    else:
+        from reproduce.studies.surrogate.report import write_surrogate
+
+        unused = [f for f, v in (("--scenario", args.scenario), ("--method", args.method),
+                                 ("--budget-env-steps", args.budget_env_steps)) if v]
+        if unused:
+            raise ConfigError(f"{unused[0]} is an option of `surrogate search`, not of `surrogate fit`")
+        path = write_surrogate(args.results, args.out, args.group)
     print(f"wrote {path}")
     return 0
 

@@ -22,7 +22,7 @@ and its returns.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -41,7 +41,8 @@ GROUPS = {"MountainCarContinuous-v0": ("MountainCarContinuous-v0", False),
 class Samples:
     """One group's trainings: `x` (n, dims) unit-cube positions, `train` and `eval` (n,)
     returns, `search` (n,) each training's search (its folder under results/search/<env>/),
-    `wolf` (n,) "iteration:wolf", `training` (n,) its index among the wolf's trainings."""
+    `wolf` (n,) "iteration:wolf", `training` (n,) its index among the wolf's trainings;
+    `spent`: each search's env steps over all its rows (the budget its wolves span)."""
 
     group: str
     names: list[str]  # the space's dimension names, the columns of x
@@ -51,6 +52,7 @@ class Samples:
     search: np.ndarray
     wolf: np.ndarray
     training: np.ndarray
+    spent: dict = field(default_factory=dict)
 
     def __len__(self) -> int:
         return len(self.train)
@@ -60,7 +62,7 @@ class Samples:
 
     def subset(self, mask: np.ndarray) -> Samples:
         return Samples(self.group, self.names, self.x[mask], self.train[mask], self.eval[mask],
-                       self.search[mask], self.wolf[mask], self.training[mask])
+                       self.search[mask], self.wolf[mask], self.training[mask], self.spent)
 
 
 def _search_dirs(results: Path, env_id: str) -> list[Path]:
@@ -80,6 +82,7 @@ def load_samples(results, group: str) -> Samples:
     space = SearchSpace.load()
     default = space.to_dict()
     x, train, evals, search, wolf, training = [], [], [], [], [], []
+    spent: dict = {}
     for path in _search_dirs(results, env_id):
         log = read_search_dir(path, env_id)
         s = log.settings
@@ -87,6 +90,8 @@ def load_samples(results, group: str) -> Samples:
                 or s.get("max_time_steps") is not None or (SCALED_SET in (s.get("sets") or [])) != scaled):
             continue
         key = path.relative_to(results / "search" / env_id).as_posix()
+        spent[key] = int(sum(cell_number(r.get("env_steps")) for r in log.rows
+                             if math.isfinite(cell_number(r.get("env_steps")))))
         rows, _ = log.finished(range(len(log.rows)), "train_return" if "train_return" in log.columns else "fitness")
         for i in rows:
             row = log.rows[i]
@@ -107,4 +112,5 @@ def load_samples(results, group: str) -> Samples:
     if not x:
         raise ResultsError(f"no finished wolves of group {group} under {results / 'search' / env_id}")
     return Samples(group, space.dim_names, np.array(x), np.array(train, dtype=float),
-                   np.array(evals, dtype=float), np.array(search), np.array(wolf), np.array(training))
+                   np.array(evals, dtype=float), np.array(search), np.array(wolf), np.array(training),
+                   spent)

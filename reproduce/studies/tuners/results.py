@@ -39,7 +39,7 @@ from reproduce.results.stats import (
     wilson_interval,
 )
 from reproduce.results.tree import SearchLog, cell_number, load_runs, load_search
-from reproduce.studies.tuners.plan import FULL, TunerPlan, TunerSearch, kind_title, searches
+from reproduce.studies.tuners.plan import FULL, TunerPlan, TunerSearch, kind_title, searches, selections
 
 # The fitness a wolf must reach to count as "found": about half the best fitness of the
 # paper-scale GWO search on the env (MountainCar 91.6; 2DRobot 299.4 with the paper's
@@ -110,12 +110,14 @@ class TunerResult:
         return float(spent[0][hit[0]]) if hit.size else None
 
 
-def load_round(results, plan: TunerPlan = FULL) -> dict[tuple[str, str], list[TunerResult]]:
+def load_round(results, plan: TunerPlan = FULL, with_selections: bool = False
+               ) -> dict[tuple[str, str], list[TunerResult]]:
     """(env, kind) -> the plan's searches in seed order, as stored (missing ones as None);
     a search's kind is its method and what it ran with (TunerSearch.kind: gwo, random and
-    tpe in the first round)."""
+    tpe in the first round). `with_selections`: the plan's second configs too
+    (plan.selections: kinds such as random-by-eval)."""
     found: dict[tuple[str, str], list[TunerResult]] = {}
-    for s in searches(plan):
+    for s in searches(plan) + (selections(plan) if with_selections else []):
         log = load_search(results, s.env_id, s.key)
         runs = load_runs(results, s.env_id, s.runs_key)
         held = load_evals(runs) if runs is not None else None

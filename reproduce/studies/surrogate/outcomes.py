@@ -1,0 +1,107 @@
+"""What each surrogate search of a scenario ends with, over its search seeds: the config it
+chose and how that config does when trained again, by surrogate.
+
+For each arm and search seed s (0 .. n-1, :meth:`Scenario.seeds`), one surrogate search
+(search.py), and for each of the scenario's choices drawn from it (best by fitness, or by
+evaluation return), the chosen config's **score**: the mean of SCORE_DRAWS surrogate
+trainings of its evaluation return (its training return on a group without evaluations,
+``score_target``), the stand-in for its held-out runs, and its **P(solve)**: the share of
+those draws at or above the tuner study's learner threshold (MountainCar 50, 2DRobot 150).
+The draws use the stream ``default_rng([s, 3])``, the same for every choice of seed s.
+
+Everything is a function of the fitted surrogates and the seeds: a rerun gives the same
+rows (:func:`outcomes_csv`, stored under results/surrogate/search/).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from reproduce.studies.surrogate.scenarios import SEEDS, Scenario
+from reproduce.studies.surrogate.search import Task, chosen, run_search
+from reproduce.studies.tuners.results import THRESHOLDS
+
+SCORE_DRAWS = 200
+_SCORE_STREAM = 3
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """One choice of one search seed."""
+
+    choice: str
+    seed: int
+    evaluations: int  # wolves the search trained
+    env_steps: float  # what they spent
+    wolf: int         # the chosen wolf's index in (iteration, wolf) order
+    fitness: float    # the chosen wolf's fitness in the search (its arm's return)
+    score: float      # the chosen config's mean surrogate score
+    p_solve: float    # the share of its score draws at or above the threshold
+    first_learner: float  # env steps up to and with the search's first wolf whose evaluation
+    #                       return (training return without one) reaches the threshold; NaN: none
+    learners: int     # its wolves at or above the threshold
+
+
+def score_target(task: Task) -> str:
+    """"eval" where the group records an evaluation return, else "train"."""
+    return "eval" if task.surrogates.get("eval") is not None else "train"
+
+
+def run_scenario(scenario: Scenario, task: Task, seeds: int = SEEDS, methods=None,
+                 progress=None) -> list[Outcome]:
+    """Every choice of the scenario (its arms restricted to `methods` when given) over its
+    seeds, in the scenario's choice order then seed order. `progress(text)` hears one line
+    per arm."""
+    target = score_target(task)
+    threshold = THRESHOLDS[scenario.env_id]
+    scorer = task.surrogates[target]
+    out = []
+    for arm in scenario.arms:
+        if methods and arm.method not in methods:
+            continue
+        names = [(name, select) for name, (kind, select) in scenario.choices.items() if kind == arm.kind]
+        n = scenario.seeds(arm, seeds)
+        start = time.perf_counter()
+        for seed in range(n):
+            wolves = run_search(arm, task, seed)
+            seen = wolves.eval if target == "eval" else wolves.train
+            above = np.flatnonzero(seen >= threshold)
+            first = float(np.cumsum(wolves.env_steps)[above[0]]) if above.size else float("nan")
+            picks = [chosen(wolves, arm, select) for _, select in names]
+            rng = np.random.default_rng([seed, _SCORE_STREAM])
+            draws = scorer.draws(wolves.x[picks], SCORE_DRAWS, rng)
+            fitness = wolves.train if arm.fitness == "train" else wolves.eval
+            for (name, _), i, d in zip(names, picks, draws):
+                out.append(Outcome(name, seed, len(wolves.train), float(wolves.env_steps.sum()), i,
+                                   float(fitness[i]), float(d.mean()), float((d >= threshold).mean()),
+                                   first, int(above.size)))
+        if progress:
+            progress(f"  {scenario.name} {arm.kind}: {n} searches in {time.perf_counter() - start:.1f} s")
+    order = {name: k for k, name in enumerate(scenario.choices)}
+    return sorted(out, key=lambda o: (order[o.choice], o.seed))
+
+
+COLUMNS = ("choice", "seed", "evaluations", "env_steps", "wolf", "fitness", "score", "p_solve",
+           "first_learner", "learners")
+
+
+def outcomes_csv(outcomes: list[Outcome]) -> str:
+    """One row per choice and seed, numbers as repr (exact)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(COLUMNS)
+    for o in outcomes:
+        w.writerow([repr(v) if isinstance(v, float) else v for v in (getattr(o, c) for c in COLUMNS)])
+    return buf.getvalue()
+
+
+def by_choice(outcomes: list[Outcome]) -> dict[str, list[Outcome]]:
+    found: dict[str, list[Outcome]] = {}
+    for o in outcomes:
+        found.setdefault(o.choice, []).append(o)
+    return found

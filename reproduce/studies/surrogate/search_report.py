@@ -1,0 +1,229 @@
+"""surrogate-search.md: the tuners on the surrogate, over many search seeds, beside the real
+verdicts they stand in for (`reproduce surrogate search`).
+
+Per scenario (scenarios.py): what each choice's config scores over the search seeds
+(outcomes.py), every comparison's P(improvement) over search seeds of the chosen config's
+score (95% bootstrap interval) beside the real one on held-out evaluation return
+(reproduce/studies/tuners/results.py's ``comparison``), and whether they point the same way;
+the disagreements named; the reflection test (GWO, and random search as its control). Each
+scenario's rows are stored under results/surrogate/search/<scenario>.csv.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from reproduce.report.markdown import fmt, md_table
+from reproduce.results.stats import poi_text, poi_verdict, probability_of_improvement, stratified_bootstrap_ci
+from reproduce.results.tree import ResultsError
+from reproduce.run.manifest import write_text_atomic
+from reproduce.studies.surrogate.outcomes import SCORE_DRAWS, by_choice, outcomes_csv, run_scenario, score_target
+from reproduce.studies.surrogate.scenarios import SEEDS, TPE_SEEDS, Scenario, scenarios
+from reproduce.studies.surrogate.search import Task
+from reproduce.studies.tuners.results import THRESHOLDS, comparison, config_means, load_round
+
+SEARCH_MD = "surrogate-search.md"
+SEARCH_DIR = "search"  # under results/surrogate/
+
+
+def scenario_names(results) -> list[str]:
+    return [s.name for s in scenarios(results)]
+
+
+def _spread(values) -> str:
+    lo, mid, hi = np.percentile(np.asarray(values, dtype=float), [10, 50, 90])
+    return f"{fmt(mid, 1)} [{fmt(lo, 1)}, {fmt(hi, 1)}]"
+
+
+def _mean_ci(values) -> str:
+    v = np.asarray(values, dtype=float)
+    lo, hi = stratified_bootstrap_ci(v, statistic=np.mean)
+    return f"{v.mean():.2f} [{lo:.2f}, {hi:.2f}]"
+
+
+def real_bench(results, scenario: Scenario) -> dict:
+    """The stored searches and held-out runs of the scenario's real rounds."""
+    bench: dict = {}
+    for plan in scenario.plans:
+        bench.update(load_round(results, plan, with_selections=True))
+    return bench
+
+
+def _real_cell(bench: dict, scenario: Scenario, kind: str) -> str:
+    rs = bench.get((scenario.env_id, kind))
+    if not rs:
+        return "not a real search"
+    done = [r for r in rs if r.retested]
+    if len(done) < len(rs):
+        return f"{len(done)} of {len(rs)} search seeds retested"
+    return " / ".join(f"{m:.1f}" for m in config_means(done))
+
+
+def outcome_rows(scenario: Scenario, found: dict, bench: dict, threshold: float) -> list[list[str]]:
+    rows = []
+    for name in scenario.choices:
+        got = found.get(name)
+        if not got:
+            continue
+        rows.append([f"`{name}`", str(len(got)), fmt(float(np.median([o.evaluations for o in got])), 0),
+                     _spread([o.score for o in got]), _mean_ci([o.p_solve for o in got]),
+                     f"{sum(o.p_solve >= 0.5 for o in got)} of {len(got)}",
+                     f"{sum(o.learners > 0 for o in got)} of {len(got)}", _real_cell(bench, scenario, name)])
+    return rows
+
+
+def _direction(point: float) -> int:
+    return 0 if point == 0.5 else (1 if point > 0.5 else -1)
+
+
+def comparison_rows(scenario: Scenario, found: dict, bench: dict) -> tuple[list, list[str]]:
+    """The comparisons' rows and the disagreements (a real verdict the surrogate's points
+    the other way from, named)."""
+    rows, disagree = [], []
+    for a, b in scenario.comparisons:
+        if a not in found or b not in found:
+            continue
+        poi = probability_of_improvement([o.score for o in found[a]], [o.score for o in found[b]])
+        real = comparison(bench, scenario.env_id, a, b)
+        if (scenario.env_id, a) not in bench or (scenario.env_id, b) not in bench:
+            real_text, same = "surrogate only", ""
+        elif real["missing"]:
+            real_text, same = "no real verdict yet (held-out runs missing)", ""
+        else:
+            rp = real["poi"]
+            real_text = f"{poi_text(rp)}: {poi_verdict(rp).split(' (')[0]}"
+            same = "yes" if _direction(rp[0]) == _direction(poi[0]) else "**no**"
+            if same != "yes":
+                disagree.append(f"`{a}` against `{b}`: real P(improvement) {poi_text(rp)}, "
+                                f"surrogate {poi_text(poi)}")
+        rows.append([f"`{a}` against `{b}`", f"{poi_text(poi)}: {poi_verdict(poi).split(' (')[0]}",
+                     real_text, same])
+    return rows, disagree
+
+
+def reflection_lines(scenario: Scenario, found: dict) -> list[str]:
+    """Each reflected arm's chosen-config scores against its unreflected arm's: the change
+    in the mean P(solve) and score, P(improvement), and the two-sample KS test's p."""
+    from scipy.stats import ks_2samp
+
+    rows = []
+    for kind in [a.kind for a in scenario.arms if a.reflect is None]:
+        for suffix, label in (("-reflected", "every coordinate"), ("-reflected-random", "a random half")):
+            if kind in found and kind + suffix in found:
+                x = [o.score for o in found[kind]]
+                y = [o.score for o in found[kind + suffix]]
+                poi = probability_of_improvement(x, y)
+                rows.append([f"`{kind}`", label, _mean_ci([o.p_solve for o in found[kind]]),
+                             _mean_ci([o.p_solve for o in found[kind + suffix]]), poi_text(poi),
+                             f"{ks_2samp(x, y).pvalue:.3f}"])
+    if not rows:
+        return []
+    return ["Reflection: the same searches with the optimizer's cube read as 1 - u in the "
+            "coordinates named (the decoder unchanged). Random search draws uniformly, so its "
+            "distribution must not move (the control); a move of GWO's measures how much of its "
+            "result comes from where the space's bounds sit.", "",
+            md_table(["arm", "reflected", "P(solve), unreflected", "P(solve), reflected",
+                      "P(unreflected > reflected)", "KS p"], rows), ""]
+
+
+def scenario_section(scenario: Scenario, outcomes: list, results, target: str) -> tuple[list[str], list[str]]:
+    """The scenario's part of surrogate-search.md, and its disagreements with the real verdicts;
+    `target`: the return its configs are scored by ("eval" or "train")."""
+    found = by_choice(outcomes)
+    bench = real_bench(results, scenario)
+    threshold = THRESHOLDS[scenario.env_id]
+    target = "evaluation return" if target == "eval" else "training return"
+    md = [f"## {scenario.title}", "",
+          f"Surrogate group {scenario.group}; each config scored by its surrogate {target} "
+          f"({SCORE_DRAWS} draws); solves: a draw at or above {threshold:g}.", "",
+          md_table(["choice", "search seeds", "wolves trained (median)",
+                    f"chosen config's {target}, median [10th, 90th] over search seeds",
+                    "P(solve), mean over search seeds [95% CI]", "searches whose config solves in half its draws",
+                    "searches that drew a learner", "real: each search seed's config, mean held-out return"],
+                   outcome_rows(scenario, found, bench, threshold)), ""]
+    rows, disagree = comparison_rows(scenario, found, bench)
+    md += ["Comparisons: P(improvement) that the first choice's config scores higher than the "
+           "second's, over search seeds (surrogate), and over held-out runs (real); yes/no when "
+           "its 95% interval is clear of 0.5.", "",
+           md_table(["comparison", "surrogate P(improvement)", "real P(improvement)", "same direction"], rows), ""]
+    md += reflection_lines(scenario, found)
+    return md, [f"{scenario.title}: {d}" for d in disagree]
+
+
+def check_budget(task_budget: int, spent: dict, group: str) -> None:
+    """ResultsError when the budget is beyond every stored search of the group: the tuners'
+    paths past it lead where no real search went."""
+    most = max(spent.values(), default=0)
+    if task_budget > most:
+        raise ResultsError(f"--budget-env-steps {task_budget:,} is larger than the data supports: "
+                           f"the most any stored search of group {group} spent is {most:,} env steps")
+
+
+def write_search(results="results", out_dir=None, names=None, methods=None, seeds: int = SEEDS,
+                 budget: int | None = None, progress=None) -> Path:
+    """Run the scenarios (all, or `names`), write each one's rows under
+    RESULTS/surrogate/search/ and surrogate-search.md into `out_dir` (default RESULTS/tables);
+    returns its path. ResultsError for an unknown scenario, a group without wolves or a
+    budget beyond the data."""
+    from optimizer.space import SearchSpace
+    from reproduce.studies.surrogate.data import load_samples
+    from reproduce.studies.surrogate.model import fit
+
+    results = Path(results)
+    known = scenarios(results)
+    unknown = sorted(set(names or ()) - {s.name for s in known})
+    if unknown:
+        raise ResultsError(f"unknown surrogate scenario {unknown[0]!r}; valid: {', '.join(s.name for s in known)}")
+    chosen = [s for s in known if not names or s.name in names]
+    space = SearchSpace.load()
+    md = ["# Tuners on the surrogate, over many search seeds", "",
+          "Written by `reproduce surrogate search`: each round of the tuner study (its env-step "
+          "budget, pack, search kinds and selection rules), rerun on the surrogate of "
+          "`reproduce surrogate fit` (reproduce/studies/surrogate/search.py), with search seeds "
+          f"0 to {seeds - 1} per arm ({TPE_SEEDS} for TPE above 50 M env steps), and CMA-ES beside "
+          "them as the black-box reference. A surrogate training draws its returns from the real "
+          "trainings of a forest leaf; TPE runs without pruning (the surrogate has no learning "
+          "curves). How far to trust each group: its leave-one-search-out fidelity, in "
+          "surrogate.md. The rows are under `results/surrogate/search/`.", ""]
+    disagreements: list[str] = []
+    store = results / "surrogate" / SEARCH_DIR
+    fits: dict = {}
+    for scenario in chosen:
+        task_budget = budget if budget is not None else scenario.budget
+        if scenario.group not in fits:
+            samples = load_samples(results, scenario.group)
+            check_budget(task_budget, samples.spent, scenario.group)
+            surrogates = {"train": fit(samples.x, samples.train, scenario.group, "train")}
+            if np.isfinite(samples.eval).any():
+                surrogates["eval"] = fit(samples.x, samples.eval, scenario.group, "eval")
+            fits[scenario.group] = (samples, surrogates)
+        samples, surrogates = fits[scenario.group]
+        check_budget(task_budget, samples.spent, scenario.group)
+        task = Task(space, surrogates, task_budget, scenario.wolves)
+        if budget is not None:
+            scenario = _with_budget(scenario, budget)
+        if progress:
+            progress(f"{scenario.name}: {len(scenario.arms)} arms on {scenario.group}, "
+                     f"{task_budget:,} env steps, score: {score_target(task)} return")
+        outcomes = run_scenario(scenario, task, seeds, methods, progress)
+        store.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(store / f"{scenario.name}.csv", outcomes_csv(outcomes))
+        lines, bad = scenario_section(scenario, outcomes, results, score_target(task))
+        md += lines
+        disagreements += bad
+    md += ["## Where the surrogate and the real verdicts disagree", ""]
+    md += [f"- {d}" for d in disagreements] or ["- none of the real verdicts"]
+    out = Path(out_dir) if out_dir is not None else results / "tables"
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / SEARCH_MD
+    write_text_atomic(path, "\n".join(md).rstrip("\n") + "\n")
+    return path
+
+
+def _with_budget(scenario: Scenario, budget: int) -> Scenario:
+    from dataclasses import replace
+
+    return replace(scenario, budget=budget, title=f"{scenario.title.split(' at ')[0]} at {budget:,} env steps "
+                                                  f"(--budget-env-steps), {scenario.wolves} wolves a pack")
