@@ -88,13 +88,14 @@ seeds: venv
 shift: venv
 	$(VENV)/bin/reproduce shift-test
 
-# A surrogate of DDPG's hyperparameter landscape from every stored search's finished wolves,
-# and how well it predicts the searches it did not see (about 2 minutes):
-# results/tables/surrogate.md, its inputs under results/surrogate/. Then the tuner study's
-# rounds rerun on it over 100 search seeds, no training (about 20 minutes):
-# results/tables/surrogate-search.md, its rows under results/surrogate/search/.
+# The shift test (above); a surrogate of DDPG's hyperparameter landscape from every stored
+# search's finished wolves, and how well it predicts the searches it did not see:
+# results/tables/surrogate.md, its inputs under results/surrogate/, figures/surrogate_fidelity.png;
+# then the tuner study's rounds rerun on it over 100 search seeds:
+# results/tables/surrogate-search.md, its rows under results/surrogate/search/,
+# figures/surrogate_search.png. No training (the time is in docs/USAGE.md).
 .PHONY: surrogate
-surrogate: venv
+surrogate: venv shift
 	$(VENV)/bin/reproduce surrogate fit --results $(RESULTS)
 	$(VENV)/bin/reproduce surrogate search --results $(RESULTS)
 

@@ -1,7 +1,8 @@
 """The tuners and the space they search: the Grey Wolf Optimizer (gwo.py), random search
 (random_search.py), the ask/tell box search both are built on (box.py), Optuna's TPE as a
-batch optimizer (tpe.py) and the hyperparameter space (space.py, space.toml). NumPy (and
-Optuna, for TPE) only: nothing here knows DDPG, the envs or the command line.
+batch optimizer (tpe.py), CMA-ES over the unit cube (cma.py: the surrogate study's reference,
+not a search method) and the hyperparameter space (space.py, space.toml). NumPy (and Optuna
+for TPE, cmaes for CMA-ES) only: nothing here knows DDPG, the envs or the command line.
 
 All three tuners answer one interface, the one the search driver uses: ``new(lower, upper,
 wolves, iterations, seed)``; ``open(directory, create)`` for the files kept beside the state

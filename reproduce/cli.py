@@ -44,7 +44,7 @@ EXAMPLES = {
     "diagnose": "reproduce diagnose --results results --workers 2",
     "seeds": "reproduce seeds --env RobotArm-v0 --preset ddpg-gwo",
     "shift-test": "reproduce shift-test --runs 20",
-    "surrogate": "reproduce surrogate fit --group RobotArm-v0",
+    "surrogate": "reproduce surrogate search --scenario robot-paper-20m --seeds 30",
     "bench": "reproduce bench --quick --out runs/bench",
     "rerun": "reproduce rerun --estimate",
     "verify": "reproduce verify results/search/RobotArm-v0/gwo-paper --wolf random",
@@ -411,6 +411,8 @@ def cmd_status(args, argv) -> int:
 
 
 def cmd_surrogate(args, argv) -> int:
+    from reproduce.config import figures_dir
+
     if args.action == "search":
         from reproduce.studies.surrogate.search_report import write_search
 
@@ -418,7 +420,8 @@ def cmd_surrogate(args, argv) -> int:
             raise ConfigError("--group chooses what `surrogate fit` fits; `surrogate search` takes --scenario")
 
         path = write_search(args.results, args.out, args.scenario, args.method, args.seeds,
-                            args.budget_env_steps, progress=lambda line: print(line, flush=True))
+                            args.budget_env_steps, progress=lambda line: print(line, flush=True),
+                            fig_dir=args.figures or figures_dir(args.results), workers=args.workers)
     else:
         from reproduce.studies.surrogate.report import write_surrogate
 
@@ -426,7 +429,7 @@ def cmd_surrogate(args, argv) -> int:
                                  ("--budget-env-steps", args.budget_env_steps)) if v]
         if unused:
             raise ConfigError(f"{unused[0]} is an option of `surrogate search`, not of `surrogate fit`")
-        path = write_surrogate(args.results, args.out, args.group)
+        path = write_surrogate(args.results, args.out, args.group, args.figures or figures_dir(args.results))
     print(f"wrote {path}")
     return 0
 

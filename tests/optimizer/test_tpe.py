@@ -377,3 +377,20 @@ def test_gwo_random_search_and_tpe_answer_the_drivers_interface_alike(tmp_path):
         assert cls.ASK_CHANGES_STATE is (cls is TPESearch)
     with pytest.raises(ValueError, match="unit cube"):
         TPESearch.new(lower, 2 * upper, 4, 3, 7)
+
+
+def test_a_study_held_in_memory_asks_what_a_journal_backed_one_asks(tmp_path):
+    """open(None): the same batches, fitness for fitness, as the study in a journal, and no
+    file; only a new search can live in memory."""
+    on_disk, in_memory = (TPESearch(dims=3, wolves=5, iterations=4, seed=9) for _ in range(2))
+    on_disk.open(tmp_path, create=True)
+    assert in_memory.open(None, create=True) == []
+    for _ in range(4):  # past the start-up trials: TPE's own proposals too
+        x = on_disk.ask()
+        np.testing.assert_array_equal(in_memory.ask(), x)
+        fitness = -((x - 0.3) ** 2).sum(axis=1)
+        on_disk.tell(fitness, ["ok"] * 5)
+        in_memory.tell(fitness, ["ok"] * 5)
+    assert list(tmp_path.iterdir()) == [tmp_path / "optuna.journal"]
+    with pytest.raises(ValueError, match="starts new"):
+        TPESearch.from_state(on_disk.state_dict()).open(None, create=True)

@@ -11,7 +11,7 @@ compare prediction p with the real return y over them:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -49,6 +49,8 @@ class Held:
     spearman: float
     mae: float
     pair_order: float
+    pred: np.ndarray = field(default=None, repr=False)  # the predictions, in the samples' order
+    real: np.ndarray = field(default=None, repr=False)  # the real returns
 
 
 def leave_one_search_out(samples: Samples, target: str = "train") -> list[Held]:
@@ -64,5 +66,5 @@ def leave_one_search_out(samples: Samples, target: str = "train") -> list[Held]:
         model = fit(samples.x[rest], y_all[rest], samples.group, target)
         pred, real = model.predict(samples.x[held]), y_all[held]
         out.append(Held(search, int(held.sum()), spearman(pred, real),
-                        float(np.mean(np.abs(pred - real))), pair_order(pred, real)))
+                        float(np.mean(np.abs(pred - real))), pair_order(pred, real), pred, real))
     return out

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import io
+import multiprocessing
 import time
 from dataclasses import dataclass
 
@@ -52,36 +53,57 @@ def score_target(task: Task) -> str:
     return "eval" if task.surrogates.get("eval") is not None else "train"
 
 
-def run_scenario(scenario: Scenario, task: Task, seeds: int = SEEDS, methods=None,
-                 progress=None) -> list[Outcome]:
-    """Every choice of the scenario (its arms restricted to `methods` when given) over its
-    seeds, in the scenario's choice order then seed order. `progress(text)` hears one line
-    per arm."""
+def _search_outcomes(scenario: Scenario, task: Task, arm, seed: int) -> list[Outcome]:
+    """One search of `arm` with `seed`, and each of the scenario's choices drawn from it."""
     target = score_target(task)
     threshold = THRESHOLDS[scenario.env_id]
-    scorer = task.surrogates[target]
-    out = []
-    for arm in scenario.arms:
-        if methods and arm.method not in methods:
-            continue
-        names = [(name, select) for name, (kind, select) in scenario.choices.items() if kind == arm.kind]
-        n = scenario.seeds(arm, seeds)
-        start = time.perf_counter()
-        for seed in range(n):
-            wolves = run_search(arm, task, seed)
-            seen = wolves.eval if target == "eval" else wolves.train
-            above = np.flatnonzero(seen >= threshold)
-            first = float(np.cumsum(wolves.env_steps)[above[0]]) if above.size else float("nan")
-            picks = [chosen(wolves, arm, select) for _, select in names]
-            rng = np.random.default_rng([seed, _SCORE_STREAM])
-            draws = scorer.draws(wolves.x[picks], SCORE_DRAWS, rng)
-            fitness = wolves.train if arm.fitness == "train" else wolves.eval
-            for (name, _), i, d in zip(names, picks, draws):
-                out.append(Outcome(name, seed, len(wolves.train), float(wolves.env_steps.sum()), i,
-                                   float(fitness[i]), float(d.mean()), float((d >= threshold).mean()),
-                                   first, int(above.size)))
-        if progress:
-            progress(f"  {scenario.name} {arm.kind}: {n} searches in {time.perf_counter() - start:.1f} s")
+    names = [(name, select) for name, (kind, select) in scenario.choices.items() if kind == arm.kind]
+    wolves = run_search(arm, task, seed)
+    seen = wolves.eval if target == "eval" else wolves.train
+    above = np.flatnonzero(seen >= threshold)
+    first = float(np.cumsum(wolves.env_steps)[above[0]]) if above.size else float("nan")
+    picks = [chosen(wolves, arm, select) for _, select in names]
+    draws = task.surrogates[target].draws(wolves.x[picks], SCORE_DRAWS, np.random.default_rng([seed, _SCORE_STREAM]))
+    fitness = wolves.train if arm.fitness == "train" else wolves.eval
+    return [Outcome(name, seed, len(wolves.train), float(wolves.env_steps.sum()), i, float(fitness[i]),
+                    float(d.mean()), float((d >= threshold).mean()), first, int(above.size))
+            for (name, _), i, d in zip(names, picks, draws)]
+
+
+_SHARED: tuple = ()  # (scenario, task) for the worker processes, which fork with it
+
+
+def _job(job) -> list[Outcome]:
+    arm, seed = job
+    return _search_outcomes(*_SHARED, arm, seed)
+
+
+def run_scenario(scenario: Scenario, task: Task, seeds: int = SEEDS, methods=None,
+                 progress=None, workers: int = 1) -> list[Outcome]:
+    """Every choice of the scenario (its arms restricted to `methods` when given) over its
+    seeds, in the scenario's choice order then seed order, the searches spread over
+    `workers` processes (forked; the rows do not depend on how many). `progress(text)` hears
+    one line per arm."""
+    global _SHARED
+    arms = [a for a in scenario.arms if not methods or a.method in methods]
+    jobs = [(arm, seed) for arm in arms for seed in range(scenario.seeds(arm, seeds))]
+    left = {arm.kind: scenario.seeds(arm, seeds) for arm in arms}
+    out: list[Outcome] = []
+    start = time.perf_counter()
+    _SHARED = (scenario, task)
+    pool = multiprocessing.get_context("fork").Pool(workers) if workers > 1 else None
+    try:
+        results = pool.imap(_job, jobs) if pool else map(_job, jobs)
+        for (arm, _), rows in zip(jobs, results):
+            out += rows
+            left[arm.kind] -= 1
+            if progress and not left[arm.kind]:
+                progress(f"  {scenario.name} {arm.kind}: {scenario.seeds(arm, seeds)} searches done "
+                         f"at {time.perf_counter() - start:.0f} s")
+    finally:
+        if pool:
+            pool.terminate()
+        _SHARED = ()
     order = {name: k for k, name in enumerate(scenario.choices)}
     return sorted(out, key=lambda o: (order[o.choice], o.seed))
 

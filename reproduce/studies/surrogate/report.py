@@ -99,16 +99,16 @@ def calibration_lines(sets: list[SeedSet], samples: Samples) -> list[str]:
                       "KS distance"], rows), ""]
 
 
-def group_section(samples: Samples, results="results") -> list[str]:
-    """One group's part of surrogate.md."""
+def group_section(samples: Samples, results="results") -> tuple[list[str], dict]:
+    """One group's part of surrogate.md, and its left-out searches by target (for the figure)."""
     env_id, scaled = GROUPS[samples.group]
     md = [f"## {samples.group}", "",
           f"{len(samples)} trainings of {len(samples.searches())} searches ({env_id}, "
           f"{'scaled' if scaled else 'its own'} observation); {int(np.isfinite(samples.eval).sum())} "
           "record an evaluation return.", ""]
-    maes = []
+    maes, found = [], {}
     for target, label in TARGETS:
-        held = leave_one_search_out(samples, target)
+        held = found[target] = leave_one_search_out(samples, target)
         if target == "train":
             maes = [h.mae for h in held]
         if not held:
@@ -121,12 +121,47 @@ def group_section(samples: Samples, results="results") -> list[str]:
                f"{fmt(med[1], 2)}):", "",
                md_table(["search left out", "trainings", "Spearman", "MAE", "pair order"], rows), ""]
     sets = seed_sets(results, samples.group)
-    return md + noise_lines(sets, maes) + calibration_lines(sets, samples)
+    return md + noise_lines(sets, maes) + calibration_lines(sets, samples), found
 
 
-def write_surrogate(results="results", out_dir=None, groups=None) -> Path:
-    """surrogate.md into `out_dir` (default RESULTS/tables) and each group's inputs and fit
-    settings into RESULTS/surrogate/; returns surrogate.md's path."""
+FIDELITY_PNG = "surrogate_fidelity.png"
+
+
+def fidelity_figure(helds: dict, fig_dir) -> Path:
+    """figures/surrogate_fidelity.png: per group (rows) and return (columns), each left-out
+    search's trainings as points, real return against the prediction of the surrogate fitted
+    without that search, with the diagonal and the median Spearman."""
+    from reproduce.report.plotting import pyplot, save_figure
+
+    plt = pyplot()
+    fig, axes = plt.subplots(len(helds), len(TARGETS), figsize=(9, 3.2 * len(helds)), squeeze=False)
+    for row, (group, by_target) in enumerate(helds.items()):
+        for col, (target, label) in enumerate(TARGETS):
+            ax, held = axes[row][col], by_target.get(target) or []
+            ax.set_title(f"{group}, {label}", fontsize=9)
+            if not held:
+                ax.text(0.5, 0.5, "not recorded", ha="center", va="center", transform=ax.transAxes)
+                ax.set_axis_off()
+                continue
+            real = np.concatenate([h.real for h in held])
+            pred = np.concatenate([h.pred for h in held])
+            ax.scatter(real, pred, s=3, alpha=0.25, color="tab:blue", linewidths=0)
+            lo, hi = float(min(real.min(), pred.min())), float(max(real.max(), pred.max()))
+            ax.plot([lo, hi], [lo, hi], color="black", linewidth=0.8)
+            med = float(np.median([h.spearman for h in held]))
+            ax.text(0.03, 0.95, f"median Spearman {med:.2f} over {len(held)} left-out searches",
+                    transform=ax.transAxes, va="top", fontsize=8)
+            ax.set_xlabel("real return")
+            ax.set_ylabel("predicted (search left out)")
+    path = Path(fig_dir) / FIDELITY_PNG
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return save_figure(fig, plt, path, "The surrogate on searches it never saw (leave-one-search-out)")
+
+
+def write_surrogate(results="results", out_dir=None, groups=None, fig_dir=None) -> Path:
+    """surrogate.md into `out_dir` (default RESULTS/tables), each group's inputs and fit
+    settings into RESULTS/surrogate/, and the fidelity figure into `fig_dir` (none when
+    None); returns surrogate.md's path."""
     import sklearn
 
     results = Path(results)
@@ -150,12 +185,16 @@ def write_surrogate(results="results", out_dir=None, groups=None) -> Path:
           "The inputs, one row per training, are under `results/surrogate/`.", ""]
     settings = {"model": "sklearn.ensemble.ExtraTreesRegressor", "settings": SETTINGS, "seed": SEED,
                 "scikit-learn": sklearn.__version__, "groups": {}}
+    helds: dict = {}
     for group in groups or GROUPS:
         samples = load_samples(results, group)
-        md += group_section(samples, results)
+        lines, helds[group] = group_section(samples, results)
+        md += lines
         write_text_atomic(store / f"{group}.csv", inputs_csv(samples))
         settings["groups"][group] = {"trainings": len(samples), "searches": samples.searches()}
     write_text_atomic(store / "settings.json", json.dumps(settings, indent=2) + "\n")
     path = out / "surrogate.md"
     write_text_atomic(path, "\n".join(md).rstrip("\n") + "\n")
+    if fig_dir is not None:
+        fidelity_figure(helds, fig_dir)
     return path

@@ -78,9 +78,21 @@ def _direction(point: float) -> int:
     return 0 if point == 0.5 else (1 if point > 0.5 else -1)
 
 
+def _decided(poi) -> bool:
+    return poi_verdict(poi) in ("yes", "no")
+
+
+def agreement(real, surrogate) -> str:
+    """Whether two P(improvement)s (point, low, high) agree: "yes" when they point the same
+    way, "**no**" when they point opposite ways and at least one is decided (its interval
+    clear of 0.5), "neither decides" otherwise."""
+    if _direction(real[0]) == _direction(surrogate[0]):
+        return "yes"
+    return "**no**" if _decided(real) or _decided(surrogate) else "neither decides"
+
+
 def comparison_rows(scenario: Scenario, found: dict, bench: dict) -> tuple[list, list[str]]:
-    """The comparisons' rows and the disagreements (a real verdict the surrogate's points
-    the other way from, named)."""
+    """The comparisons' rows and the disagreements (agreement "**no**"), named."""
     rows, disagree = [], []
     for a, b in scenario.comparisons:
         if a not in found or b not in found:
@@ -94,8 +106,8 @@ def comparison_rows(scenario: Scenario, found: dict, bench: dict) -> tuple[list,
         else:
             rp = real["poi"]
             real_text = f"{poi_text(rp)}: {poi_verdict(rp).split(' (')[0]}"
-            same = "yes" if _direction(rp[0]) == _direction(poi[0]) else "**no**"
-            if same != "yes":
+            same = agreement(rp, poi)
+            if same == "**no**":
                 disagree.append(f"`{a}` against `{b}`: real P(improvement) {poi_text(rp)}, "
                                 f"surrogate {poi_text(poi)}")
         rows.append([f"`{a}` against `{b}`", f"{poi_text(poi)}: {poi_verdict(poi).split(' (')[0]}",
@@ -146,10 +158,47 @@ def scenario_section(scenario: Scenario, outcomes: list, results, target: str) -
     rows, disagree = comparison_rows(scenario, found, bench)
     md += ["Comparisons: P(improvement) that the first choice's config scores higher than the "
            "second's, over search seeds (surrogate), and over held-out runs (real); yes/no when "
-           "its 95% interval is clear of 0.5.", "",
-           md_table(["comparison", "surrogate P(improvement)", "real P(improvement)", "same direction"], rows), ""]
+           "its 95% interval is clear of 0.5. They agree when they point the same way, and "
+           "disagree when they point opposite ways and either one is decided.", "",
+           md_table(["comparison", "surrogate P(improvement)", "real P(improvement)", "agree"], rows), ""]
     md += reflection_lines(scenario, found)
     return md, [f"{scenario.title}: {d}" for d in disagree]
+
+
+SEARCH_PNG = "surrogate_search.png"
+
+
+def search_figure(drawn: list, fig_dir) -> Path:
+    """figures/surrogate_search.png: per scenario (`drawn`: (scenario, outcomes, bench, target)
+    each), each choice's chosen-config score over its search seeds as a box and its points,
+    and, where the real round ran it, each real search seed's config (mean held-out
+    evaluation return) as a red diamond."""
+    from reproduce.report.plotting import pyplot, save_figure
+
+    plt = pyplot()
+    fig, axes = plt.subplots(len(drawn), 1, figsize=(11, 3.6 * len(drawn)), squeeze=False)
+    for ax, (scenario, outcomes, bench, target) in zip(axes[:, 0], drawn):
+        found = by_choice(outcomes)
+        names = [n for n in scenario.choices if n in found]
+        values = [[o.score for o in found[n]] for n in names]
+        ax.boxplot(values, positions=range(len(names)), widths=0.5, showfliers=False)
+        label = "a real search seed's config (held-out mean)"
+        for k, v in enumerate(values):
+            offsets = (np.arange(len(v)) / max(len(v) - 1, 1) - 0.5) * 0.35
+            ax.scatter(k + offsets, v, s=5, alpha=0.5, color="tab:blue", linewidths=0)
+            real = bench.get((scenario.env_id, names[k])) or []
+            means = config_means([r for r in real if r.retested])
+            if means and target == "eval":
+                ax.scatter([k] * len(means), means, marker="D", s=22, color="tab:red", zorder=3, label=label)
+                label = None
+        ax.set_xticks(range(len(names)), names, rotation=30, ha="right", fontsize=8)
+        ax.set_ylabel(f"chosen config's {'evaluation' if target == 'eval' else 'training'} return")
+        ax.set_title(scenario.title, fontsize=9)
+        if ax.get_legend_handles_labels()[1]:
+            ax.legend(fontsize=8, loc="lower right")
+    path = Path(fig_dir) / SEARCH_PNG
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return save_figure(fig, plt, path, "Tuners on the surrogate: the chosen config over search seeds")
 
 
 def check_budget(task_budget: int, spent: dict, group: str) -> None:
@@ -162,11 +211,12 @@ def check_budget(task_budget: int, spent: dict, group: str) -> None:
 
 
 def write_search(results="results", out_dir=None, names=None, methods=None, seeds: int = SEEDS,
-                 budget: int | None = None, progress=None) -> Path:
+                 budget: int | None = None, progress=None, fig_dir=None, workers: int = 1) -> Path:
     """Run the scenarios (all, or `names`), write each one's rows under
-    RESULTS/surrogate/search/ and surrogate-search.md into `out_dir` (default RESULTS/tables);
-    returns its path. ResultsError for an unknown scenario, a group without wolves or a
-    budget beyond the data."""
+    RESULTS/surrogate/search/, surrogate-search.md into `out_dir` (default RESULTS/tables) and
+    the figure into `fig_dir` (none when None), the searches over `workers` processes;
+    returns the table's path. ResultsError for an
+    unknown scenario, a group without wolves or a budget beyond the data."""
     from optimizer.space import SearchSpace
     from reproduce.studies.surrogate.data import load_samples
     from reproduce.studies.surrogate.model import fit
@@ -188,6 +238,7 @@ def write_search(results="results", out_dir=None, names=None, methods=None, seed
           "curves). How far to trust each group: its leave-one-search-out fidelity, in "
           "surrogate.md. The rows are under `results/surrogate/search/`.", ""]
     disagreements: list[str] = []
+    drawn: list = []
     store = results / "surrogate" / SEARCH_DIR
     fits: dict = {}
     for scenario in chosen:
@@ -207,18 +258,21 @@ def write_search(results="results", out_dir=None, names=None, methods=None, seed
         if progress:
             progress(f"{scenario.name}: {len(scenario.arms)} arms on {scenario.group}, "
                      f"{task_budget:,} env steps, score: {score_target(task)} return")
-        outcomes = run_scenario(scenario, task, seeds, methods, progress)
+        outcomes = run_scenario(scenario, task, seeds, methods, progress, workers)
         store.mkdir(parents=True, exist_ok=True)
         write_text_atomic(store / f"{scenario.name}.csv", outcomes_csv(outcomes))
         lines, bad = scenario_section(scenario, outcomes, results, score_target(task))
         md += lines
         disagreements += bad
+        drawn.append((scenario, outcomes, real_bench(results, scenario), score_target(task)))
     md += ["## Where the surrogate and the real verdicts disagree", ""]
     md += [f"- {d}" for d in disagreements] or ["- none of the real verdicts"]
     out = Path(out_dir) if out_dir is not None else results / "tables"
     out.mkdir(parents=True, exist_ok=True)
     path = out / SEARCH_MD
     write_text_atomic(path, "\n".join(md).rstrip("\n") + "\n")
+    if fig_dir is not None:
+        search_figure(drawn, fig_dir)
     return path
 
 

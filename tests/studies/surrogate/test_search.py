@@ -132,7 +132,7 @@ def _tree(tmp_path):
     return root
 
 
-def test_the_command_writes_the_same_rows_twice_and_names_bad_input_in_one_line(tmp_path, capsys):
+def test_the_command_writes_the_same_rows_twice_whatever_the_workers_and_names_bad_input_in_one_line(tmp_path, capsys):
     root = _tree(tmp_path)
     args = ["surrogate", "search", "--results", str(root), "--scenario", "mountaincar-20m", "--seeds", "2"]
     assert main(args) == 2  # the round's 20 M is far beyond the stored search's few hundred steps
@@ -151,10 +151,11 @@ def test_the_command_writes_the_same_rows_twice_and_names_bad_input_in_one_line(
     spent = sum(int(r["env_steps"]) for r in csv.DictReader(open(root / "search" / "MountainCarContinuous-v0"
                                                                  / "tuners" / "uncapped" / "wolves.csv")))
     ok = args + ["--budget-env-steps", str(spent), "--method", "random", "--method", "gwo"]
-    assert main(ok) == 0
+    assert main(ok + ["--workers", "1"]) == 0
     rows = (root / "surrogate" / "search" / "mountaincar-20m.csv").read_text()
     md = (root / "tables" / "surrogate-search.md").read_text()
-    assert main(ok) == 0
+    assert (root / "figures" / "surrogate_search.png").is_file()
+    assert main(ok) == 0  # again, over 2 worker processes: the same rows and table
     assert (root / "surrogate" / "search" / "mountaincar-20m.csv").read_text() == rows
     assert (root / "tables" / "surrogate-search.md").read_text() == md
     table = list(csv.DictReader(rows.splitlines()))
@@ -163,3 +164,12 @@ def test_the_command_writes_the_same_rows_twice_and_names_bad_input_in_one_line(
                                             "random-eval-x3"}
     assert all(r["evaluations"] == "10" for r in table) and len(table) == 12
     assert "`gwo` against `random`" in md and "no real verdict yet" in md
+
+
+def test_a_verdict_disagrees_only_when_it_points_the_other_way_and_one_side_decides():
+    from reproduce.studies.surrogate.search_report import agreement
+
+    assert agreement((0.9, 0.8, 0.99), (0.6, 0.45, 0.7)) == "yes"       # same way, one undecided
+    assert agreement((0.11, 0.01, 0.26), (0.56, 0.48, 0.64)) == "**no**"  # real decides, other way
+    assert agreement((0.45, 0.3, 0.6), (0.7, 0.6, 0.8)) == "**no**"     # surrogate decides, other way
+    assert agreement((0.49, 0.27, 0.69), (0.56, 0.48, 0.64)) == "neither decides"
