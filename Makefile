@@ -93,11 +93,12 @@ shift: venv
 # results/tables/surrogate.md, its inputs under results/surrogate/, figures/surrogate_fidelity.png;
 # then the tuner study's rounds rerun on it over 100 search seeds:
 # results/tables/surrogate-search.md, its rows under results/surrogate/search/,
-# figures/surrogate_search.png. No training (the time is in docs/USAGE.md).
+# figures/surrogate_search.png; for the stored tree it also refreshes README's and
+# docs/REPRODUCTION.md's excerpts of surrogate-search.md. No training (the time is in docs/USAGE.md).
 .PHONY: surrogate
 surrogate: venv shift
 	$(VENV)/bin/reproduce surrogate fit --results $(RESULTS)
-	$(VENV)/bin/reproduce surrogate search --results $(RESULTS)
+	$(VENV)/bin/reproduce surrogate search --results $(RESULTS) $(if $(filter results,$(RESULTS)),--readme README.md --readme docs/REPRODUCTION.md)
 
 # The stored-results pipeline: every run and search behind results/, then the artefacts.
 # Finished runs are kept (a stopped rerun resumes); rerun-quick is the same pipeline on a

@@ -35,6 +35,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "gets at most 30)")
     p.add_argument("--workers", type=argtypes.count, default=2, metavar="N",
                    help="search: processes the searches run in (default 2; the rows do not depend on it)")
+    p.add_argument("--readme", metavar="FILE", action="append",
+                   help="search: refresh FILE's excerpts of surrogate-search.md (its "
+                        "<!-- surrogate-search.md: ## ... --> markers), repeatable")
     p.add_argument("--budget-env-steps", type=argtypes.count, metavar="N",
                    help="search: every scenario's budget in env steps instead of its round's "
                         "(at most what the group's largest stored search spent)")

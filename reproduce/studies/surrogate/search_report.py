@@ -91,8 +91,9 @@ def agreement(real, surrogate) -> str:
     return "**no**" if _decided(real) or _decided(surrogate) else "neither decides"
 
 
-def comparison_rows(scenario: Scenario, found: dict, bench: dict) -> tuple[list, list[str]]:
-    """The comparisons' rows and the disagreements (agreement "**no**"), named."""
+def comparison_rows(scenario: Scenario, found: dict, bench: dict, counts: dict | None = None) -> tuple[list, list[str]]:
+    """The comparisons' rows and the disagreements (agreement "**no**"), named; `counts`
+    (when given) gains each real comparison's agreement."""
     rows, disagree = [], []
     for a, b in scenario.comparisons:
         if a not in found or b not in found:
@@ -107,6 +108,8 @@ def comparison_rows(scenario: Scenario, found: dict, bench: dict) -> tuple[list,
             rp = real["poi"]
             real_text = f"{poi_text(rp)}: {poi_verdict(rp).split(' (')[0]}"
             same = agreement(rp, poi)
+            if counts is not None:
+                counts[same] = counts.get(same, 0) + 1
             if same == "**no**":
                 disagree.append(f"`{a}` against `{b}`: real P(improvement) {poi_text(rp)}, "
                                 f"surrogate {poi_text(poi)}")
@@ -140,7 +143,8 @@ def reflection_lines(scenario: Scenario, found: dict) -> list[str]:
                       "P(unreflected > reflected)", "KS p"], rows), ""]
 
 
-def scenario_section(scenario: Scenario, outcomes: list, results, target: str) -> tuple[list[str], list[str]]:
+def scenario_section(scenario: Scenario, outcomes: list, results, target: str,
+                     counts: dict | None = None) -> tuple[list[str], list[str]]:
     """The scenario's part of surrogate-search.md, and its disagreements with the real verdicts;
     `target`: the return its configs are scored by ("eval" or "train")."""
     found = by_choice(outcomes)
@@ -155,7 +159,7 @@ def scenario_section(scenario: Scenario, outcomes: list, results, target: str) -
                     "P(solve), mean over search seeds [95% CI]", "searches whose config solves in half its draws",
                     "searches that drew a learner", "real: each search seed's config, mean held-out return"],
                    outcome_rows(scenario, found, bench, threshold)), ""]
-    rows, disagree = comparison_rows(scenario, found, bench)
+    rows, disagree = comparison_rows(scenario, found, bench, counts)
     md += ["Comparisons: P(improvement) that the first choice's config scores higher than the "
            "second's, over search seeds (surrogate), and over held-out runs (real); yes/no when "
            "its 95% interval is clear of 0.5. They agree when they point the same way, and "
@@ -163,6 +167,86 @@ def scenario_section(scenario: Scenario, outcomes: list, results, target: str) -
            md_table(["comparison", "surrogate P(improvement)", "real P(improvement)", "agree"], rows), ""]
     md += reflection_lines(scenario, found)
     return md, [f"{scenario.title}: {d}" for d in disagree]
+
+
+SUMMARY_HEADING = "## Summary"
+BOX_HEADING = "## The search or the box?"
+AGREEMENT_HEADING = "## Agreement with the real verdicts"
+BOX_QUESTION = "Is GWO's win on the paper's 2DRobot the search or the box?"
+
+
+def _p_solve(found: dict, name: str) -> float:
+    return float(np.mean([o.p_solve for o in found[name]]))
+
+
+def box_lines(drawn: list) -> tuple[list[str], list[str]]:
+    """The answer to BOX_QUESTION from the paper-2DRobot scenarios run (`drawn` as
+    search_figure takes it), in one sentence (the summary) and in full: GWO's mean P(solve)
+    unreflected and under both reflections, P(unreflected > reflected), random search's as
+    the control, and GWO against random search on the surrogate beside the real verdict."""
+    parts, moved, control_moved, versus, short = [], [], [], "", ""
+    for scenario, outcomes, bench, _ in drawn:
+        found = by_choice(outcomes)
+        gwo = next((a.kind for a in scenario.arms if a.method == "gwo" and a.reflect is None
+                    and a.fitness == "train" and a.kind + "-reflected" in found), None)
+        if gwo is None or "random-reflected" not in found or "random" not in found:
+            continue
+        pois = {}
+        for kind in (gwo, "random"):
+            for suffix in ("-reflected", "-reflected-random"):
+                pois[kind + suffix] = probability_of_improvement([o.score for o in found[kind]],
+                                                                 [o.score for o in found[kind + suffix]])
+        moved += [k for k in pois if k.startswith(gwo) and poi_verdict(pois[k]) in ("yes", "no")]
+        control_moved += [k for k in pois if k.startswith("random") and poi_verdict(pois[k]) in ("yes", "no")]
+        budget = scenario.title.split(" at ")[1].split(",")[0]
+        p = {k: f"{_p_solve(found, k):.2f}" for k in (gwo, gwo + "-reflected", gwo + "-reflected-random", "random",
+                                                      "random-reflected", "random-reflected-random")}
+        parts.append(f"at {budget} ({METHOD_TEXT.get(gwo, gwo)}, {len(found[gwo])} search seeds) its config "
+                     f"solves a mean {p[gwo]} of its surrogate trainings, {p[gwo + '-reflected']} with every "
+                     f"coordinate reflected and {p[gwo + '-reflected-random']} with a random half (P(unreflected > "
+                     f"reflected) {poi_text(pois[gwo + '-reflected'])} and "
+                     f"{poi_text(pois[gwo + '-reflected-random'])}); random search's, the control, "
+                     f"{p['random']}, {p['random-reflected']} and {p['random-reflected-random']}")
+        if not short:
+            short = (f"over {len(found[gwo])} search seeds at {budget}, reflecting GWO's cube takes its config's "
+                     f"mean P(solve) from {p[gwo]} to {p[gwo + '-reflected']} (random search, the control: "
+                     f"{p['random']} to {p['random-reflected']})")
+        if not versus and (gwo, "random") in scenario.comparisons:
+            poi = probability_of_improvement([o.score for o in found[gwo]], [o.score for o in found["random"]])
+            real = comparison(bench, scenario.env_id, gwo, "random")
+            versus = (f" On the surrogate GWO's config beats random search's at {budget} by P(improvement) "
+                      f"{poi_text(poi)}: {poi_verdict(poi).split(' (')[0]}"
+                      + ("" if real["missing"] else f" (the real round: {poi_text(real['poi'])})") + ".")
+    if not parts:
+        return [], []
+    answer = "In part the box" if moved else "The search, as far as a surrogate of every stored training can tell"
+    verdict = ("reflecting GWO's cube moves its outcome (" + ", ".join(f"`{k}`" for k in moved) + ")"
+               if moved else "reflecting GWO's cube does not move its outcome beyond the noise of its search seeds")
+    control = ("" if not control_moved else " The control moved too (" + ", ".join(f"`{k}`" for k in control_moved)
+               + "): read the reflection with care.")
+    caveat = ("The surrogate knows GWO's corner of the space poorly (it draws mostly failures at the real GWO "
+              "configs that solve most held-out seeds; surrogate.md), so it underrates every config there, "
+              "reflected or not.")
+    summary = [f"- **{BOX_QUESTION}** {answer}: {short}, though the surrogate underrates the corner of the "
+               "space where GWO's real configs sit (`results/tables/surrogate-search.md`).", ""]
+    detail = [f"- **{BOX_QUESTION}** {answer}: {verdict}; " + "; ".join(parts) + "." + control + versus
+              + " " + caveat, ""]
+    return summary, detail
+
+
+METHOD_TEXT = {"gwo": "GWO", "gwo-budget": "GWO on the budget schedule"}
+
+
+def agreement_lines(counts: dict, disagreements: list[str]) -> list[str]:
+    """How many real verdicts the surrogate's point the same way as, by agreement."""
+    n = sum(counts.values())
+    if not n:
+        return ["- No real comparison has its held-out runs stored yet.", ""]
+    return [f"- Of the {n} real comparisons with every held-out run stored, the surrogate's verdict "
+            f"points the same way in {counts.get('yes', 0)}, the other way with one side decided in "
+            f"{counts.get('**no**', 0)}"
+            + (" (" + "; ".join(disagreements) + ")" if disagreements else "")
+            + f", and the other way with neither decided in {counts.get('neither decides', 0)}.", ""]
 
 
 SEARCH_PNG = "surrogate_search.png"
@@ -239,6 +323,7 @@ def write_search(results="results", out_dir=None, names=None, methods=None, seed
           "surrogate.md. The rows are under `results/surrogate/search/`.", ""]
     disagreements: list[str] = []
     drawn: list = []
+    counts: dict = {}
     store = results / "surrogate" / SEARCH_DIR
     fits: dict = {}
     for scenario in chosen:
@@ -261,12 +346,14 @@ def write_search(results="results", out_dir=None, names=None, methods=None, seed
         outcomes = run_scenario(scenario, task, seeds, methods, progress, workers)
         store.mkdir(parents=True, exist_ok=True)
         write_text_atomic(store / f"{scenario.name}.csv", outcomes_csv(outcomes))
-        lines, bad = scenario_section(scenario, outcomes, results, score_target(task))
+        lines, bad = scenario_section(scenario, outcomes, results, score_target(task), counts)
         md += lines
         disagreements += bad
         drawn.append((scenario, outcomes, real_bench(results, scenario), score_target(task)))
-    md += ["## Where the surrogate and the real verdicts disagree", ""]
-    md += [f"- {d}" for d in disagreements] or ["- none of the real verdicts"]
+    summary, detail = box_lines(drawn)
+    not_run = ["- Not run: no paper-2DRobot scenario with its reflections was chosen.", ""]
+    md = (md[:4] + [SUMMARY_HEADING, ""] + (summary or not_run) + [BOX_HEADING, ""] + (detail or not_run)
+          + [AGREEMENT_HEADING, ""] + agreement_lines(counts, disagreements) + md[4:])
     out = Path(out_dir) if out_dir is not None else results / "tables"
     out.mkdir(parents=True, exist_ok=True)
     path = out / SEARCH_MD

@@ -173,3 +173,29 @@ def test_a_verdict_disagrees_only_when_it_points_the_other_way_and_one_side_deci
     assert agreement((0.11, 0.01, 0.26), (0.56, 0.48, 0.64)) == "**no**"  # real decides, other way
     assert agreement((0.45, 0.3, 0.6), (0.7, 0.6, 0.8)) == "**no**"     # surrogate decides, other way
     assert agreement((0.49, 0.27, 0.69), (0.56, 0.48, 0.64)) == "neither decides"
+
+
+def test_the_box_answer_follows_the_reflected_scores(tmp_path):
+    """GWO's reflected searches scoring far below its own say "in part the box" and name
+    them; scoring as its own say "the search"; random search is the control either way."""
+    from reproduce.studies.surrogate.outcomes import Outcome
+    from reproduce.studies.surrogate.scenarios import scenarios
+    from reproduce.studies.surrogate.search_report import box_lines
+
+    paper = next(s for s in scenarios(tmp_path) if s.name == "robot-paper-160m")
+    rng = np.random.default_rng(0)
+
+    def rows(name, centre):
+        return [Outcome(name, k, 100, 1e6, 0, 0.0, float(centre + rng.normal(scale=20)), 0.5, np.nan, 0)
+                for k in range(30)]
+
+    def answer(reflected):
+        out = rows("gwo", 100) + rows("random", 0) + rows("random-reflected", 0) + rows("random-reflected-random", 0)
+        out += rows("gwo-reflected", reflected) + rows("gwo-reflected-random", reflected)
+        return box_lines([(paper, out, {}, "eval")])
+
+    summary, detail = answer(-200)
+    assert "In part the box" in summary[0] and "`gwo-reflected`, `gwo-reflected-random`" in detail[0]
+    summary, detail = answer(100)
+    assert "The search" in summary[0] and "does not move its outcome" in detail[0]
+    assert "The control moved" not in detail[0]
