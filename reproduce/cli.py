@@ -240,8 +240,9 @@ def build_parser() -> Parser:
                                                "saturation, success) in the stored actors"))
     add_seeds_arguments(command("seeds", "which seeds of a preset learn, and what they started from"))
     add_surrogate_arguments(command("surrogate", "a surrogate of DDPG's hyperparameter landscape "
-                                                 "from the stored wolves, and how well it predicts "
-                                                 "searches it did not see"))
+                                                 "from the stored wolves, how well it predicts "
+                                                 "searches it did not see, and the tuners rerun on "
+                                                 "it over many search seeds"))
     add_shift_arguments(command("shift-test", "does GWO favour where the box puts the optimum? GWO "
                                               "and random search on shifted and reflected benchmark "
                                               "functions (no training): results/tables/shift.md"))

@@ -5,8 +5,11 @@ Per scenario (scenarios.py): what each choice's config scores over the search se
 (outcomes.py), every comparison's P(improvement) over search seeds of the chosen config's
 score (95% bootstrap interval) beside the real one on held-out evaluation return
 (reproduce/studies/tuners/results.py's ``comparison``), and whether they point the same way;
-the disagreements named; the reflection test (GWO, and random search as its control). Each
-scenario's rows are stored under results/surrogate/search/<scenario>.csv.
+the disagreements named; the reflection test (GWO, and random search as its control). It
+opens with the answer to "is GWO's win on the paper's 2DRobot the search or the box?" (a
+one-sentence summary, README's excerpt, and in full) and the count of real verdicts the
+surrogate agrees with. Each scenario's rows are stored under
+results/surrogate/search/<scenario>.csv.
 """
 
 from __future__ import annotations
@@ -26,10 +29,6 @@ from reproduce.studies.tuners.results import THRESHOLDS, comparison, config_mean
 
 SEARCH_MD = "surrogate-search.md"
 SEARCH_DIR = "search"  # under results/surrogate/
-
-
-def scenario_names(results) -> list[str]:
-    return [s.name for s in scenarios(results)]
 
 
 def _spread(values) -> str:
@@ -143,12 +142,12 @@ def reflection_lines(scenario: Scenario, found: dict) -> list[str]:
                       "P(unreflected > reflected)", "KS p"], rows), ""]
 
 
-def scenario_section(scenario: Scenario, outcomes: list, results, target: str,
+def scenario_section(scenario: Scenario, outcomes: list, bench: dict, target: str,
                      counts: dict | None = None) -> tuple[list[str], list[str]]:
-    """The scenario's part of surrogate-search.md, and its disagreements with the real verdicts;
-    `target`: the return its configs are scored by ("eval" or "train")."""
+    """The scenario's part of surrogate-search.md, and its disagreements with the real verdicts
+    (`bench`: its real rounds, real_bench); `target`: the return its configs are scored by
+    ("eval" or "train")."""
     found = by_choice(outcomes)
-    bench = real_bench(results, scenario)
     threshold = THRESHOLDS[scenario.env_id]
     target = "evaluation return" if target == "eval" else "training return"
     md = [f"## {scenario.title}", "",
@@ -346,10 +345,11 @@ def write_search(results="results", out_dir=None, names=None, methods=None, seed
         outcomes = run_scenario(scenario, task, seeds, methods, progress, workers)
         store.mkdir(parents=True, exist_ok=True)
         write_text_atomic(store / f"{scenario.name}.csv", outcomes_csv(outcomes))
-        lines, bad = scenario_section(scenario, outcomes, results, score_target(task), counts)
+        bench = real_bench(results, scenario)
+        lines, bad = scenario_section(scenario, outcomes, bench, score_target(task), counts)
         md += lines
         disagreements += bad
-        drawn.append((scenario, outcomes, real_bench(results, scenario), score_target(task)))
+        drawn.append((scenario, outcomes, bench, score_target(task)))
     summary, detail = box_lines(drawn)
     not_run = ["- Not run: no paper-2DRobot scenario with its reflections was chosen.", ""]
     md = (md[:4] + [SUMMARY_HEADING, ""] + (summary or not_run) + [BOX_HEADING, ""] + (detail or not_run)

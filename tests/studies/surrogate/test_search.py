@@ -8,7 +8,7 @@ import shutil
 
 import numpy as np
 import pytest
-from testroot import DATA
+from testroot import DATA, ROOT
 
 from optimizer.space import SearchSpace
 from reproduce.cli import main
@@ -199,3 +199,16 @@ def test_the_box_answer_follows_the_reflected_scores(tmp_path):
     summary, detail = answer(100)
     assert "The search" in summary[0] and "does not move its outcome" in detail[0]
     assert "The control moved" not in detail[0]
+
+
+@pytest.mark.parametrize("doc, parts", [("README.md", ["## Summary"]),
+                                        ("docs/REPRODUCTION.md", ["## The search or the box?",
+                                                                  "## Agreement with the real verdicts"])])
+def test_readme_and_reproduction_quote_the_stored_surrogate_search_md_exactly(doc, parts):
+    from reproduce.report.readme import excerpts, sections
+
+    stored = sections((ROOT / "results" / "tables" / "surrogate-search.md").read_text())
+    quoted = excerpts((ROOT / doc).read_text(), "surrogate-search.md")
+    assert [name for name, _ in quoted] == parts
+    for name, text in quoted:
+        assert text == stored[name] and text, f"{doc}'s excerpt of surrogate-search.md is stale: make surrogate"
