@@ -52,7 +52,7 @@ from reproduce.studies.tuners.fitness_proxy import (
     same_draws,
     spearman,
 )
-from reproduce.studies.tuners.plan import FULL, PAPER_OBS, ROUND2, TunerPlan
+from reproduce.studies.tuners.plan import FULL, PAPER_OBS, PAPER_OBS_20M, ROUND2, TunerPlan, kind_title
 from reproduce.studies.tuners.results import (
     COLOURS,
     METHOD_NAMES,
@@ -61,6 +61,7 @@ from reproduce.studies.tuners.results import (
     any_stored,
     caveat,
     env_note,
+    eval_steps_to,
     finished_within,
     held_out_scores,
     load_round,
@@ -94,10 +95,12 @@ def method_row(env_id: str, method: str, results_: list[TunerResult], plan: Tune
 
 
 def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None,
-                    round2: TunerPlan = ROUND2, paper_obs: TunerPlan = PAPER_OBS) -> str:
+                    round2: TunerPlan = ROUND2, paper_obs: TunerPlan = PAPER_OBS,
+                    paper_obs_20m: TunerPlan = PAPER_OBS_20M) -> str:
     """tuners.md; `bench`: the round as load_round read it (read here if None); the
     `round2` plan's part follows once any of its searches is stored, then the `paper_obs`
-    plan's once any of its arms is (its GWO arm is a search stored before it)."""
+    plan's once any of its arms is (its GWO arm is a search stored before it), then the
+    `paper_obs_20m` plan's once any of its searches is."""
     pub = published()
     bench = load_round(results, plan) if bench is None else bench
     n = plan.budget_env_steps
@@ -124,7 +127,44 @@ def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None,
     third = load_round(results, paper_obs)
     if any_stored(third):
         md += paper_obs_markdown(third, pub, paper_obs, [(plan, bench), (round2, {**bench, **second})])
+    fourth = load_round(results, paper_obs_20m)
+    if any_stored(fourth):
+        md += paper_obs_20m_markdown(fourth, pub, paper_obs_20m)
     return "\n".join(md)
+
+
+def paper_obs_20m_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS_20M) -> list[str]:
+    """The 20 M round on the paper's own 2DRobot, search by search: its state, its finished
+    wolves within N, its best fitness, the env steps to its first wolf whose evaluation
+    return is above the threshold and how many are, and its held-out runs."""
+    n = plan.budget_env_steps
+    kinds = ", ".join(f"`{k}`" for k in plan.kind_names())
+    md = ["", "# The paper's own 2DRobot at 20 M env steps: every tuner and fitness over search seeds", "",
+          f"Every tuner on {', '.join(plan.envs)} with the paper's observation (no `--set`), N = {n:,} env "
+          f"steps, batches of {plan.wolves} wolves, uncapped, search seeds "
+          f"{', '.join(map(str, plan.search_seeds))}, under `search/<env>/{plan.directory}/`: {kinds}. "
+          "Random search's best wolf by evaluation return is a second config of each of its searches. "
+          f"Each config is trained again with held-out seeds {plan.held_out_seeds[0]}-"
+          f"{plan.held_out_seeds[-1]} into `runs/<env>/{plan.directory}/`; the verdicts follow once "
+          "every search and its held-out runs are stored."]
+    for env_id in plan.envs:
+        threshold, rows = THRESHOLDS[env_id], []
+        for kind in plan.kind_names():
+            for r in bench.get((env_id, kind), []):
+                if r.log is None:
+                    rows.append([f"`{r.search.name}`", kind_title(kind), "not run"] + ["n/a"] * 4)
+                    continue
+                got = finished_within(r.log, n)
+                best, _ = r.best_at(n)
+                above = got.eval_above(threshold)
+                rows.append([f"`{r.search.name}`", kind_title(kind), r.state(n), f"{got.n} ({got.pruned})",
+                             f"{best:.2f}" if got.n else "n/a", steps_text(eval_steps_to(r.log, threshold, n)),
+                             "not recorded" if above is None else solves_text(above, got.n, digits=1)])
+        md += ["", f"## {pub[env_id]['name']}{env_note(plan, env_id)}: the searches", "",
+               md_table(["search", "method", "state", "finished wolves within N (pruned)",
+                         "best fitness within N", f"env steps to the first evaluation return above {threshold:g}",
+                         f"wolves with evaluation return above {threshold:g} (k of n) [95% CI]"], rows).rstrip("\n")]
+    return md + [""]
 
 
 def env_sections(bench: dict, plan: TunerPlan, pub: dict, level: str) -> list[str]:

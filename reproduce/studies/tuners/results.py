@@ -322,6 +322,20 @@ class Learners:
         return X.min(axis=0), X.max(axis=0)
 
 
+def eval_steps_to(log: SearchLog, threshold: float, budget: float | None) -> float | None:
+    """Env steps spent, in (iteration, wolf) order, up to and with the search's first
+    finished wolf within `budget` whose evaluation return is above `threshold`; None when
+    none is, or the search records no evaluation return or env steps."""
+    rows = log.rows_within(budget) if "eval_return" in log.columns else None
+    spent = 0.0
+    for i in rows or []:
+        row = log.rows[i]
+        spent += cell_number(row.get("env_steps"))
+        if row.get("status") == "ok" and cell_number(row.get("eval_return")) > threshold:
+            return spent
+    return None
+
+
 def finished_within(log: SearchLog, budget: float | None) -> Learners:
     """The search's finished wolves among its evaluations that fit in `budget` env steps
     (all of them for None)."""

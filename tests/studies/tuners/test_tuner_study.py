@@ -832,3 +832,40 @@ def test_the_benchmark_clause_counts_gwo_against_other_methods_by_both_tests():
     assert earlier_rounds_clause([(FULL, first), (ROUND2, second)], published()) == (
         "Tuner study (MountainCarContinuous, scaled 2DRobot; 20 M env steps): GWO beat random "
         "search or TPE in 2 of 5 comparisons, lost 1 (1 more await held-out runs).")
+
+
+def test_env_steps_to_the_first_evaluation_learner_count_the_wolves_before_it_within_the_budget(tmp_path):
+    """Generation order, 100 env steps each; evaluation returns 10, a pruned 200, 160, 170: the
+    first finished wolf above 150 is the third (300 env steps, the pruned one's counted); a
+    budget of 250 holds none, and a threshold above all of them none."""
+    from reproduce.studies.tuners import results as tuner_results
+
+    s, plan = _search(tmp_path, [(100, 1.0, "ok"), (100, 9.0, "pruned"), (100, 3.0, "ok"),
+                                 (100, 7.0, "ok")], budget=400, evals=["10", "200", "160", "170"])
+    log = tuner_results.load_search(tmp_path, s.env_id, s.key)
+    assert tuner_results.eval_steps_to(log, 150.0, 400) == 300.0
+    assert tuner_results.eval_steps_to(log, 150.0, 250) is None
+    assert tuner_results.eval_steps_to(log, 500.0, 400) is None
+    assert tuner_results.eval_steps_to(log, 5.0, None) == 100.0
+    bare, _ = _search(tmp_path / "bare", [(100, 1.0, "ok")], budget=400)
+    assert tuner_results.eval_steps_to(tuner_results.load_search(tmp_path / "bare", bare.env_id, bare.key),
+                                       0.0, 400) is None  # no eval_return column
+
+
+def test_the_20m_round_lists_every_search_with_its_state_and_learners_by_evaluation(tmp_path):
+    from reproduce.results.tree import published
+    from reproduce.studies.tuners import report as tuners
+    from reproduce.studies.tuners import results as tuner_results
+    from reproduce.studies.tuners.plan import PAPER_OBS_20M, searches
+
+    first = searches(PAPER_OBS_20M)[0]  # random-s0
+    s, _ = _search(tmp_path, [(100, 1.0, "ok"), (100, 3.0, "ok"), (100, 2.0, "ok")], budget=300,
+                   evals=["10", "200", "160"])
+    src, dest = s.search_dir(tmp_path), first.search_dir(tmp_path)
+    dest.parent.mkdir(parents=True)
+    src.rename(dest)
+    md = tuners.paper_obs_20m_markdown(tuner_results.load_round(tmp_path, PAPER_OBS_20M), published(),
+                                       replace(PAPER_OBS_20M, budget_env_steps=300))
+    table = "\n".join(md)
+    assert "| `random-s0` | random search | completed | 3 (0) | 3.00 | 0.0 M | 2 of 3 [" in table
+    assert table.count("| not run |") == 17
