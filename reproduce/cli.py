@@ -419,7 +419,6 @@ def cmd_surrogate(args, argv) -> int:
 
         if args.group:
             raise ConfigError("--group chooses what `surrogate fit` fits; `surrogate search` takes --scenario")
-
         path = write_search(args.results, args.out, args.scenario, args.method, args.seeds,
                             args.budget_env_steps, progress=lambda line: print(line, flush=True),
                             fig_dir=args.figures or figures_dir(args.results), workers=args.workers)
@@ -430,14 +429,13 @@ def cmd_surrogate(args, argv) -> int:
             for doc, changed in refresh_all(args.readme, path.read_text(), source=path.name):
                 print(f"{'refreshed' if changed else 'unchanged'}: {doc}'s excerpts of {path}")
         return 0
-    else:
-        from reproduce.studies.surrogate.report import write_surrogate
+    from reproduce.studies.surrogate.report import write_surrogate
 
-        unused = [f for f, v in (("--scenario", args.scenario), ("--method", args.method),
-                                 ("--budget-env-steps", args.budget_env_steps), ("--readme", args.readme)) if v]
-        if unused:
-            raise ConfigError(f"{unused[0]} is an option of `surrogate search`, not of `surrogate fit`")
-        path = write_surrogate(args.results, args.out, args.group, args.figures or figures_dir(args.results))
+    unused = [f for f, v in (("--scenario", args.scenario), ("--method", args.method),
+                             ("--budget-env-steps", args.budget_env_steps), ("--readme", args.readme)) if v]
+    if unused:
+        raise ConfigError(f"{unused[0]} is an option of `surrogate search`, not of `surrogate fit`")
+    path = write_surrogate(args.results, args.out, args.group, args.figures or figures_dir(args.results))
     print(f"wrote {path}")
     return 0
 

@@ -32,7 +32,8 @@ BY_EVAL = "-" + SELECTED_BY["eval_return"]  # a selection's suffix: random-by-ev
 
 
 #: Search seeds per arm; TPE at a budget above SLOW_BUDGET gets TPE_SEEDS (its sampler's time
-#: per trial grows with the trials: about 9 s a search at 160 M against 0.7 s at 20 M)
+#: per trial grows with the trials: its 30 searches at 160 M take longer than every other arm's
+#: 100 searches together)
 SEEDS, TPE_SEEDS, SLOW_BUDGET = 100, 30, 50_000_000
 
 
@@ -53,9 +54,6 @@ class Scenario:
     choices: dict
     comparisons: tuple
     plans: tuple
-
-    def arm(self, kind: str) -> Arm:
-        return next(a for a in self.arms if a.kind == kind)
 
     def seeds(self, arm: Arm, seeds: int = SEEDS) -> int:
         """The search seeds (0 .. n-1) the arm runs with."""
