@@ -95,6 +95,15 @@ def _as_seed(seed: Any) -> int | None:
     return int(s)
 
 
+def unit_cube_dims(lower: Any, upper: Any, method: str) -> int:
+    """The dimension count of a box that must be the unit cube (`lower` all 0, `upper` all
+    1); ValueError naming `method` for any other box."""
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    if lower.shape != upper.shape or np.any(lower != 0.0) or np.any(upper != 1.0):
+        raise ValueError(f"{method} searches the unit cube: lower must be all 0 and upper all 1")
+    return int(lower.size)
+
+
 def _as_bounds(lower: Any, upper: Any) -> tuple[np.ndarray, np.ndarray]:
     try:
         lo = np.asarray(lower, dtype=float)

@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from optimizer.box import unit_cube_dims
+
 SIGMA0 = 1.0 / 6.0
 
 
@@ -37,10 +39,7 @@ class CMAESearch:
     @classmethod
     def new(cls, lower, upper, wolves: int, iterations: int, seed: int) -> CMAESearch:
         """A search of the unit cube (`lower` all 0, `upper` all 1) that maximises the fitness."""
-        lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-        if lower.shape != upper.shape or np.any(lower != 0.0) or np.any(upper != 1.0):
-            raise ValueError("CMA-ES here searches the unit cube: lower must be all 0 and upper all 1")
-        return cls(lower.size, wolves, iterations, seed)
+        return cls(unit_cube_dims(lower, upper, "CMA-ES"), wolves, iterations, seed)
 
     @property
     def iteration(self) -> int:

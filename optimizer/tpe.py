@@ -41,6 +41,8 @@ from typing import Any
 
 import numpy as np
 
+from optimizer.box import unit_cube_dims
+
 REPORTS = 10  # intermediate reports per wolf: one every 10% of its episodes
 N_STARTUP_TRIALS = 10  # the sampler's random trials, and the pruner's trials before it judges
 STUDY_NAME = "search"
@@ -149,10 +151,7 @@ class TPESearch:
     @classmethod
     def new(cls, lower, upper, wolves: int, iterations: int, seed: int) -> TPESearch:
         """A search of the unit cube (`lower` all 0, `upper` all 1) that maximises the fitness."""
-        lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
-        if lower.shape != upper.shape or np.any(lower != 0.0) or np.any(upper != 1.0):
-            raise ValueError("TPE searches the unit cube: lower must be all 0 and upper all 1")
-        return cls(lower.size, wolves, iterations, seed)
+        return cls(unit_cube_dims(lower, upper, "TPE"), wolves, iterations, seed)
 
     def __init__(self, dims: int, wolves: int, iterations: int, seed: int) -> None:
         for name, value in (("dims", dims), ("wolves", wolves), ("iterations", iterations)):

@@ -90,8 +90,7 @@ def load_samples(results, group: str) -> Samples:
                 or s.get("max_time_steps") is not None or (SCALED_SET in (s.get("sets") or [])) != scaled):
             continue
         key = path.relative_to(results / "search" / env_id).as_posix()
-        spent[key] = int(sum(cell_number(r.get("env_steps")) for r in log.rows
-                             if math.isfinite(cell_number(r.get("env_steps")))))
+        spent[key] = log.env_steps or 0
         rows, _ = log.finished(range(len(log.rows)), "train_return" if "train_return" in log.columns else "fitness")
         for i in rows:
             row = log.rows[i]

@@ -59,12 +59,12 @@ def _search_outcomes(scenario: Scenario, task: Task, arm, seed: int) -> list[Out
     threshold = THRESHOLDS[scenario.env_id]
     names = [(name, select) for name, (kind, select) in scenario.choices.items() if kind == arm.kind]
     wolves = run_search(arm, task, seed)
-    seen = wolves.eval if target == "eval" else wolves.train
+    seen = wolves.returns(target)
     above = np.flatnonzero(seen >= threshold)
     first = float(np.cumsum(wolves.env_steps)[above[0]]) if above.size else float("nan")
     picks = [chosen(wolves, arm, select) for _, select in names]
     draws = task.surrogates[target].draws(wolves.x[picks], SCORE_DRAWS, np.random.default_rng([seed, _SCORE_STREAM]))
-    fitness = wolves.train if arm.fitness == "train" else wolves.eval
+    fitness = wolves.returns(arm.fitness)
     return [Outcome(name, seed, len(wolves.train), float(wolves.env_steps.sum()), i, float(fitness[i]),
                     float(d.mean()), float((d >= threshold).mean()), first, int(above.size))
             for (name, _), i, d in zip(names, picks, draws)]

@@ -92,6 +92,10 @@ class Wolves:
     env_steps: np.ndarray
     iteration: np.ndarray
 
+    def returns(self, target: str) -> np.ndarray:
+        """The wolves' training returns ("train") or evaluation returns ("eval")."""
+        return self.train if target == "train" else self.eval
+
     def best(self, by: np.ndarray) -> int:
         """The index of the first wolf with the highest finite `by`."""
         values = np.where(np.isfinite(by), by, -np.inf)
@@ -162,5 +166,4 @@ def run_search(arm: Arm, task: Task, seed: int) -> Wolves:
 def chosen(wolves: Wolves, arm: Arm, select: str | None = None) -> int:
     """The index of the search's config: its best wolf by the arm's fitness, or by
     evaluation return (`select` "eval")."""
-    by = wolves.eval if (select == "eval" or arm.fitness == "eval") else wolves.train
-    return wolves.best(by)
+    return wolves.best(wolves.returns("eval" if select == "eval" else arm.fitness))

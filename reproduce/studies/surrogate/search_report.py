@@ -324,18 +324,19 @@ def write_search(results="results", out_dir=None, names=None, methods=None, seed
     drawn: list = []
     counts: dict = {}
     store = results / "surrogate" / SEARCH_DIR
-    fits: dict = {}
+    samples: dict = {}  # group -> its trainings
+    fits: dict = {}     # group -> its surrogates by return
     for scenario in chosen:
         task_budget = budget if budget is not None else scenario.budget
+        if scenario.group not in samples:
+            samples[scenario.group] = load_samples(results, scenario.group)
+        group = samples[scenario.group]
+        check_budget(task_budget, group.spent, scenario.group)
         if scenario.group not in fits:
-            samples = load_samples(results, scenario.group)
-            check_budget(task_budget, samples.spent, scenario.group)
-            surrogates = {"train": fit(samples.x, samples.train, scenario.group, "train")}
-            if np.isfinite(samples.eval).any():
-                surrogates["eval"] = fit(samples.x, samples.eval, scenario.group, "eval")
-            fits[scenario.group] = (samples, surrogates)
-        samples, surrogates = fits[scenario.group]
-        check_budget(task_budget, samples.spent, scenario.group)
+            fits[scenario.group] = {"train": fit(group.x, group.train, scenario.group, "train")}
+            if np.isfinite(group.eval).any():
+                fits[scenario.group]["eval"] = fit(group.x, group.eval, scenario.group, "eval")
+        surrogates = fits[scenario.group]
         task = Task(space, surrogates, task_budget, scenario.wolves)
         if budget is not None:
             scenario = _with_budget(scenario, budget)

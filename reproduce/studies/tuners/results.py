@@ -327,12 +327,11 @@ def eval_steps_to(log: SearchLog, threshold: float, budget: float | None) -> flo
     finished wolf within `budget` whose evaluation return is above `threshold`; None when
     none is, or the search records no evaluation return or env steps."""
     rows = log.rows_within(budget) if "eval_return" in log.columns else None
-    spent = 0.0
-    for i in rows or []:
+    spent = log.spending() if rows else None  # cumulative env steps, in the order rows_within takes
+    for k, i in enumerate(rows if spent is not None else []):
         row = log.rows[i]
-        spent += cell_number(row.get("env_steps"))
         if row.get("status") == "ok" and cell_number(row.get("eval_return")) > threshold:
-            return spent
+            return float(spent[0][k])
     return None
 
 
