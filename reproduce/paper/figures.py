@@ -164,11 +164,16 @@ def figures(results, out_dir) -> list[Path]:
         hyperparameter_figure,
         small_search_figure,
     )
-    from reproduce.studies.tuners.report import fitness_proxy_figure, paper_obs_figure, tuners_figure
+    from reproduce.studies.tuners.report import (
+        fitness_proxy_figure,
+        paper_obs_20m_figure,
+        paper_obs_figure,
+        tuners_figure,
+    )
 
     names = {e: pub[e]["name"] for e in ENVS}
     for make in (small_search_figure, convergence_figure, hyperparameter_figure, tuners_figure,
-                 fitness_proxy_figure, paper_obs_figure):
+                 fitness_proxy_figure, paper_obs_figure, paper_obs_20m_figure):
         path = make(results, out_dir, plt, names)
         if path is not None:
             written.append(path)

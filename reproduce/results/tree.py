@@ -209,15 +209,23 @@ class SearchLog:
         """`rows` (indices) in (iteration, wolf) order: the order the search generates them."""
         return sorted(rows, key=lambda i: (self.iterations[i], int(self.rows[i]["wolf"])))
 
-    def spending(self) -> tuple[np.ndarray, np.ndarray] | None:
+    def spending(self, column: str = "fitness") -> tuple[np.ndarray, np.ndarray] | None:
         """(env steps spent, best fitness so far) after each evaluation, the evaluations taken
         in (iteration, wolf) order: the order the search generates them, whichever worker
-        finished first. None when wolves.csv does not record env steps."""
+        finished first. None when wolves.csv does not record env steps (or `column`).
+        `column`: another number of every finished wolf instead of the fitness
+        (eval_return), counted for wolves of status `ok` with a finite value."""
         steps = self._row_steps()
-        if steps is None:
+        if steps is None or (column != "fitness" and column not in self.columns):
             return None
         order = self._generation_order(range(len(self.rows)))
-        return np.cumsum(steps[order]), np.maximum.accumulate(self.candidate_fitness()[order])
+        if column == "fitness":
+            values = self.candidate_fitness()
+        else:
+            values = np.array([cell_number(r.get(column)) if r.get("status") == "ok" else np.nan
+                               for r in self.rows], dtype=float)
+            values = np.where(np.isfinite(values), values, -np.inf)
+        return np.cumsum(steps[order]), np.maximum.accumulate(values[order])
 
     def best_within(self, env_steps: float) -> tuple[float, int] | None:
         """(best fitness, number of evaluations) of the evaluations, in (iteration, wolf)

@@ -102,16 +102,10 @@ def scenarios(results) -> list[Scenario]:
     robot_scaled = _arms(FULL, ROBOT, {})
     paper = _arms(PAPER_OBS, ROBOT, _stored_iterations(results, PAPER_OBS, ROBOT))
     paper20 = _arms(PAPER_OBS_20M, ROBOT, {})
-    mc_cmp = (*FULL.comparisons, *ROUND2.comparisons, ("random-eval-x3", "random-eval"),
-              ("random-eval-x3", "random"), ("cmaes", "gwo"), ("cmaes-eval", "gwo-budget-eval"))
-    paper_cmp = (*PAPER_OBS.comparisons, ("gwo", "random" + BY_EVAL), ("gwo", "tpe" + BY_EVAL),
-                 ("cmaes", "gwo"))
-    paper20_cmp = (("gwo-budget", "random"), ("gwo-budget", "tpe"), ("tpe", "random"),
-                   ("gwo-budget-eval", "random" + BY_EVAL), ("gwo-budget-eval", "tpe-eval"),
-                   ("tpe-eval", "random" + BY_EVAL), ("gwo-budget-eval", "gwo-budget"),
-                   ("tpe-eval", "tpe"), ("random" + BY_EVAL, "random"),
-                   ("random-eval-x3", "random" + BY_EVAL), ("random-eval-x3", "random"),
-                   ("cmaes", "gwo-budget"), ("cmaes-eval", "gwo-budget-eval"))
+    mc_cmp = (*FULL.comparisons, *ROUND2.comparisons, *MC_X3.comparisons, ("cmaes", "gwo"),
+              ("cmaes-eval", "gwo-budget-eval"))
+    paper_cmp = (*PAPER_OBS.comparisons, ("cmaes", "gwo"))
+    paper20_cmp = (*PAPER_OBS_20M.comparisons, ("cmaes", "gwo-budget"), ("cmaes-eval", "gwo-budget-eval"))
     mc = _with_cmaes(mc)
     robot_scaled = _with_cmaes(robot_scaled)
     paper = _reflect(list(_with_cmaes(paper)), ("gwo", "random"))

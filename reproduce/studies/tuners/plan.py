@@ -85,6 +85,12 @@ class TunerPlan:
         """Each search kind's name (TunerSearch.kind): gwo, gwo-budget-eval, ..."""
         return [kind_name(*kind) for kind in self.kinds()]
 
+    def config_kinds(self) -> list[str]:
+        """Each kind of config the plan retests: every search kind, each followed by its
+        selections (`selections`: random-by-eval after random)."""
+        return [name for kind in self.kind_names() for name in
+                (kind, *(f"{kind}-{SELECTED_BY[column]}" for k, column in self.selections if k == kind))]
+
 
 def kind_name(method: str, schedule: str | None, fitness: str, fitness_seeds: int = 1) -> str:
     """gwo, gwo-budget, gwo-budget-eval, random-eval, random-eval-x3, ...: a method and what
@@ -149,7 +155,9 @@ QUICK_PAPER_OBS = TunerPlan(
     sets={"RobotArm-v0": ()}, stored={"gwo": "gwo-small"})
 # The 160 M round's random and TPE searches also give their best wolf by evaluation return
 # (the noiseless 500-step evaluation every wolf of theirs records) a held-out retest.
-PAPER_OBS = replace(PAPER_OBS, selections=(("random", "eval_return"), ("tpe", "eval_return")))
+# GWO's config is compared with them too.
+PAPER_OBS = replace(PAPER_OBS, selections=(("random", "eval_return"), ("tpe", "eval_return")),
+                    comparisons=(*PAPER_OBS.comparisons, ("gwo", "random-by-eval"), ("gwo", "tpe-by-eval")))
 QUICK_PAPER_OBS = replace(QUICK_PAPER_OBS, selections=PAPER_OBS.selections)
 PAPER_OBS_20M_DIR = "paper-obs-20m"
 # The paper's own 2DRobot at N = 20 M env steps, 3 search seeds, 10 wolves, uncapped: random
@@ -163,7 +171,15 @@ PAPER_OBS_20M = TunerPlan(
     envs=("RobotArm-v0",), methods=METHODS, search_seeds=(0, 1, 2),
     held_out_seeds=tuple(range(100, 110)), budget_env_steps=20_000_000, wolves=10,
     iterations={(m, "RobotArm-v0"): _BOUND for m in METHODS}, variants=_PAPER_OBS_20M_KINDS,
-    directory=PAPER_OBS_20M_DIR, sets={"RobotArm-v0": ()}, selections=(("random", "eval_return"),))
+    directory=PAPER_OBS_20M_DIR, sets={"RobotArm-v0": ()}, selections=(("random", "eval_return"),),
+    # under each fitness, each method against the others (random search's config under the eval
+    # fitness: its best wolf by evaluation return); each method's eval fitness against its
+    # training's; 3 trainings per wolf against random search's one, by either return
+    comparisons=(("gwo-budget", "random"), ("gwo-budget", "tpe"), ("tpe", "random"),
+                 ("gwo-budget-eval", "random-by-eval"), ("gwo-budget-eval", "tpe-eval"),
+                 ("tpe-eval", "random-by-eval"), ("gwo-budget-eval", "gwo-budget"), ("tpe-eval", "tpe"),
+                 ("random-by-eval", "random"), ("random-eval-x3", "random-by-eval"),
+                 ("random-eval-x3", "random")))
 QUICK_PAPER_OBS_20M = replace(
     PAPER_OBS_20M, search_seeds=(0,), held_out_seeds=(100,), budget_env_steps=300, wolves=3,
     iterations={(m, "RobotArm-v0"): 20 for m in METHODS}, max_episodes=2, max_time_steps=40,
@@ -173,7 +189,9 @@ QUICK_PAPER_OBS_20M = replace(
 MC_X3 = TunerPlan(
     envs=("MountainCarContinuous-v0",), methods=("random",), search_seeds=(0, 1, 2),
     held_out_seeds=tuple(range(100, 105)), budget_env_steps=20_000_000, wolves=10,
-    iterations={("random", "MountainCarContinuous-v0"): _BOUND}, variants=(("random", None, "eval", 3),))
+    iterations={("random", "MountainCarContinuous-v0"): _BOUND}, variants=(("random", None, "eval", 3),),
+    # against one training per wolf, by either fitness (the first two rounds' random searches)
+    comparisons=(("random-eval-x3", "random-eval"), ("random-eval-x3", "random")))
 QUICK_MC_X3 = replace(MC_X3, search_seeds=(0,), held_out_seeds=(100,), budget_env_steps=300,
                       wolves=3, iterations={("random", "MountainCarContinuous-v0"): 20},
                       max_episodes=2, max_time_steps=40, engine="gym")
@@ -248,11 +266,18 @@ def selections(plan: TunerPlan) -> list[TunerSearch]:
     return out
 
 
-def _split_kind(kind: str) -> tuple[str, list[str]]:
-    method, *quals = kind.split("-")
+#: How tables name a selection (TunerPlan.selections): in full, and in short.
+SELECTION_TITLES = {"by-eval": ("best by evaluation return", "by eval")}
+
+
+def _split_kind(kind: str) -> tuple[str, list[str], str | None]:
+    """(method, qualifiers, selection suffix or None) of a kind such as random-eval-x3 or
+    random-by-eval."""
+    suffix = next((s for s in SELECTION_TITLES if kind.endswith("-" + s)), None)
+    method, *quals = (kind[:-len(suffix) - 1] if suffix else kind).split("-")
     if method not in METHOD_LABELS or any(q not in QUALIFIERS and not re.fullmatch(r"x\d+", q) for q in quals):
         raise ValueError(f"not a search kind: {kind!r}")
-    return method, quals
+    return method, quals, suffix
 
 
 def _qualifier(q: str, short: bool) -> str:
@@ -262,15 +287,19 @@ def _qualifier(q: str, short: bool) -> str:
 
 
 def kind_title(kind: str) -> str:
-    """A search kind as tables and figures name it: "GWO (budget schedule, eval fitness)",
-    "TPE (median pruning)" (every TPE search prunes by the median)."""
-    method, quals = _split_kind(kind)
-    parts = (["median pruning"] if method == "tpe" else []) + [_qualifier(q, False) for q in quals]
+    """A kind of config as tables and figures name it: "GWO (budget schedule, eval fitness)",
+    "TPE (median pruning)" (every TPE search prunes by the median), "random search (best by
+    evaluation return)"."""
+    method, quals, suffix = _split_kind(kind)
+    parts = ((["median pruning"] if method == "tpe" else []) + [_qualifier(q, False) for q in quals]
+             + ([SELECTION_TITLES[suffix][0]] if suffix else []))
     return METHOD_LABELS[method] + (f" ({', '.join(parts)})" if parts else "")
 
 
 def kind_label(kind: str) -> str:
-    """A search kind in short, with its fitness always named: "GWO (budget, eval)", "TPE (train)"."""
-    method, quals = _split_kind(kind)
-    parts = [_qualifier(q, True) for q in quals if q != "eval"] + ["eval" if "eval" in quals else "train"]
+    """A kind of config in short, with its fitness always named: "GWO (budget, eval)", "TPE
+    (train)", "random search (train, by eval)"."""
+    method, quals, suffix = _split_kind(kind)
+    parts = ([_qualifier(q, True) for q in quals if q != "eval"] + ["eval" if "eval" in quals else "train"]
+             + ([SELECTION_TITLES[suffix][1]] if suffix else []))
     return f"{METHOD_LABELS[method]} ({', '.join(parts)})"

@@ -23,7 +23,16 @@ held-out seeds), written from what reproduce.studies.tuners.results reads and co
   span, its verdicts, the paragraph on what they mean for the
   paper's claim (reproduce.studies.tuners.verdicts), and ``figures/tuners_paper_obs.png``
   (each arm's best fitness so far against env steps, and every held-out seed of each arm's
-  best config at its mean evaluation return, filled where the seed solves).
+  best config at its mean evaluation return, filled where the seed solves); its random
+  search's and TPE's best wolves by evaluation return are configs of their own
+  (plan.TunerPlan.selections, `random-by-eval`), compared with GWO's;
+* the 20 M round on the paper's own 2DRobot (plan.PAPER_OBS_20M: every tuner under both
+  fitnesses, 3 search seeds): each search with its learners by evaluation return, each config
+  on its held-out seeds, its verdicts, the 160 M round's configs beside them, and
+  ``figures/tuners_paper_obs_20m.png`` (each search's best evaluation return so far against
+  env steps, and every held-out seed of each config);
+* MountainCar's searches with 3 trainings per wolf (plan.MC_X3), against the first two
+  rounds' random searches.
 
 Every search is read at exactly N env steps: its evaluations in generation order
 ((iteration, wolf)) that fit in N, as compare.md reads the small searches. A search that
@@ -52,7 +61,7 @@ from reproduce.studies.tuners.fitness_proxy import (
     same_draws,
     spearman,
 )
-from reproduce.studies.tuners.plan import FULL, PAPER_OBS, PAPER_OBS_20M, ROUND2, TunerPlan, kind_title
+from reproduce.studies.tuners.plan import FULL, MC_X3, PAPER_OBS, PAPER_OBS_20M, ROUND2, TunerPlan, kind_title
 from reproduce.studies.tuners.results import (
     COLOURS,
     METHOD_NAMES,
@@ -96,11 +105,11 @@ def method_row(env_id: str, method: str, results_: list[TunerResult], plan: Tune
 
 def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None,
                     round2: TunerPlan = ROUND2, paper_obs: TunerPlan = PAPER_OBS,
-                    paper_obs_20m: TunerPlan = PAPER_OBS_20M) -> str:
+                    paper_obs_20m: TunerPlan = PAPER_OBS_20M, mc_x3: TunerPlan = MC_X3) -> str:
     """tuners.md; `bench`: the round as load_round read it (read here if None); the
     `round2` plan's part follows once any of its searches is stored, then the `paper_obs`
     plan's once any of its arms is (its GWO arm is a search stored before it), then the
-    `paper_obs_20m` plan's once any of its searches is."""
+    `paper_obs_20m` plan's and the `mc_x3` plan's, each once any of its searches is."""
     pub = published()
     bench = load_round(results, plan) if bench is None else bench
     n = plan.budget_env_steps
@@ -124,66 +133,131 @@ def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None,
     second = load_round(results, round2)
     if any_stored(second):
         md += round2_markdown({**bench, **second}, pub, round2)
-    third = load_round(results, paper_obs)
+    third = load_round(results, paper_obs, with_selections=True)
     if any_stored(third):
         md += paper_obs_markdown(third, pub, paper_obs, [(plan, bench), (round2, {**bench, **second})])
-    fourth = load_round(results, paper_obs_20m)
+    fourth = load_round(results, paper_obs_20m, with_selections=True)
     if any_stored(fourth):
-        md += paper_obs_20m_markdown(fourth, pub, paper_obs_20m)
+        md += paper_obs_20m_markdown(fourth, pub, paper_obs_20m, (paper_obs, third))
+    fifth = load_round(results, mc_x3)
+    if any_stored(fifth):
+        md += mc_x3_markdown({**bench, **second, **fifth}, pub, mc_x3)
     return "\n".join(md)
 
 
-def paper_obs_20m_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS_20M) -> list[str]:
-    """The 20 M round on the paper's own 2DRobot, search by search: its state, its finished
-    wolves within N, its best fitness, the env steps to its first wolf whose evaluation
-    return is above the threshold and how many are, and its held-out runs."""
+def paper_obs_20m_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS_20M,
+                           reference: tuple | None = None) -> list[str]:
+    """The 20 M round on the paper's own 2DRobot: search by search (searches_table), each
+    config on its held-out seeds (env_sections), the verdicts, and beside them the 160 M
+    round's configs (`reference`: (plan, bench with its selections), reference_rows)."""
     n = plan.budget_env_steps
     kinds = ", ".join(f"`{k}`" for k in plan.kind_names())
     md = ["", "# The paper's own 2DRobot at 20 M env steps: every tuner and fitness over search seeds", "",
           f"Every tuner on {', '.join(plan.envs)} with the paper's observation (no `--set`), N = {n:,} env "
           f"steps, batches of {plan.wolves} wolves, uncapped, search seeds "
           f"{', '.join(map(str, plan.search_seeds))}, under `search/<env>/{plan.directory}/`: {kinds}. "
-          "Random search's best wolf by evaluation return is a second config of each of its searches. "
+          "`-x3` trains each wolf 3 times (`--fitness-seeds 3`; its returns are the means of the 3). "
+          "Random search's best wolf by evaluation return (`random-by-eval`) is a second config of each "
+          "of its searches: random search draws the same wolves whatever it maximises, so it stands for "
+          "random search under the eval fitness; its \"best fitness at N\" is that evaluation return. "
           f"Each config is trained again with held-out seeds {plan.held_out_seeds[0]}-"
-          f"{plan.held_out_seeds[-1]} into `runs/<env>/{plan.directory}/`; the verdicts follow once "
-          "every search and its held-out runs are stored."]
-    for env_id in plan.envs:
-        threshold, rows = THRESHOLDS[env_id], []
-        for kind in plan.kind_names():
-            for r in bench.get((env_id, kind), []):
-                if r.log is None:
-                    rows.append([f"`{r.search.name}`", kind_title(kind), "not run"] + ["n/a"] * 4)
-                    continue
-                got = finished_within(r.log, n)
-                best, _ = r.best_at(n)
-                above = got.eval_above(threshold)
-                rows.append([f"`{r.search.name}`", kind_title(kind), r.state(n), f"{got.n} ({got.pruned})",
-                             f"{best:.2f}" if got.n else "n/a", steps_text(eval_steps_to(r.log, threshold, n)),
-                             "not recorded" if above is None else solves_text(above, got.n, digits=1)])
-        md += ["", f"## {pub[env_id]['name']}{env_note(plan, env_id)}: the searches", "",
-               md_table(["search", "method", "state", "finished wolves within N (pruned)",
-                         "best fitness within N", f"env steps to the first evaluation return above {threshold:g}",
-                         f"wolves with evaluation return above {threshold:g} (k of n) [95% CI]"], rows).rstrip("\n")]
+          f"{plan.held_out_seeds[-1]} (no search used them) into `runs/<env>/{plan.directory}/` and "
+          "evaluated with the protocol."]
+    md += round_body(bench, plan, pub, "the paper's own 2DRobot at 20 M env steps")
+    if reference is not None:
+        md += reference_rows(*reference, pub)
     return md + [""]
 
 
-def env_sections(bench: dict, plan: TunerPlan, pub: dict, level: str) -> list[str]:
-    """Per env of the plan: the table of its search kinds, then every search and its
-    held-out runs (headings at `level`)."""
+def searches_table(bench: dict, plan: TunerPlan, env_id: str, pub: dict) -> list[str]:
+    """One env's searches of the plan, a row each: its state, its finished wolves within N,
+    its best fitness, the env steps to its first wolf whose evaluation return is above the
+    env's threshold, and how many are (k of n, Wilson interval)."""
+    n, threshold, rows = plan.budget_env_steps, THRESHOLDS[env_id], []
+    for kind in plan.kind_names():
+        for r in bench.get((env_id, kind), []):
+            if r.log is None:
+                rows.append([f"`{r.search.name}`", kind_title(kind), "not run"] + ["n/a"] * 4)
+                continue
+            got = finished_within(r.log, n)
+            best, _ = r.best_at(n)
+            above = got.eval_above(threshold)
+            rows.append([f"`{r.search.name}`", kind_title(kind), r.state(n), f"{got.n} ({got.pruned})",
+                         f"{best:.2f}" if got.n else "n/a", steps_text(eval_steps_to(r.log, threshold, n)),
+                         "not recorded" if above is None else solves_text(above, got.n, digits=1)])
+    return ["", f"## {pub[env_id]['name']}{env_note(plan, env_id)}: the searches", "",
+            md_table(["search", "method", "state", "finished wolves within N (pruned)",
+                      "best fitness within N", f"env steps to the first evaluation return above {threshold:g}",
+                      f"wolves with evaluation return above {threshold:g} (k of n) [95% CI]"], rows).rstrip("\n")]
+
+
+def reference_rows(plan: TunerPlan, bench: dict, pub: dict) -> list[str]:
+    """The 160 M round's configs (one search seed each, its selections included) as reference
+    rows: held-out evaluation IQM, solves, and the search's wolves by evaluation return."""
+    n, rows = plan.budget_env_steps, []
+    for env_id in plan.envs:
+        threshold = THRESHOLDS[env_id]
+        for kind in plan.config_kinds():
+            for r in bench.get((env_id, kind), []):
+                scores, _ = held_out_scores([r])
+                held = (f"{iqm(scores):.2f}" if r.retested else "**not evaluated**")
+                solves = solves_text(*solve_counts([r])) if r.retested else "n/a"
+                got = finished_within(r.log, n) if r.log is not None else None
+                above = got.eval_above(threshold) if got is not None else None
+                rows.append([kind_title(kind), f"`{r.search.key}`", held, solves,
+                             "not recorded" if above is None else solves_text(above, got.n, digits=1)])
+    if not rows:
+        return []
+    return ["", f"## Beside it: the {n / 1e6:g} M round's configs (one search seed each)", "",
+            f"Its verdicts are in its own part above; its held-out seeds are {plan.held_out_seeds[0]}-"
+            f"{plan.held_out_seeds[-1]}. The stored paper-scale GWO search does not record the "
+            "evaluation return.", "",
+            md_table(["config", "search", "held-out evaluation IQM", "held-out solves (k of n) [95% CI]",
+                      f"wolves within N with evaluation return above {THRESHOLDS[plan.envs[0]]:g} (k of n) [95% CI]"],
+                     rows).rstrip("\n")]
+
+
+def mc_x3_markdown(bench: dict, pub: dict, plan: TunerPlan = MC_X3) -> list[str]:
+    """The MountainCar searches with several trainings per wolf: search by search, each config
+    on its held-out seeds, and the verdicts against the first two rounds' random searches
+    (`bench`: this plan's searches with theirs merged in)."""
+    k = plan.kinds()[0][3]
+    md = ["", f"# MountainCar: {k} trainings per wolf", "",
+          f"Random search tuned for evaluation return with each wolf trained {k} times (`--fitness-seeds "
+          f"{k}`; its fitness is the mean of the {k} evaluation returns), with the first rounds' space, "
+          f"packs of {plan.wolves}, N = {plan.budget_env_steps:,} env steps (the {k} trainings all "
+          f"count), search seeds {', '.join(map(str, plan.search_seeds))} and held-out seeds "
+          f"{plan.held_out_seeds[0]}-{plan.held_out_seeds[-1]}; compared with the random searches "
+          "of one training per wolf under either fitness."]
+    return md + round_body(bench, plan, pub, f"{k} trainings per wolf") + [""]
+
+
+def round_body(bench: dict, plan: TunerPlan, pub: dict, what: str) -> list[str]:
+    """A round's searches (searches_table), each config on its held-out seeds (env_sections)
+    and its verdicts, headed "Verdicts (`what`)", with what its search seeds can say."""
+    md = [line for env_id in plan.envs for line in searches_table(bench, plan, env_id, pub)]
+    md += env_sections(bench, plan, pub, "##", ": each config on its held-out seeds")
+    return md + ["", f"## Verdicts ({what})", ""] + poi_lines(bench, pub, plan) + ["", caveat(plan)]
+
+
+def env_sections(bench: dict, plan: TunerPlan, pub: dict, level: str, heading: str = "") -> list[str]:
+    """Per env of the plan: the table of its kinds of config (its search kinds and their
+    selections), then every search and its held-out runs (headings at `level`, the env's
+    name followed by `heading`)."""
     n = plan.budget_env_steps
     md: list[str] = []
     header = ["method", "searches", "best fitness at N", "held-out evaluation IQM [95% CI]",
               "held-out solves (k of n) [95% CI]", "evaluations within N (pruned)",
               "env steps to fitness >= threshold"]
     for env_id in plan.envs:
-        md += ["", f"{level} {pub[env_id]['name']}{env_note(plan, env_id)}", ""]
+        md += ["", f"{level} {pub[env_id]['name']}{env_note(plan, env_id)}{heading}", ""]
         md.append(md_table(header, [method_row(env_id, m, bench.get((env_id, m), []), plan)
-                                    for m in plan.kind_names()]))
+                                    for m in plan.config_kinds() if (env_id, m) in bench]))
         rows = []
-        for m in plan.kind_names():
+        for m in plan.config_kinds():
             for r in bench.get((env_id, m), []):
                 best, _ = r.best_at(n)
-                k = r.log.best_index_within(n) if r.log is not None else None
+                k = r.log.best_index_within(n, r.column) if r.log is not None else None
                 where = "-" if k is None else f"{r.log.rows[k]['iteration']}:{r.log.rows[k]['wolf']}"
                 if r.held_out is None:
                     held = "not trained"
@@ -194,7 +268,7 @@ def env_sections(bench: dict, plan: TunerPlan, pub: dict, level: str) -> list[st
                                         (f"**{v:.2f}**" if seed in solved else f"{v:.2f}"))
                         for seed, v in zip(r.held_out.runs.seeds, r.held_out.scores()))
                 total = r.log.env_steps if r.log is not None else None
-                rows.append([f"`{r.search.key}`", r.state(n),
+                rows.append([f"`{r.search.key}`" + (f" by {r.column}" if r.search.select else ""), r.state(n),
                              "-" if total is None else f"{total:,}", f"{best:.2f}" if np.isfinite(best) else "n/a",
                              where, held])
         md += ["", "Every search and its held-out runs (evaluation return per held-out seed; "
@@ -459,10 +533,10 @@ def tuners_figure(results, out_dir: Path, plt, names: dict, plan: TunerPlan = FU
 def paper_obs_figure(results, out_dir: Path, plt, names: dict, plan: TunerPlan = PAPER_OBS) -> Path | None:
     """tuners_paper_obs.png: the paper-obs round's arms on the paper's own 2DRobot, best fitness so far
     against env steps (GWO: the stored search, up to N); None when no arm is stored."""
-    bench = load_round(results, plan)
+    bench = load_round(results, plan, with_selections=True)
     if not any_stored(bench):
         return None
-    fig, axes = plt.subplots(len(plan.envs), 2, figsize=(15, 4.8 * len(plan.envs)), squeeze=False)
+    fig, axes = plt.subplots(len(plan.envs), 2, figsize=(15, 5.6 * len(plan.envs)), squeeze=False)
     for (ax, ax_held), env_id in zip(axes, plan.envs):
         _draw_panel(ax, bench, env_id, plan)
         ax.set(title=f"{names[env_id]}{env_note(plan, env_id)}: best fitness so far, one search per method")
@@ -476,11 +550,30 @@ def paper_obs_figure(results, out_dir: Path, plt, names: dict, plan: TunerPlan =
                        title_size=10)
 
 
+def paper_obs_20m_figure(results, out_dir: Path, plt, names: dict, plan: TunerPlan = PAPER_OBS_20M) -> Path | None:
+    """tuners_paper_obs_20m.png: the 20 M round on the paper's own 2DRobot, each search's best
+    evaluation return so far against env steps (a line per search seed, a colour per kind),
+    and every held-out seed of each config; None when none of its searches is stored."""
+    bench = load_round(results, plan, with_selections=True)
+    if not any_stored(bench):
+        return None
+    fig, axes = plt.subplots(len(plan.envs), 2, figsize=(15, 6.4 * len(plan.envs)), squeeze=False)
+    for (ax, ax_held), env_id in zip(axes, plan.envs):
+        _draw_panel(ax, bench, env_id, plan, column="eval_return")
+        ax.set(title=f"{names[env_id]}{env_note(plan, env_id)}: best evaluation return so far")
+        draw_held_out(ax_held, bench, env_id, plan)
+        ax_held.set_title("Each config on held-out seeds: mean return of its protocol evaluation", fontsize=10)
+    return save_figure(fig, plt, Path(out_dir) / "tuners_paper_obs_20m.png",
+                       f"Every tuner and fitness on the paper's own observation, a line per search seed, "
+                       f"{len(plan.search_seeds)} each (dashed: N = {plan.budget_env_steps / 1e6:g} M env steps; dotted: "
+                       "the threshold; filled: the seed solves, hollow: it does not)", title_size=10)
+
+
 def held_out_points(bench: dict, env_id: str, plan: TunerPlan) -> dict:
-    """Per kind whose held-out runs are all evaluated: (held-out seeds, mean evaluation
-    return per seed, whether each seed solves), over its searches in order."""
+    """Per kind of config whose held-out runs are all evaluated: (held-out seeds, mean
+    evaluation return per seed, whether each seed solves), over its searches in order."""
     points = {}
-    for kind in plan.kind_names():
+    for kind in plan.config_kinds():
         done = [r for r in bench.get((env_id, kind), []) if r.retested]
         if not done:
             continue
@@ -497,8 +590,8 @@ def draw_held_out(ax, bench: dict, env_id: str, plan: TunerPlan) -> None:
     """Every held-out seed of each kind's config: its mean evaluation return against the seed,
     a colour per kind, filled where the seed solves; a kind not yet retested says so."""
     points = held_out_points(bench, env_id, plan)
-    offsets = np.linspace(-0.2, 0.2, max(len(plan.kind_names()), 1))
-    for off, kind in zip(offsets, plan.kind_names()):
+    offsets = np.linspace(-0.3, 0.3, max(len(plan.config_kinds()), 1))
+    for off, kind in zip(offsets, plan.config_kinds()):
         if kind not in points:
             if bench.get((env_id, kind)):
                 ax.plot([], [], " ", label=f"{METHOD_NAMES[kind]}: held-out runs not evaluated")
@@ -509,20 +602,28 @@ def draw_held_out(ax, bench: dict, env_id: str, plan: TunerPlan) -> None:
         ax.scatter([], [], s=28, color=COLOURS[kind],  # the legend's marker, filled whatever seed comes first
                    label=f"{METHOD_NAMES[kind]}: solves {int(solves.sum())} of {len(solves)}")
     ax.set(xlabel="held-out seed", ylabel="mean evaluation return")
+    ax.set_xlim(plan.held_out_seeds[0] - 0.5, plan.held_out_seeds[-1] + 0.5)
     ax.xaxis.get_major_locator().set_params(integer=True)
     ax.grid(alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:  # below the points, which fill the panel's width
+    if not points:
+        ax.set_yticks([])
+        ax.text(0.5, 0.5, "no config's held-out runs are evaluated yet", transform=ax.transAxes, ha="center")
+    labels = len(ax.get_legend_handles_labels()[0])
+    if labels > 3:  # under the panel, two columns
+        ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.15), ncol=2)
+    elif labels:  # below the points, which fill the panel's width
         low, high = ax.get_ylim()
         ax.set_ylim(low - 0.3 * (high - low), high)
-        ax.legend(fontsize=8, loc="lower center", ncol=len(ax.get_legend_handles_labels()[0]))
+        ax.legend(fontsize=8, loc="lower center", ncol=labels)
 
 
-def _draw_panel(ax, bench: dict, env_id: str, plan: TunerPlan) -> None:
-    """One env's best fitness so far against env steps, a line per search, a colour per kind."""
+def _draw_panel(ax, bench: dict, env_id: str, plan: TunerPlan, column: str = "fitness") -> None:
+    """One env's best fitness (or best `column`: eval_return) so far against env steps, a line
+    per search, a colour per kind."""
     n = plan.budget_env_steps
     for m in plan.kind_names():
         for j, r in enumerate(bench.get((env_id, m), [])):
-            spent = r.log.spending() if r.log is not None else None
+            spent = r.log.spending(column) if r.log is not None else None
             if spent is None or not len(spent[0]):
                 continue
             ok = np.isfinite(spent[1])
@@ -539,7 +640,8 @@ def _draw_panel(ax, bench: dict, env_id: str, plan: TunerPlan) -> None:
     ax.set_xlim(0, n / 1e6 * 1.08)
     ax.axvline(n / 1e6, color="k", lw=0.8, ls="--")
     ax.axhline(THRESHOLDS[env_id], color="k", lw=0.5, ls=":")
-    ax.set(xlabel="env steps spent (millions)", ylabel="best fitness so far")
+    ax.set(xlabel="env steps spent (millions)",
+           ylabel="best fitness so far" if column == "fitness" else "best evaluation return so far")
     ax.grid(alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8, loc="best")  # where it hides the fewest lines

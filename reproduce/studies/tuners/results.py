@@ -46,11 +46,11 @@ from reproduce.studies.tuners.plan import FULL, TunerPlan, TunerSearch, kind_tit
 # observation), i.e. a wolf whose training learned for most of its episodes. Stated before
 # the tuner study ran.
 THRESHOLDS = {"MountainCarContinuous-v0": 50.0, "RobotArm-v0": 150.0}
-#: Each search kind (plan.TunerSearch.kind) by name, and its colour in the figures.
-METHOD_NAMES = {kind: kind_title(kind) for kind in (
-    "gwo", "random", "tpe", "gwo-budget", "gwo-budget-eval", "random-eval", "tpe-eval")}
+#: Each kind of config (plan.TunerSearch.kind) by name, and its colour in the figures.
 COLOURS = {"gwo": "tab:red", "random": "tab:grey", "tpe": "tab:blue", "gwo-budget": "tab:orange",
-           "gwo-budget-eval": "tab:purple", "random-eval": "black", "tpe-eval": "tab:cyan"}
+           "gwo-budget-eval": "tab:purple", "random-eval": "black", "tpe-eval": "tab:cyan",
+           "random-by-eval": "tab:brown", "tpe-by-eval": "tab:olive", "random-eval-x3": "tab:green"}
+METHOD_NAMES = {kind: kind_title(kind) for kind in COLOURS}
 
 
 def env_note(plan: TunerPlan, env_id: str) -> str:
@@ -90,10 +90,19 @@ class TunerResult:
         status = self.log.manifest.get("status") or "running"  # interrupted: stopped, resumable
         return f"{status}: {spent:,} of {budget:,} env steps"
 
+    @property
+    def column(self) -> str:
+        """The wolves.csv column its config is the best of: its search's fitness, or a
+        selection's (TunerSearch.select: eval_return)."""
+        return self.search.select or "fitness"
+
     def best_at(self, budget: int) -> tuple[float, int]:
-        """(best fitness, evaluations) within the first `budget` env steps."""
+        """(best value of `column`, evaluations) within the first `budget` env steps."""
         got = self.log.best_within(budget) if self.log is not None else None
-        return got if got is not None else (float("nan"), 0)
+        if got is None or self.column == "fitness":
+            return got if got is not None else (float("nan"), 0)
+        k = self.log.best_index_within(budget, self.column)
+        return (float("nan") if k is None else cell_number(self.log.rows[k][self.column])), got[1]
 
     def pruned_within(self, budget: int) -> int:
         """How many of the evaluations within the budget the pruner stopped."""
@@ -101,8 +110,10 @@ class TunerResult:
         return self.log.pruned(rows) if rows is not None else 0
 
     def steps_to(self, threshold: float, budget: int) -> float | None:
-        """Env steps spent when a wolf first reached `threshold` within the budget; None if
-        none did."""
+        """Env steps spent when a wolf first reached `threshold` of `column` within the budget
+        (above it, for the evaluation return: eval_steps_to); None if none did."""
+        if self.log is not None and self.column == "eval_return":
+            return eval_steps_to(self.log, threshold, budget)
         spent = self.log.spending() if self.log is not None else None
         if spent is None:
             return None

@@ -5,9 +5,9 @@ adds to compare.md's summary table, and the note above them. The rounds are read
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
-from reproduce.studies.tuners.plan import FULL, PAPER_OBS, ROUND2, TunerPlan
+from reproduce.studies.tuners.plan import FULL, MC_X3, PAPER_OBS, PAPER_OBS_20M, ROUND2, TunerPlan
 from reproduce.studies.tuners.results import any_stored, caveat, load_round, poi_lines, summary_rows
 from reproduce.studies.tuners.verdicts import RECOMMENDATION_HEADING, paper_claim_lines, recommendation
 
@@ -17,16 +17,22 @@ TUNERS_HEADING = "Which tuner? GWO against random search and TPE at equal env st
 @dataclass
 class Rounds:
     """The tuner study's rounds as stored, each read once (load_round):
-    the first (FULL), the second (ROUND2; `second` holds its own searches only) and the round
-    on the paper's own 2DRobot (PAPER_OBS)."""
+    the first (FULL), the second (ROUND2; `second` holds its own searches only), the round
+    on the paper's own 2DRobot (PAPER_OBS, with its selections), the 20 M round there
+    (PAPER_OBS_20M, with its selections) and MountainCar's searches of several trainings per
+    wolf (MC_X3; its own searches only)."""
 
     first: dict
     second: dict
     paper_obs: dict
+    paper_obs_20m: dict = field(default_factory=dict)
+    mc_x3: dict = field(default_factory=dict)
 
     @classmethod
     def load(cls, results) -> Rounds:
-        return cls(*(load_round(results, plan) for plan in (FULL, ROUND2, PAPER_OBS)))
+        return cls(load_round(results, FULL), load_round(results, ROUND2),
+                   load_round(results, PAPER_OBS, with_selections=True),
+                   load_round(results, PAPER_OBS_20M, with_selections=True), load_round(results, MC_X3))
 
     @property
     def second_with_first(self) -> dict:
@@ -34,9 +40,17 @@ class Rounds:
         them (the schedule, and train against eval fitness)."""
         return {**self.first, **self.second}
 
+    @property
+    def mc_x3_with_earlier(self) -> dict:
+        """MountainCar's several-trainings searches with the first two rounds' merged in: they
+        are compared with those rounds' random searches."""
+        return {**self.first, **self.second, **self.mc_x3}
+
     def of(self, plan: TunerPlan) -> dict:
-        """The stored searches of one of the rounds' plans (FULL, ROUND2 or PAPER_OBS)."""
-        for known, stored in ((FULL, self.first), (ROUND2, self.second), (PAPER_OBS, self.paper_obs)):
+        """The stored searches of one of the rounds' plans (FULL, ROUND2, PAPER_OBS,
+        PAPER_OBS_20M or MC_X3)."""
+        for known, stored in ((FULL, self.first), (ROUND2, self.second), (PAPER_OBS, self.paper_obs),
+                              (PAPER_OBS_20M, self.paper_obs_20m), (MC_X3, self.mc_x3)):
             if plan is known:
                 return stored
         raise KeyError(f"not one of the rounds' plans: {plan!r}")
@@ -69,7 +83,7 @@ def tuner_section(pub, rounds: Rounds) -> str:
             f"{done} of {total} searches completed. Every method and search: "
             "`tables/tuners.md` (`make tuners`).\n\n"
             + "\n".join(poi_lines(bench, pub, FULL)) + "\n\n" + caveat(FULL) + "\n"
-            + round2_section(pub, rounds) + paper_obs_section(pub, rounds))
+            + round2_section(pub, rounds) + paper_obs_section(pub, rounds) + later_sections(pub, rounds))
 
 
 def round2_section(pub, rounds: Rounds) -> str:
@@ -106,14 +120,18 @@ def tuner_summary_rows(pub, rounds: Rounds) -> tuple[list, dict]:
 
 # Each round after the first, oldest first: (plan, the comparisons the summary shows of it,
 # what the summary calls it). The second round: each method against the others under the
-# evaluation fitness; the paper-obs round: GWO against each on the paper's own 2DRobot.
+# evaluation fitness; the paper-obs round: GWO against each on the paper's own 2DRobot; the
+# 20 M round there: each method against the others under each fitness.
 HEADLINE_ROUNDS = (
     (ROUND2, ROUND2.comparisons[:3],
      f"the second round ({ROUND2.budget_env_steps / 1e6:g} M env steps per search, search seeds "
      f"{', '.join(map(str, ROUND2.search_seeds))}, tuned for evaluation return)"),
-    (PAPER_OBS, PAPER_OBS.comparisons,
+    (PAPER_OBS, PAPER_OBS.comparisons[:2],
      f"the round on the paper's observation ({PAPER_OBS.budget_env_steps / 1e6:g} M env "
-     f"steps per search, one search seed, {len(PAPER_OBS.held_out_seeds)} held-out seeds)"))
+     f"steps per search, one search seed, {len(PAPER_OBS.held_out_seeds)} held-out seeds)"),
+    (PAPER_OBS_20M, PAPER_OBS_20M.comparisons[:6],
+     f"the 20 M round on the paper's observation ({PAPER_OBS_20M.budget_env_steps / 1e6:g} M env steps "
+     f"per search, search seeds {', '.join(map(str, PAPER_OBS_20M.search_seeds))}, both fitnesses)"))
 
 
 def recommendation_section(pub, rounds: Rounds) -> str:
@@ -137,6 +155,34 @@ def paper_obs_section(pub, rounds: Rounds) -> str:
             "stored paper-scale GWO search read at the same budget. "
             f"{sum(r.completed for r in run)} of {len(run)} searches completed.\n\n"
             + "\n".join(poi_lines(rounds.paper_obs, pub, PAPER_OBS)) + "\n")
+
+
+def later_sections(pub, rounds: Rounds) -> str:
+    """The verdicts of the 20 M round on the paper's own 2DRobot and of MountainCar's searches
+    of several trainings per wolf, each once any of its searches is stored; else nothing."""
+    text = ""
+    for plan, bench, what in (
+            (PAPER_OBS_20M, rounds.paper_obs_20m,
+             f"every tuner under both fitnesses at {PAPER_OBS_20M.budget_env_steps:,} env steps, batches "
+             f"of {PAPER_OBS_20M.wolves}, search seeds {', '.join(map(str, PAPER_OBS_20M.search_seeds))}, "
+             "and random search with 3 trainings per wolf"),
+            (MC_X3, rounds.mc_x3,
+             "random search tuned for evaluation return with 3 trainings per wolf, with the first "
+             "rounds' budget, packs and seeds")):
+        own = [r for rs in bench.values() for r in rs if not r.search.stored]
+        if not any(r.log is not None for r in own):
+            continue
+        merged = rounds.mc_x3_with_earlier if plan is MC_X3 else bench
+        env = ", ".join(pub[e]["name"] for e in plan.envs)
+        note = " the paper's own" if plan is PAPER_OBS_20M else ""
+        configs = [r for rs in bench.values() for r in rs]
+        lines = poi_lines(merged, pub, plan)
+        verdicts = ("\n".join(lines) if any("no verdict yet" not in line for line in lines) else
+                    f"Its {len(plan.comparisons)} verdicts follow once the configs' held-out runs are "
+                    f"evaluated ({sum(r.retested for r in configs)} of {len(configs)} configs so far).")
+        text += (f"\nOn{note} {env}: {what}. {sum(r.completed for r in own)} of {len(own)} searches "
+                 "completed.\n\n" + verdicts + "\n")
+    return text
 
 
 def paper_claim_section(pub, rounds: Rounds) -> str:

@@ -163,6 +163,60 @@ def test_a_selection_by_eval_return_is_the_best_finished_wolf_by_it_within_the_b
     assert chosen.best_config_path(tmp_path) == chosen.runs_dir(tmp_path) / BEST_AT_BUDGET
     by_fitness = (tuner_commands.best_at_budget(s, plan, tmp_path)).read_text().splitlines()[0]
     assert "iteration 1, wolf 0, fitness 3.0" in by_fitness
+    # the tables read the selection the same way: its best value, and env steps to above 4.5
+    from reproduce.studies.tuners.results import TunerResult, load_search
+
+    log = load_search(tmp_path, s.env_id, s.key)
+    assert TunerResult(chosen, log, None).best_at(300) == (5.0, 3)
+    assert TunerResult(s, log, None).best_at(300) == (3.0, 3)
+    assert TunerResult(chosen, log, None).steps_to(4.5, 300) == 100.0
+    assert TunerResult(s, log, None).steps_to(4.5, 300) is None
+    # best evaluation return so far, in generation order: the pruned wolf's 8.0 never counts
+    steps, best = log.spending("eval_return")
+    assert steps.tolist() == [100, 200, 300, 400] and best.tolist() == [5.0, 5.0, 5.0, 9.0]
+    assert log.spending("no_such_column") is None
+
+
+def test_the_20m_figure_draws_each_searchs_best_evaluation_return_so_far(tmp_path):
+    """tuners_paper_obs_20m.png's left panel: a step line per search of the best evaluation
+    return so far (a pruned wolf's never counts) against env steps, in millions."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from reproduce.studies.tuners.report import _draw_panel
+    from reproduce.studies.tuners.results import TunerResult, load_search
+
+    s, plan = _search(tmp_path, [(1e6, 1.0, "ok"), (1e6, 2.0, "pruned"), (1e6, 3.0, "ok"),
+                                 (1e6, 0.5, "ok")], budget=300, evals=["5.0", "8.0", "4.0", "9.0"])
+    bench = {(s.env_id, "tpe"): [TunerResult(s, load_search(tmp_path, s.env_id, s.key), None)]}
+    fig, ax = plt.subplots()
+    _draw_panel(ax, bench, s.env_id, plan, column="eval_return")
+    (line,) = [ln for ln in ax.lines if len(ln.get_xdata()) == 4]
+    assert line.get_xdata().tolist() == [1, 2, 3, 4] and line.get_ydata().tolist() == [5, 5, 5, 9]
+    assert ax.get_ylabel() == "best evaluation return so far"
+    plt.close(fig)
+
+
+def test_a_kind_of_config_is_named_with_its_fitness_seeds_and_selection():
+    from reproduce.studies.tuners.plan import kind_label, kind_title
+
+    assert kind_title("random-by-eval") == "random search (best by evaluation return)"
+    assert kind_title("tpe-by-eval") == "TPE (median pruning, best by evaluation return)"
+    assert kind_title("random-eval-x3") == "random search (eval fitness, 3 training seeds)"
+    assert kind_label("random-by-eval") == "random search (train, by eval)"
+    assert kind_label("random-eval-x3") == "random search (x3, eval)"
+    with pytest.raises(ValueError, match="not a search kind"):
+        kind_title("random-by-train")
+    # each search kind, then its selections; every comparison names kinds the plan retests
+    assert PAPER_OBS_20M.config_kinds() == ["random", "random-by-eval", "tpe", "tpe-eval", "gwo-budget",
+                                            "gwo-budget-eval", "random-eval-x3"]
+    assert PAPER_OBS.config_kinds() == ["gwo", "random", "random-by-eval", "tpe", "tpe-by-eval"]
+    for plan in (PAPER_OBS, PAPER_OBS_20M):
+        assert {k for pair in plan.comparisons for k in pair} <= set(plan.config_kinds())
+    assert {k for pair in MC_X3.comparisons for k in pair} <= {
+        *MC_X3.kind_names(), *FULL.kind_names(), *ROUND2.kind_names()}
 
 
 def test_the_stored_gwo_arm_is_its_best_wolf_within_160m_env_steps(tmp_path):
@@ -604,8 +658,9 @@ def test_the_summary_shows_each_envs_latest_round_once_its_held_out_runs_are_all
     second = _bench(car, gwo_budget=good, gwo_budget_eval=[_SOLVES, None, _SOLVES], random_eval=good,
                     tpe_eval=bad)
     third = {}
-    plans = {id(FULL): lambda: first, id(ROUND2): lambda: second, id(PAPER_OBS): lambda: third}
-    monkeypatch.setattr(summary, "load_round", lambda results, plan: plans[id(plan)]())
+    plans = {id(FULL): lambda: first, id(ROUND2): lambda: second, id(PAPER_OBS): lambda: third,
+             id(PAPER_OBS_20M): dict, id(MC_X3): dict}
+    monkeypatch.setattr(summary, "load_round", lambda results, plan, **_: plans[id(plan)]())
     rows, rounds = summary.tuner_summary_rows(published(), summary.Rounds.load("results"))
     assert [r[1] for r in rows] == ["tuners: GWO over random search", "tuners: GWO over TPE (median pruning)",
                                     "tuners: GWO over random search, scaled observation",
@@ -860,12 +915,64 @@ def test_the_20m_round_lists_every_search_with_its_state_and_learners_by_evaluat
 
     first = searches(PAPER_OBS_20M)[0]  # random-s0
     s, _ = _search(tmp_path, [(100, 1.0, "ok"), (100, 3.0, "ok"), (100, 2.0, "ok")], budget=300,
-                   evals=["10", "200", "160"])
+                   evals=["10", "160", "200"])
     src, dest = s.search_dir(tmp_path), first.search_dir(tmp_path)
     dest.parent.mkdir(parents=True)
     src.rename(dest)
-    md = tuners.paper_obs_20m_markdown(tuner_results.load_round(tmp_path, PAPER_OBS_20M), published(),
-                                       replace(PAPER_OBS_20M, budget_env_steps=300))
+    md = tuners.paper_obs_20m_markdown(tuner_results.load_round(tmp_path, PAPER_OBS_20M, with_selections=True),
+                                       published(), replace(PAPER_OBS_20M, budget_env_steps=300))
     table = "\n".join(md)
     assert "| `random-s0` | random search | completed | 3 (0) | 3.00 | 0.0 M | 2 of 3 [" in table
-    assert table.count("| not run |") == 17
+    assert table.count("| not run | n/a |") == 17  # the searches table: every other search
+    # each config: random-s0 by fitness is wolf 0:1 (3.0), by evaluation return wolf 1:0 (200)
+    assert "| `paper-obs-20m/random-s0` | completed | 300 | 3.00 | 0:1 | not trained |" in table
+    assert "| `paper-obs-20m/random-s0` by eval_return | completed | 300 | 200.00 | 1:0 | not trained |" in table
+    assert ("- 2DRobot (paper's observation), GWO (budget schedule, eval fitness) against random search (best "
+            "by evaluation return), on held-out evaluation return: no verdict yet (no held-out runs: "
+            "gwo-budget-eval-s0, gwo-budget-eval-s1, gwo-budget-eval-s2, random-by-eval-s0, ") in table
+    assert table.count("no verdict yet") == len(PAPER_OBS_20M.comparisons)
+
+
+def _results_of(plan, env, per_kind):
+    """A plan's configs as load_round(..., with_selections=True) gives them, without files:
+    kind -> each search seed's held-out returns; a seed solves above 50."""
+    from reproduce.studies.tuners.results import TunerResult
+
+    found = {}
+    for s in searches(plan) + selections(plan):
+        if s.env_id == env and s.kind in per_kind:
+            h = per_kind[s.kind][s.seed if len(plan.search_seeds) > 1 else 0]
+            found.setdefault((env, s.kind), []).append(
+                TunerResult(s, None, _HeldOut(h, [k for k, v in enumerate(h) if v > 50])))
+    return found
+
+
+def test_the_20m_rounds_verdicts_compare_each_selection_and_the_x3_searches_with_the_earlier_rounds():
+    """The 20 M round: random search's eval-selected configs against GWO (budget, eval): GWO's
+    3 configs all solve and random's all fail, so every run and every pair of configs is
+    GWO's (P(improvement) 1, 9 of 9 pairs, p = 1/20); MountainCar's x3 searches against the
+    first round's random search, whose configs are the same returns: P(improvement) 0.5, 4.5
+    of 9 pairs; the 160 M round's configs as reference rows beside them."""
+    from reproduce.results.tree import published
+    from reproduce.studies.tuners import report as tuners
+    from reproduce.studies.tuners.results import poi_lines
+
+    arm, car = "RobotArm-v0", "MountainCarContinuous-v0"
+    good, bad = [_SOLVES] * 3, [_FAILS] * 3
+    plan = replace(PAPER_OBS_20M, comparisons=(("gwo-budget-eval", "random-by-eval"),))
+    bench = _results_of(plan, arm, {"gwo-budget-eval": good, "random-by-eval": bad})
+    (line,) = poi_lines(bench, published(), plan)
+    assert line.startswith("- 2DRobot (paper's observation), GWO (budget schedule, eval fitness) against random "
+                           "search (best by evaluation return), on held-out evaluation return: yes; "
+                           "P(improvement) 1.00 [1.00, 1.00]; IQM 92.67 vs -0.03; solves 15 of 15 vs 0 of 15")
+    assert "ahead in 9 of 9 pairs, exact one-sided p = 0.05" in line
+    mc = {**_bench(car, random=good), **_results_of(MC_X3, car, {"random-eval-x3": good})}
+    x3_random = poi_lines(mc, published(), replace(MC_X3, comparisons=MC_X3.comparisons[1:]))[0]
+    assert "P(improvement) 0.50 [" in x3_random and "ahead in 4.5 of 9 pairs" in x3_random
+    md = "\n".join(tuners.mc_x3_markdown(mc, published()))
+    assert "# MountainCar: 3 trainings per wolf" in md
+    assert "against random search (eval fitness), on held-out evaluation return: no verdict yet (nothing stored)" in md
+    ref = _results_of(PAPER_OBS, arm, {"gwo": [_SOLVES * 4], "random-by-eval": [_FAILS * 4]})
+    rows = "\n".join(tuners.reference_rows(PAPER_OBS, ref, published()))
+    assert "| GWO | `gwo-paper` | 92.70 | 20 of 20 [84%, 100%] | not recorded |" in rows
+    assert "| random search (best by evaluation return) | `paper-obs/random-s0` | -0.03 | 0 of 20 [0%, 16%] |" in rows
