@@ -80,7 +80,14 @@ from reproduce.studies.tuners.results import (
     solves_text,
     steps_text,
 )
-from reproduce.studies.tuners.verdicts import RECOMMENDATION_HEADING, paper_claim_lines, recommendation
+from reproduce.studies.tuners.verdicts import (
+    CLAIM_HEAD,
+    METHODS_20M,
+    RECOMMENDATION_HEADING,
+    paper_claim_20m,
+    paper_claim_lines,
+    recommendation,
+)
 
 
 def method_row(env_id: str, method: str, results_: list[TunerResult], plan: TunerPlan) -> list[str]:
@@ -166,6 +173,13 @@ def paper_obs_20m_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS_2
     md += round_body(bench, plan, pub, "the paper's own 2DRobot at 20 M env steps")
     if reference is not None:
         md += reference_rows(*reference, pub)
+    configs = [r for rs in bench.values() for r in rs]
+    searched = [r for r in configs if not r.search.stored]
+    claim = paper_claim_20m(bench, pub, plan) or (
+        CLAIM_HEAD + f"Not known yet from this round: {sum(r.completed for r in searched)} of {len(searched)} "
+        f"searches completed, {sum(r.retested for r in configs)} of {len(configs)} configs retested on held-out seeds.")
+    md += ["", "## What the round answers", "", "- " + claim,
+           "- " + recommendation(bench, pub, plan, METHODS_20M)]
     return md + [""]
 
 

@@ -9,7 +9,16 @@ from dataclasses import dataclass, field, replace
 
 from reproduce.studies.tuners.plan import FULL, MC_X3, PAPER_OBS, PAPER_OBS_20M, ROUND2, TunerPlan
 from reproduce.studies.tuners.results import any_stored, caveat, load_round, poi_lines, summary_rows
-from reproduce.studies.tuners.verdicts import RECOMMENDATION_HEADING, paper_claim_lines, recommendation
+from reproduce.studies.tuners.verdicts import (
+    METHODS_20M,
+    QUESTION,
+    RECOMMENDATION_HEADING,
+    fitness_seeds_clause,
+    paper_claim_20m,
+    paper_claim_lines,
+    recommend,
+    recommendation,
+)
 
 TUNERS_HEADING = "Which tuner? GWO against random search and TPE at equal env steps"
 
@@ -140,7 +149,29 @@ def recommendation_section(pub, rounds: Rounds) -> str:
     else nothing."""
     if not any_stored(rounds.second):
         return ""
-    return f"\n## {RECOMMENDATION_HEADING}\n\n- {recommendation(rounds.second_with_first, pub, ROUND2)}\n"
+    return f"\n## {RECOMMENDATION_HEADING}\n\n" + "".join(f"- {b}\n" for b in recommendation_bullets(pub, rounds))
+
+
+def recommendation_bullets(pub, rounds: Rounds) -> list[str]:
+    """How to tune DDPG with this code, a bullet per env: MountainCar's from the second round
+    (with the first's kinds), then the paper's own 2DRobot's from the 20 M round once its
+    verdicts are all known; each followed, once known, by whether several trainings per wolf
+    beat one (verdicts.fitness_seeds_clause)."""
+    car, arm = ROUND2.envs[0], PAPER_OBS_20M.envs[0]
+    x3 = MC_X3.kind_names()[0]
+    bullets = [recommendation(rounds.second_with_first, pub, ROUND2)
+               + _then(fitness_seeds_clause(rounds.mc_x3_with_earlier, car, x3, "random-eval", "random"))]
+    robot = recommend(rounds.paper_obs_20m, arm, METHODS_20M)
+    if robot.known:
+        said = recommendation(rounds.paper_obs_20m, pub, PAPER_OBS_20M, METHODS_20M, head="")
+        bullets.append(said[0].upper() + said[1:]
+                       + _then(fitness_seeds_clause(rounds.paper_obs_20m, arm, x3, "random-by-eval", "random")))
+    return bullets
+
+
+def _then(clause: str | None) -> str:
+    """A clause as the sentence that follows another; "" for None."""
+    return "" if clause is None else f" {clause[0].upper()}{clause[1:]}."
 
 
 def paper_obs_section(pub, rounds: Rounds) -> str:
@@ -186,11 +217,15 @@ def later_sections(pub, rounds: Rounds) -> str:
 
 
 def paper_claim_section(pub, rounds: Rounds) -> str:
-    """What the paper-obs round means for the paper's claim, the paragraph README's Results quotes
-    (reproduce/studies/tuners/verdicts.py), once random search or TPE has a search stored on
-    the paper's own 2DRobot; else nothing."""
+    """What the rounds on the paper's own 2DRobot mean for the paper's claim, the paragraph
+    README's Results quotes (reproduce/studies/tuners/verdicts.py): the 20 M round's once
+    its verdicts are all known (paper_claim_20m), else the 160 M round's, once random search or
+    TPE has a search stored there; else nothing."""
     if not rounds.paper_obs_started:
         return ""
+    latest = paper_claim_20m(rounds.paper_obs_20m, pub)
+    if latest is not None:
+        return f"\n## {QUESTION}\n\n- {latest}\n"
     earlier = [(FULL, rounds.first), (ROUND2, rounds.second_with_first)]
     return "\n".join(paper_claim_lines(rounds.paper_obs, pub, PAPER_OBS, earlier)) + "\n"
 

@@ -23,6 +23,13 @@ kind's 15 held-out runs are 3 configs, not 15 draws of the method.
 Every number in the sentence is held-out runs that solve, k of n. Until every one of the 18
 searches has its evaluated held-out runs, the sentence says how many have instead.
 
+The same sentence for the paper's own 2DRobot comes from the 20 M round (plan.PAPER_OBS_20M,
+METHODS_20M: random search's eval-fitness kind is its best wolf by evaluation return), and
+compare.md adds it as a second bullet once its six kinds are all retested. Each env's bullet
+then says, once known, whether 3 trainings per wolf (`--fitness-seeds 3`, random-eval-x3)
+beat one training under the eval fitness and under the training's (`fitness_seeds_clause`,
+both tests).
+
 **Is GWO why DDPG learns the paper's own 2DRobot?** (`paper_claim`): the paper-obs round's answer
 in one paragraph, built from its arms (plan.PAPER_OBS: random search and TPE at N = 160 M
 env steps, the stored paper-scale GWO search read at the same N) and the tuner study's verdicts, and
@@ -47,6 +54,15 @@ nothing else. tuners.md and compare.md carry it; README's Results quotes compare
 
 Until both searches have completed and all three configs have evaluated held-out runs,
 the paragraph says how far they are instead.
+
+**The 20 M round's answer** (`paper_claim_20m`) replaces that paragraph once every search of
+the round has completed and every config of its six kinds has evaluated held-out runs. It
+counts learners by evaluation return, the one scale every wolf of the round records: each
+method's finished wolves within N above 150, over its searches, random search's with its
+Wilson interval. It gives each kind's held-out solves, and answers "yes" when GWO (budget
+schedule) beats random search and TPE under both fitnesses (4 of 4 comparisons of GWO_20M by
+both tests: P(improvement) and the search-seed rank test), "no" when it beats them in none,
+"in part" otherwise.
 """
 
 from __future__ import annotations
@@ -57,7 +73,7 @@ from itertools import combinations
 from reproduce.report.markdown import and_list
 from reproduce.results.stats import poi_verdict, wilson_interval
 from reproduce.search.schema import METHOD_LABELS
-from reproduce.studies.tuners.plan import PAPER_OBS, ROUND2, TunerPlan, kind_label
+from reproduce.studies.tuners.plan import PAPER_OBS, PAPER_OBS_20M, ROUND2, TunerPlan, kind_label
 from reproduce.studies.tuners.results import (
     THRESHOLDS,
     better_kind,
@@ -67,13 +83,14 @@ from reproduce.studies.tuners.results import (
     solve_counts,
 )
 
-# each method's kind under the evaluation fitness and under the training's
+# each method's kind under the evaluation fitness and under the training's; on the paper's own
+# 2DRobot at 20 M random search's eval-fitness config is its best wolf by evaluation return
 METHODS = {"GWO (budget)": ("gwo-budget-eval", "gwo-budget"), "random search": ("random-eval", "random"),
            "TPE": ("tpe-eval", "tpe")}
+METHODS_20M = {**METHODS, "random search": ("random-by-eval", "random")}
 FLAGS = {"GWO (budget)": "--method gwo --schedule budget", "random search": "--method random",
          "TPE": "--method tpe"}
 KINDS = tuple(k for pair in METHODS.values() for k in pair)
-LABEL = {kind: kind_label(kind) for kind in KINDS}
 RECOMMENDATION_HEADING = "How to tune DDPG with this code"
 RECOMMENDATION_HEAD = f"**{RECOMMENDATION_HEADING}:** "
 
@@ -98,40 +115,46 @@ class Recommendation:
     solves: dict = field(default_factory=dict)
 
 
-def recommend(bench: dict, env_id: str) -> Recommendation:
-    """The verdicts between the six kinds of KINDS on `env_id` (better_kind, both tests), from
-    `bench` (results.load_round of the second round, with the first round's kinds merged in)."""
-    outcomes = {pair: better_kind(bench, env_id, *pair) for pair in combinations(KINDS, 2)}
-    results = [r for k in KINDS for r in bench.get((env_id, k), [])]
+def recommend(bench: dict, env_id: str, methods: dict = METHODS) -> Recommendation:
+    """The verdicts between the six kinds of `methods` (each method's eval kind and train
+    kind: METHODS, or METHODS_20M on the paper's own 2DRobot) on `env_id` (better_kind, both
+    tests), from `bench` (results.load_round of the second round, with the first round's
+    kinds merged in; or of the 20 M round, with its selections)."""
+    kinds = tuple(k for pair in methods.values() for k in pair)
+    outcomes = {pair: better_kind(bench, env_id, *pair) for pair in combinations(kinds, 2)}
+    results = [r for k in kinds for r in bench.get((env_id, k), [])]
     retested = (sum(r.retested for r in results), len(results))
     if any(o is None for o in outcomes.values()):
         return Recommendation(known=False, retested=retested)
     beaten = {b if better == a else a for (a, b), better in outcomes.items() if better}
-    unbeaten = [k for k in KINDS if k not in beaten]
-    methods = [m for m, pair in METHODS.items() if any(k in unbeaten for k in pair)]
+    unbeaten = [k for k in kinds if k not in beaten]
+    named = [m for m, pair in methods.items() if any(k in unbeaten for k in pair)]
     method = fitness = None
-    if beaten and len(methods) == 1:
-        method = methods[0]
-        eval_kind, train_kind = METHODS[method]
+    if beaten and len(named) == 1:
+        method = named[0]
+        eval_kind, train_kind = methods[method]
         fitness = ("either" if train_kind in unbeaten and eval_kind in unbeaten else
                    "eval" if eval_kind in unbeaten else "train")
     won = {}
-    for m, (eval_kind, train_kind) in METHODS.items():
+    for m, (eval_kind, train_kind) in methods.items():
         w = outcomes[(eval_kind, train_kind)]
         won[m] = "eval" if w == eval_kind else "train" if w else None
     return Recommendation(True, retested, unbeaten, beaten, method, fitness, won,
-                          {k: solve_counts(bench[(env_id, k)]) for k in KINDS})
+                          {k: solve_counts(bench[(env_id, k)]) for k in kinds})
 
 
-def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> str:
-    """The sentence for the plan's first env (MountainCar in ROUND2), from `bench`
-    (results.load_round of the plan, with the first round's kinds merged in) and
-    the envs' names in `pub` (results.published): :func:`recommend`'s verdicts in words."""
+def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2, methods: dict = METHODS,
+                   head: str = RECOMMENDATION_HEAD) -> str:
+    """The sentence for the plan's first env (MountainCar in ROUND2; the paper's own 2DRobot
+    in PAPER_OBS_20M, with METHODS_20M), from `bench` (results.load_round of the plan, with
+    the first round's kinds merged in, or its selections) and the envs' names in `pub`
+    (results.published): :func:`recommend`'s verdicts in words, after `head`."""
     env_id = plan.envs[0]
-    r = recommend(bench, env_id)
+    r = recommend(bench, env_id, methods)
     if not r.known:
-        return (RECOMMENDATION_HEAD + f"not known yet: the second round's verdicts need every search's "
-                f"evaluated held-out runs ({r.retested[0]} of {r.retested[1]} searches retested).")
+        return (head + f"not known yet on {pub[env_id]['name']}{env_note(plan, env_id)}: its verdicts need "
+                f"every search's evaluated held-out runs ({r.retested[0]} of the {r.retested[1]} configs it compares "
+                "retested).")
     if not r.beaten:
         method = "no tuner or fitness beat another"
     elif r.method is not None:
@@ -140,28 +163,47 @@ def recommendation(bench: dict, pub: dict, plan: TunerPlan = ROUND2) -> str:
         flags = FLAGS[r.method] + (" --fitness eval" if r.fitness == "eval" else "")
         method = f"tune with {r.method} and {fitness} (`reproduce search {flags}`)"
     elif r.unbeaten:
-        method = f"no tuner stood out: unbeaten were {and_list(LABEL[k] for k in r.unbeaten)}"
+        method = f"no tuner stood out: unbeaten were {and_list(kind_label(k) for k in r.unbeaten)}"
     else:
         method = "no tuner stood out: each kind was beaten by another"
-    groups = {w: [m for m in METHODS if r.fitness_won[m] == w] for w in ("eval", "train", None)}
-    if len(groups["eval"]) == len(METHODS):
+    groups = {w: [m for m in methods if r.fitness_won[m] == w] for w in ("eval", "train", None)}
+    if len(groups["eval"]) == len(methods):
         fitness_part = "eval fitness beat train fitness for every method"
-    elif len(groups[None]) == len(METHODS):
+    elif len(groups[None]) == len(methods):
         fitness_part = "neither fitness beat the other for any method"
     else:
         fitness_part = ", ".join(text + and_list(ms) for text, ms in (
             ("eval fitness beat train fitness for ", groups["eval"]), ("train beat eval for ", groups["train"]),
             ("neither won for ", groups[None])) if ms)
-    ns = {r.solves[k][1] for k in KINDS}  # held-out runs per kind: 15 in the plan
+    ns = set(n for _, n in r.solves.values())  # held-out runs per kind: 15 in ROUND2
 
     def of(k) -> str:
         return str(r.solves[k][0]) if len(ns) == 1 else f"{r.solves[k][0]} of {r.solves[k][1]}"
 
     numbers = (f"of {min(ns)}, " if len(ns) == 1 else "") + "eval vs train fitness: " + ", ".join(
-        f"{m} {of(e)} vs {of(t)}" for m, (e, t) in METHODS.items())
-    where = (f"on {pub[env_id]['name']} at {plan.budget_env_steps / 1e6:g} M env steps of search, "
-             "by P(improvement) and the search-seed test, ")
-    return RECOMMENDATION_HEAD + where + method + "; " + fitness_part + f" (held-out solves {numbers})."
+        f"{m} {of(e)} vs {of(t)}" for m, (e, t) in methods.items())
+    where = (f"on {pub[env_id]['name']}{env_note(plan, env_id)} at {plan.budget_env_steps / 1e6:g} M env "
+             "steps of search, by P(improvement) and the search-seed test, ")
+    return head + where + method + "; " + fitness_part + f" (held-out solves {numbers})."
+
+
+def fitness_seeds_clause(bench: dict, env_id: str, several: str, one_eval: str, one_train: str) -> str | None:
+    """Whether training each wolf several times (kind `several`, e.g. random-eval-x3) beat one
+    training per wolf under the eval fitness (`one_eval`) and under the training's
+    (`one_train`), by both tests (better_kind), with the three kinds' held-out solves; None
+    while a held-out run is missing."""
+    outcomes = {other: better_kind(bench, env_id, several, other) for other in (one_eval, one_train)}
+    if any(o is None for o in outcomes.values()):
+        return None
+    k = several.rsplit("-x", 1)[1]
+    won = [f"{'eval' if other == one_eval else 'train'} fitness" for other, o in outcomes.items() if o == several]
+    lost = [f"{'eval' if other == one_eval else 'train'} fitness" for other, o in outcomes.items() if o == other]
+    verdict = (f"beat one under {and_list(won)}" if won else "beat one under neither fitness")
+    if lost:
+        verdict += f", lost to one under {and_list(lost)}"
+    solves = {kind: solve_counts(bench[(env_id, kind)]) for kind in (several, one_eval, one_train)}
+    return (f"{k} trainings per wolf (`--fitness-seeds {k}`, eval fitness) {verdict} (held-out solves "
+            + ", ".join(f"{a} of {b}" for a, b in solves.values()) + f": {k} trainings, one by eval, one by train)")
 
 
 QUESTION = "Is GWO why DDPG learns the paper's own 2DRobot?"
@@ -244,6 +286,52 @@ def paper_claim(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, earlier=())
     pois = " and ".join(f"{poi[o][0]:.2f}" for o in OTHERS)
     return (CLAIM_HEAD + f"{answer}: within {n_env / 1e6:g} M env steps, {counts}; {held}; {beats} "
             f"(P(improvement) {pois}). " + earlier_rounds_clause(earlier, pub)).rstrip()
+
+
+#: GWO's comparisons with the other tuners in the 20 M round, under each fitness.
+GWO_20M = (("gwo-budget", "random"), ("gwo-budget", "tpe"), ("gwo-budget-eval", "random-by-eval"),
+           ("gwo-budget-eval", "tpe-eval"))
+
+
+def paper_claim_20m(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS_20M) -> str | None:
+    """The paragraph from the 20 M round (`bench`: results.load_round of the plan with its
+    selections), None until every search has completed and every config of METHODS_20M's
+    kinds has evaluated held-out runs. Learners are counted by evaluation return, the one
+    scale every wolf of the round records: each method's finished wolves within N above the
+    env's threshold, over its searches (random search's one search per seed, with its Wilson
+    interval: its draws are iid). The answer: "yes" when GWO's kind beats the other method's
+    in all 4 comparisons of GWO_20M (better_kind: both tests), "no" when in none, "in part"
+    otherwise."""
+    env_id = plan.envs[0]
+    kinds = [k for pair in METHODS_20M.values() for k in pair]
+    configs = [r for k in kinds for r in bench.get((env_id, k), [])]
+    if not configs or not all(r.completed and r.retested for r in configs):
+        return None
+    threshold, n_env = THRESHOLDS[env_id], plan.budget_env_steps
+    outcomes = [better_kind(bench, env_id, *pair) for pair in GWO_20M]
+    won = sum(o == pair[0] for o, pair in zip(outcomes, GWO_20M))
+    lost = sum(o == pair[1] for o, pair in zip(outcomes, GWO_20M))
+    answer = "Yes" if won == len(GWO_20M) else "No" if not won else "In part"
+    learners = {}
+    for name, (eval_kind, train_kind) in METHODS_20M.items():
+        searched = {r.search.key: r.log for k in (eval_kind, train_kind) for r in bench[(env_id, k)]}
+        got = [finished_within(log, n_env) for log in searched.values()]
+        learners[name] = (sum(g.eval_above(threshold) or 0 for g in got), sum(g.n for g in got))
+    k, n = learners["random search"]
+    low, high = wilson_interval(k, n)
+    order = ("random search", "TPE", "GWO (budget)")
+    counts = ", ".join((f"{name} drew {learners[name][0]} of {learners[name][1]} wolves with evaluation "
+                        f"return above {threshold:g} [{100 * low:.1f}%, {100 * high:.1f}%]")
+                       if name == "random search" else f"{name} {learners[name][0]} of {learners[name][1]}"
+                       for name in order)
+    held = "; ".join(f"{name} {solve_counts(bench[(env_id, METHODS_20M[name][0])])[0]} / "
+                     f"{solve_counts(bench[(env_id, METHODS_20M[name][1])])[0]}" for name in order)
+    per = {solve_counts(bench[(env_id, kind)])[1] for kind in kinds}
+    of = f" of {min(per)}" if len(per) == 1 else ""
+    return (CLAIM_HEAD + f"{answer}: within {n_env / 1e6:g} M env steps over {len(plan.search_seeds)} "
+            f"search seeds, {counts}; held-out solves{of}, eval / train fitness: {held}; GWO beat the "
+            f"other tuners in {won} of {len(GWO_20M)} comparisons (both tests)" + (f", lost {lost}" if lost else "")
+            + ".")
 
 
 def paper_claim_lines(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, earlier=()) -> list[str]:

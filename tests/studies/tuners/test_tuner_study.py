@@ -766,8 +766,8 @@ def test_the_recommendation_names_a_tuner_only_when_it_alone_is_unbeaten():
     # one search without its held-out runs: no recommendation, and how far the retests are
     assert said(gwo_budget_eval=[_SOLVES, None, _SOLVES], random_eval=good, tpe_eval=bad,
                 gwo_budget=bad, random=good, tpe=good) == (
-        "**How to tune DDPG with this code:** not known yet: the second round's verdicts need every "
-        "search's evaluated held-out runs (17 of 18 searches retested).")
+        "**How to tune DDPG with this code:** not known yet on MountainCarContinuous: its verdicts need "
+        "every search's evaluated held-out runs (17 of the 18 configs it compares retested).")
 
 
 def poi_lines_of(env, mine, theirs):
@@ -935,7 +935,7 @@ def test_the_20m_round_lists_every_search_with_its_state_and_learners_by_evaluat
 
 def _results_of(plan, env, per_kind):
     """A plan's configs as load_round(..., with_selections=True) gives them, without files:
-    kind -> each search seed's held-out returns; a seed solves above 50."""
+    kind -> each search seed's held-out returns (None: no held-out runs); a seed solves above 50."""
     from reproduce.studies.tuners.results import TunerResult
 
     found = {}
@@ -943,7 +943,7 @@ def _results_of(plan, env, per_kind):
         if s.env_id == env and s.kind in per_kind:
             h = per_kind[s.kind][s.seed if len(plan.search_seeds) > 1 else 0]
             found.setdefault((env, s.kind), []).append(
-                TunerResult(s, None, _HeldOut(h, [k for k, v in enumerate(h) if v > 50])))
+                TunerResult(s, None, None if h is None else _HeldOut(h, [k for k, v in enumerate(h) if v > 50])))
     return found
 
 
@@ -976,3 +976,104 @@ def test_the_20m_rounds_verdicts_compare_each_selection_and_the_x3_searches_with
     rows = "\n".join(tuners.reference_rows(PAPER_OBS, ref, published()))
     assert "| GWO | `gwo-paper` | 92.70 | 20 of 20 [84%, 100%] | not recorded |" in rows
     assert "| random search (best by evaluation return) | `paper-obs/random-s0` | -0.03 | 0 of 20 [0%, 16%] |" in rows
+
+
+def _eval_log(evals, env_steps_each=1_000_000):
+    """A completed search as results.load_search reads it, without files: one finished wolf per
+    evaluation return, in (iteration, wolf) order, 10 a batch."""
+    from pathlib import Path
+
+    from reproduce.results.tree import SearchLog
+
+    rows = [{"iteration": str(i // 10), "wolf": str(i % 10), "fitness": repr(float(v)), "eval_return": repr(float(v)),
+             "env_steps": str(env_steps_each), "status": "ok"} for i, v in enumerate(evals)]
+    return SearchLog("RobotArm-v0", "fake", Path("fake"), {"status": "completed"},
+                     np.array([i // 10 for i in range(len(rows))]), np.array(evals, dtype=float),
+                     rows, ("iteration", "wolf", "fitness", "eval_return", "env_steps", "status"))
+
+
+def _round_20m(learners, **held):
+    """The 20 M round without files: every search completed with 20 wolves of 1 M env steps
+    (its first `learners[method]` above 150: the wolves past N = 20 M never count), and each
+    kind's held-out returns per search seed (10 seeds; a seed solves above 50)."""
+    arm = "RobotArm-v0"
+    bench = _results_of(PAPER_OBS_20M, arm, {k.replace("_", "-"): v for k, v in held.items()})
+    for (_, kind), rs in bench.items():
+        for r in rs:
+            k = learners[kind.split("-")[0]]
+            r.log = _eval_log([200.0] * k + [-100.0] * (20 - k) + [300.0])
+    return bench
+
+
+def test_the_20m_paper_claim_counts_learners_by_evaluation_and_gwos_wins_by_both_tests():
+    """GWO's four comparisons (under each fitness, against random search and TPE): all won by
+    both tests is "Yes", none "No", some "In part"; learners are wolves above 150 by evaluation
+    return within 20 M env steps, over each method's searches (random search's 3, each standing
+    for both its configs; 2 of 20 each: 6 of 60, Wilson [4.7%, 20.1%]); until a config lacks its
+    held-out runs, no paragraph."""
+    from reproduce.results.tree import published
+    from reproduce.studies.tuners.verdicts import paper_claim_20m
+
+    good, bad = [[93] * 10] * 3, [[0] * 10] * 3
+    learners = {"gwo": 5, "random": 2, "tpe": 4}
+    text = paper_claim_20m(_round_20m(learners, gwo_budget=good, gwo_budget_eval=good, random=bad,
+                                      random_by_eval=bad, tpe=bad, tpe_eval=bad), published())
+    assert text == (
+        "**Is GWO why DDPG learns the paper's own 2DRobot?** Yes: within 20 M env steps over 3 search "
+        "seeds, random search drew 6 of 60 wolves with evaluation return above 150 [4.7%, 20.1%], "
+        "TPE 24 of 120, GWO (budget) 30 of 120; held-out solves of 30, eval / train fitness: random search "
+        "0 / 0; TPE 0 / 0; GWO (budget) 30 / 30; GWO beat the other tuners in 4 of 4 comparisons (both tests).")
+    assert len(text.split()) <= 80
+    some = paper_claim_20m(_round_20m(learners, gwo_budget=good, gwo_budget_eval=bad, random=bad,
+                                      random_by_eval=good, tpe=bad, tpe_eval=bad), published())
+    assert "In part: " in some and some.endswith("in 2 of 4 comparisons (both tests), lost 1.")
+    none = paper_claim_20m(_round_20m(learners, gwo_budget=good, gwo_budget_eval=good, random=good,
+                                      random_by_eval=good, tpe=good, tpe_eval=good), published())
+    assert "No: " in none and none.endswith("in 0 of 4 comparisons (both tests).")
+    waiting = _round_20m(learners, gwo_budget=good, gwo_budget_eval=good, random=bad, random_by_eval=bad,
+                         tpe=bad, tpe_eval=[[0] * 10, None, [0] * 10])
+    assert paper_claim_20m(waiting, published()) is None
+    # compare.md's (and README's) paragraph: the 20 M round's once known, else the 160 M round's
+    from reproduce.studies.tuners import summary
+
+    third = _bench("RobotArm-v0", gwo=[_SOLVES * 4], random=[_FAILS * 4], tpe=[_FAILS * 4])
+    for kind in ("gwo", "random", "tpe"):
+        third[("RobotArm-v0", kind)][0].log = _eval_log([-100.0] * 40)
+    assert summary.paper_claim_section(published(), summary.Rounds({}, {}, third, waiting)).startswith(
+        "\n## Is GWO why DDPG learns the paper's own 2DRobot?\n\n- **Is GWO why DDPG learns the paper's own "
+        "2DRobot?** Yes: within 160 M env steps")
+    known = summary.paper_claim_section(published(), summary.Rounds({}, {}, third, _round_20m(
+        learners, gwo_budget=good, gwo_budget_eval=good, random=bad, random_by_eval=bad, tpe=bad, tpe_eval=bad)))
+    assert known == f"\n## Is GWO why DDPG learns the paper's own 2DRobot?\n\n- {text}\n"
+
+
+def test_several_trainings_per_wolf_are_judged_against_one_under_each_fitness():
+    """3 trainings per wolf against one: on 2DRobot its configs all solve where random search's
+    best by evaluation return all fail (won) and its best by fitness all solve too (neither); a
+    missing held-out run leaves it unknown. README's bullets: MountainCar's, then 2DRobot's
+    once the 20 M round's six kinds are all retested, each with that clause."""
+    from reproduce.results.tree import published
+    from reproduce.studies.tuners import summary
+    from reproduce.studies.tuners.verdicts import fitness_seeds_clause
+
+    arm, car = "RobotArm-v0", "MountainCarContinuous-v0"
+    good, bad = [[93] * 10] * 3, [[0] * 10] * 3
+    bench = _round_20m({"gwo": 0, "random": 0, "tpe": 0}, gwo_budget=bad, gwo_budget_eval=bad, random=good,
+                       random_by_eval=bad, tpe=bad, tpe_eval=bad, random_eval_x3=good)
+    assert fitness_seeds_clause(bench, arm, "random-eval-x3", "random-by-eval", "random") == (
+        "3 trainings per wolf (`--fitness-seeds 3`, eval fitness) beat one under eval fitness (held-out "
+        "solves 30 of 30, 0 of 30, 30 of 30: 3 trainings, one by eval, one by train)")
+    kept, bench[(arm, "random-eval-x3")][1].held_out = bench[(arm, "random-eval-x3")][1].held_out, None
+    assert fitness_seeds_clause(bench, arm, "random-eval-x3", "random-by-eval", "random") is None
+    bench[(arm, "random-eval-x3")][1].held_out = kept
+    first = _bench(car, gwo=[_FAILS] * 3, random=[_SOLVES] * 3, tpe=[_FAILS] * 3)
+    second = _bench(car, gwo_budget=[_FAILS] * 3, gwo_budget_eval=[_FAILS] * 3, random_eval=[_FAILS] * 3,
+                    tpe_eval=[_FAILS] * 3)
+    rounds = summary.Rounds(first, second, {}, bench, {})
+    bullets = summary.recommendation_bullets(published(), rounds)
+    assert len(bullets) == 2 and bullets[0].startswith("**How to tune DDPG with this code:** on MountainCarContinuous")
+    assert bullets[1].startswith("On 2DRobot (paper's observation) at 20 M env steps of search, by P(improvement) "
+                                 "and the search-seed test, tune with random search and the training's fitness")
+    assert bullets[1].endswith(" 3 trainings per wolf (`--fitness-seeds 3`, eval fitness) beat one under eval fitness"
+                               " (held-out solves 30 of 30, 0 of 30, 30 of 30: 3 trainings, one by eval, one by train).")
+    assert "3 trainings" not in bullets[0]  # no MountainCar search with 3 trainings stored
