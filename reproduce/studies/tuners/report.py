@@ -579,8 +579,8 @@ def paper_obs_20m_figure(results, out_dir: Path, plt, names: dict, plan: TunerPl
         ax_held.set_title("Each config on held-out seeds: mean return of its protocol evaluation", fontsize=10)
     return save_figure(fig, plt, Path(out_dir) / "tuners_paper_obs_20m.png",
                        f"Every tuner and fitness on the paper's own observation, a line per search seed, "
-                       f"{len(plan.search_seeds)} each (dashed: N = {plan.budget_env_steps / 1e6:g} M env steps; dotted: "
-                       "the threshold; filled: the seed solves, hollow: it does not)", title_size=10)
+                       f"{len(plan.search_seeds)} each (dashed: N = {plan.budget_env_steps / 1e6:g} M env steps; "
+                       "dotted: the threshold; filled: the seed solves, hollow: it does not)", title_size=10)
 
 
 def held_out_points(bench: dict, env_id: str, plan: TunerPlan) -> dict:

@@ -1074,6 +1074,7 @@ def test_several_trainings_per_wolf_are_judged_against_one_under_each_fitness():
     assert len(bullets) == 2 and bullets[0].startswith("**How to tune DDPG with this code:** on MountainCarContinuous")
     assert bullets[1].startswith("On 2DRobot (paper's observation) at 20 M env steps of search, by P(improvement) "
                                  "and the search-seed test, tune with random search and the training's fitness")
-    assert bullets[1].endswith(" 3 trainings per wolf (`--fitness-seeds 3`, eval fitness) beat one under eval fitness"
-                               " (held-out solves 30 of 30, 0 of 30, 30 of 30: 3 trainings, one by eval, one by train).")
+    assert bullets[1].endswith(" 3 trainings per wolf (`--fitness-seeds 3`, eval fitness) beat one under eval "
+                               "fitness (held-out solves 30 of 30, 0 of 30, 30 of 30: 3 trainings, one by eval, one "
+                               "by train).")
     assert "3 trainings" not in bullets[0]  # no MountainCar search with 3 trainings stored
