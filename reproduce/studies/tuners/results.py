@@ -337,13 +337,12 @@ def eval_steps_to(log: SearchLog, threshold: float, budget: float | None) -> flo
     """Env steps spent, in (iteration, wolf) order, up to and with the search's first
     finished wolf within `budget` whose evaluation return is above `threshold`; None when
     none is, or the search records no evaluation return or env steps."""
-    rows = log.rows_within(budget) if "eval_return" in log.columns else None
-    spent = log.spending() if rows else None  # cumulative env steps, in the order rows_within takes
-    for k, i in enumerate(rows if spent is not None else []):
-        row = log.rows[i]
-        if row.get("status") == "ok" and cell_number(row.get("eval_return")) > threshold:
-            return float(spent[0][k])
-    return None
+    spent = log.spending("eval_return")
+    if spent is None:
+        return None
+    within = spent[0] <= budget if budget is not None else np.ones(len(spent[0]), dtype=bool)
+    hit = np.flatnonzero((spent[1] > threshold) & within)
+    return float(spent[0][hit[0]]) if hit.size else None
 
 
 def finished_within(log: SearchLog, budget: float | None) -> Learners:
