@@ -57,10 +57,11 @@ compare: venv
 	$(VENV)/bin/reproduce compare --results $(RESULTS) $(if $(filter results,$(RESULTS)),--readme README.md --readme docs/REPRODUCTION.md)
 
 # The tuner study (GWO against random search and TPE at equal env steps):
-# results/tables/tuners.md from the stored benchmark searches and their held-out runs.
+# results/tables/tuners.md from the stored benchmark searches and their held-out runs; for the
+# stored tree it also refreshes docs/REPRODUCTION.md's excerpts of tuners.md.
 .PHONY: tuners
 tuners: venv
-	$(VENV)/bin/reproduce tuners --results $(RESULTS) --if-stored
+	$(VENV)/bin/reproduce tuners --results $(RESULTS) --if-stored $(if $(filter results,$(RESULTS)),--readme docs/REPRODUCTION.md)
 
 # Which hyperparameters matter: importances from the stored searches' wolves (PED-ANOVA with
 # bootstrap intervals, fANOVA beside; minutes): results/tables/importance.md and

@@ -671,17 +671,23 @@ def main(argv=None) -> int:
 
 
 def run(args) -> int:
-    """`reproduce tuners`: write tuners.md; 0, or 2 with one line."""
+    """`reproduce tuners`: write tuners.md, then refresh the `--readme` files' excerpts of it
+    (every file is checked before any is written); 0, or 2 with one line."""
+    from reproduce.config import ConfigError
+    from reproduce.report.readme import refresh_all
+
     try:
         bench = load_round(args.results)
         if args.if_stored and not any_stored(bench):
             print(f"no tuner study in {args.results}: tuners.md not written")
             return 0
         path = write_tuners(args.results, args.out, bench=bench)
-    except ResultsError as exc:
+        print(f"wrote {path}")
+        for doc, changed in refresh_all(args.readme or [], path.read_text(), source=path.name):
+            print(f"{'refreshed' if changed else 'unchanged'}: {doc}'s excerpts of {path}")
+    except (ResultsError, ConfigError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(f"wrote {path}")
     return 0
 
 
