@@ -198,11 +198,11 @@ def build_parser() -> Parser:
     rr.add_argument("--stages", default="runs,search,ddpg-gwo,evaluate,artefacts", metavar="LIST",
                     help="comma-separated subset of runs,search,ddpg-gwo,tuners,tuner-runs,"
                          "evaluate,artefacts (default: all but the tuner study's tuners and "
-                         "tuner-runs; --estimate prints what they take, from the tree's own "
-                         "recorded wall times)")
+                         "tuner-runs)")
     rr.add_argument("--estimate", action="store_true",
-                    help="print what the pipeline would take from an empty tree, from the wall "
-                         "times the tree records, and run nothing")
+                    help="print what the chosen stages would take, from the wall times the tree "
+                         "records, and run nothing: runs, search and ddpg-gwo from an empty tree; "
+                         "tuners and tuner-runs what the tuner study has left in the tree")
 
     ver = command("verify", "re-execute a stored run's first episodes, or one wolf of a stored "
                             "search, and compare")
@@ -378,7 +378,8 @@ def cmd_rerun(args, argv) -> int:
 
         if not os.path.isdir(args.results):
             raise ConfigError(f"results tree not found: {args.results}")
-        print(estimate_text(args.results, QUICK if args.quick else FULL, args.workers or 2))
+        print(estimate_text(args.results, QUICK if args.quick else FULL, args.workers or 2, stages,
+                            quick=args.quick))
         return 0
     rerun(args.results, quick=args.quick, workers=args.workers, stages=stages)
     return 0

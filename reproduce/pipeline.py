@@ -272,11 +272,16 @@ def estimate(root, plan: Plan = FULL, workers: int = 2) -> list[dict]:
     return stages
 
 
-def estimate_text(root, plan: Plan = FULL, workers: int = 2) -> str:
-    """estimate() as the lines `reproduce rerun --estimate` prints."""
-    rows = estimate(root, plan, workers)
-    lines = [f"rerun from an empty tree, from the wall times recorded in {root} ({workers} workers):"]
-    for r in rows:
+def estimate_text(root, plan: Plan = FULL, workers: int = 2, stages=DEFAULT_STAGES,
+                  quick: bool = False) -> str:
+    """What `reproduce rerun --estimate` prints for `stages`: estimate()'s rows of the
+    stages among runs, search and ddpg-gwo (from an empty tree), then, with tuners or
+    tuner-runs, what the tuner study has left in `root` (tuner_estimate_lines)."""
+    shown = [r for r in estimate(root, plan, workers) if r["stage"] in stages]
+    lines = []
+    if shown:
+        lines.append(f"rerun from an empty tree, from the wall times recorded in {root} ({workers} workers):")
+    for r in shown:
         if r["stage"] == "search":
             lines.append(f"  {r['stage']:<9} {r['jobs']:>4} small searches ({r['timed']} timed): "
                          f"{r['wall_s'] / 3600:.2f} h, one after the other, as their sessions ran")
@@ -284,12 +289,54 @@ def estimate_text(root, plan: Plan = FULL, workers: int = 2) -> str:
         lines.append(f"  {r['stage']:<9} {r['jobs']:>4} training runs ({r['timed']} timed): "
                      f"{r['sum_s'] / 3600:.2f} h of run wall time, {r['wall_s'] / 3600:.2f} h on "
                      f"{workers} worker{'s' if workers != 1 else ''}")
-    total = sum(r["wall_s"] for r in rows)
-    missing = sum(r["jobs"] - r["timed"] for r in rows)
-    lines.append(f"  total     {total / 3600:.2f} h, not counting the evaluate and artefacts stages "
-                 "(eval.json records no wall time)"
-                 + (f"; {missing} job(s) have no recorded time and are left out" if missing else ""))
+    if shown:
+        total = sum(r["wall_s"] for r in shown)
+        missing = sum(r["jobs"] - r["timed"] for r in shown)
+        lines.append(f"  total     {total / 3600:.2f} h, not counting the evaluate and artefacts stages "
+                     "(eval.json records no wall time)"
+                     + (f"; {missing} job(s) have no recorded time and are left out" if missing else ""))
+    if "tuners" in stages or "tuner-runs" in stages:
+        lines += tuner_estimate_lines(root, workers, [s for s in ("tuners", "tuner-runs") if s in stages],
+                                      tuner_plan.QUICK_ROUNDS if quick else tuner_plan.ROUNDS)
     return "\n".join(lines)
+
+
+def tuner_estimate_lines(root, workers: int, stages, plans) -> list[str]:
+    """What the tuner study's `stages` (tuners, tuner-runs) of the rounds `plans` have left in `root`: each round's
+    searches and held-out runs done, then each stage's jobs left and their wall time handed
+    out in the pipeline's order to `workers` (reproduce.studies.tuners.eta gives each job's
+    cost), and the jobs left untimed."""
+    from reproduce.search.eta.cost import fmt_duration
+    from reproduce.studies.tuners.eta import study_state
+
+    rounds = study_state(root, plans)
+    plural = "s" if workers != 1 else ""
+    lines = [f"tuner study in {root}, what is left ({workers} worker{plural}, one search or run each):"]
+    for r in rounds:
+        lines.append(f"  {r.title}: {r.searches_done} of {r.searches} searches completed, "
+                     f"{r.runs_done} of {r.runs} held-out runs trained")
+    total = 0.0
+    for stage, what in (("tuners", "search(es)"), ("tuner-runs", "held-out run(s)")):
+        if stage not in stages:
+            continue
+        jobs = [j for r in rounds for j in r.jobs if j.stage == stage]
+        timed = [j.seconds for j in jobs if j.seconds is not None]
+        wall = in_order_makespan(timed, workers)
+        total += wall
+        untimed = len(jobs) - len(timed)
+        lines.append(f"  {stage:<10} {len(jobs):>4} {what} left: {fmt_duration(wall)} on {workers} "
+                     f"worker{plural}" + (f"; {untimed} untimed and left out" if untimed else ""))
+        for j in jobs if stage == "tuners" else []:
+            took = "untimed" if j.seconds is None else f"about {fmt_duration(j.seconds)}"
+            lines.append(f"    {j.label}: {took} ({j.basis})")
+        if stage == "tuner-runs" and jobs:
+            bases = {}
+            for j in jobs:
+                bases[j.basis] = bases.get(j.basis, 0) + 1
+            lines.append("    each timed by " + "; ".join(f"{b} ({n})" for b, n in bases.items()))
+    lines.append(f"  total      {fmt_duration(total)}, not counting the evaluate stage "
+                 "(eval.json records no wall time)")
+    return lines
 
 
 def tuner_search_jobs(root: Path, plan) -> list[tuple[list[str], str]]:

@@ -79,10 +79,8 @@ def _unrecorded_work(sessions: list, rows: dict) -> list[str]:
 def search_status(search_dir, workers: int | None = None) -> list[str]:
     """The status lines of the search in `search_dir`; ConfigError if it is not one."""
     from reproduce.search.budget import budget_spent, exploration_factor, search_done
-    from reproduce.search.driver import WORKER_MAX_TASKS, pending_work
-    from reproduce.search.eta.cost import SearchEta, fmt_duration
+    from reproduce.search.eta.cost import fmt_duration
     from reproduce.search.searchdir import SEARCH_JSON, best_row, is_failed
-    from reproduce.search.wolf import env_dims
 
     out = Path(search_dir)
     manifest, settings, space, base, rows, opt = read_search(out)
@@ -146,6 +144,28 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
     lines.extend(_unrecorded_work(sessions, rows))
     if done:
         return lines
+    seconds, evaluations, stop, model = _eta(settings, space, base, rows, opt, workers)
+    how = ""
+    if stop is not None:
+        expected, per = stop
+        how = (f" (the budget is expected to stop it after {opt.iteration + expected + 1} of the "
+               f"{settings['iterations']} iterations, at about {per:,.0f} env steps an iteration)")
+    lines.append(f"  ETA: about {fmt_duration(seconds)} for the {evaluations} "
+                 f"evaluations left{how} with {workers} worker(s), from {model}")
+    return lines
+
+
+def _eta(settings, space, base, rows, opt, workers: int):
+    """(seconds, evaluations left, (iterations expected, env steps an iteration) where the
+    budget ends the search before --iterations else None, the cost model's description) of
+    a search not done: the cost model fitted to its finished wolves, the current
+    iteration's unfinished wolves scheduled costliest first, then the iterations it is
+    expected to ask, as the running search computes it."""
+    from reproduce.search.driver import WORKER_MAX_TASKS, pending_work
+    from reproduce.search.eta.cost import SearchEta
+    from reproduce.search.wolf import env_dims
+
+    caps = (settings["max_episodes"], settings["max_time_steps"])
     dims = env_dims(settings["env_id"], space, base, caps)
     eta = SearchEta(space, base, caps, *dims, settings["engine"], workers, settings["wolves"],
                     WORKER_MAX_TASKS, setting(settings, "fitness_seeds"))
@@ -153,15 +173,25 @@ def search_status(search_dir, workers: int | None = None) -> list[str]:
         eta.add_row(row)
     pending = pending_work(eta, opt, space, rows)
     left = settings["iterations"] - opt.iteration - 1
-    how = ""
+    stop, limit = None, settings.get("budget_env_steps")
     if limit is not None:  # the budget, not --iterations, is expected to end the search
         expected, per = eta.budget_iterations(limit, opt.iteration, pending, left)
         if expected < left:
-            how = (f" (the budget is expected to stop it after {opt.iteration + expected + 1} of the "
-                   f"{settings['iterations']} iterations, "
-                   f"at about {per:,.0f} env steps an iteration)")
+            stop = (expected, per)
         left = expected
-    seconds = eta.remaining(pending, left, fresh=True)
-    lines.append(f"  ETA: about {fmt_duration(seconds)} for the {len(pending) + left * settings['wolves']} "
-                 f"evaluations left{how} with {workers} worker(s), from {eta.describe()}")
-    return lines
+    return (eta.remaining(pending, left, fresh=True), len(pending) + left * settings["wolves"],
+            stop, eta.describe())
+
+
+def seconds_left(search_dir, workers: int = 1) -> float | None:
+    """The ETA `reproduce status` prints for the search in `search_dir` with `workers`, in
+    seconds; 0.0 for a search that is done, None where none can be given (no finished wolf
+    to fit the cost model to). ConfigError if it is not a search directory."""
+    from reproduce.search.budget import search_done
+
+    _, settings, space, base, rows, opt = read_search(search_dir)
+    if search_done(opt, settings, rows):
+        return 0.0
+    if not any(r["status"] == "ok" for r in rows.values()):
+        return None
+    return _eta(settings, space, base, rows, opt, workers)[0]
