@@ -36,7 +36,7 @@ from reproduce.config import (
     validate,
 )
 from reproduce.results.tree import ENVS, ResultsError, load_search
-from reproduce.run.rundir import RUN_JSON
+from reproduce.run.rundir import RUN_JSON, run_completed
 from reproduce.search.schema import search_argv
 from reproduce.search.searchdir import completed_search
 from reproduce.studies.tuners import commands as tuner_commands
@@ -84,13 +84,6 @@ def _python() -> list[str]:
     return [sys.executable, "-m", "reproduce"]
 
 
-def _completed(run_dir: Path) -> bool:
-    try:
-        return json.loads((run_dir / RUN_JSON).read_text()).get("status") == "completed"
-    except (OSError, json.JSONDecodeError):
-        return False
-
-
 def _run(cmd: list[str], label: str, log) -> float:
     start = time.perf_counter()
     _say(log, f"start  {label}")
@@ -110,7 +103,7 @@ def train_jobs(root: Path, plan: Plan, presets, config_for=None,
         for preset in presets:
             for seed in plan.seeds:
                 out = root / "runs" / env_id / preset / f"seed{seed}"
-                if _completed(out):
+                if run_completed(out):
                     continue
                 source = (["--config", str(config_for(env_id))] if config_for
                           else ["--preset", preset])
@@ -202,7 +195,7 @@ def eval_jobs(root: Path) -> list[tuple[list[str], str, Path]]:
     plan_dirs = {plan.directory for plan in tuner_plan.ROUNDS}
     for out in sorted([*runs.glob("*/*/seed*"), *(d for folder in sorted(plan_dirs)
                                                    for d in runs.glob(f"*/{folder}/*/seed*"))]):
-        if _completed(out) and not _evaluated(out):
+        if run_completed(out) and not _evaluated(out):
             label = f"evaluate {out.relative_to(runs)}"
             jobs.append(([*_python(), "evaluate", str(out), "--force", "--quiet"], label, out))
     return jobs
@@ -356,7 +349,7 @@ def tuner_run_jobs(root: Path, plan, log) -> list[tuple[list[str], str, Path]]:
         tuner_commands.best_at_budget(s, plan, root)
         for seed in plan.held_out_seeds:
             out = s.runs_dir(root) / f"seed{seed}"
-            if not _completed(out):
+            if not run_completed(out):
                 jobs.append((tuner_commands.held_out_command(s, seed, root),
                              f"train {s.env_id} {s.runs_key if s.select else s.key} seed {seed}", out))
     return jobs

@@ -15,6 +15,9 @@ pipeline and the artefacts) holds:
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 from agents import WEIGHT_FILES
 
 EPISODES_CSV = "episodes.csv"
@@ -31,3 +34,11 @@ EPISODE_COLUMNS = ("episode", "return", "steps", "terminated", "running_avg_100"
 #: Every file a run directory may hold; `train --force` removes exactly these.
 RUN_FILES = (EPISODES_CSV, CONFIG_TOML, RUN_JSON, RUN_JSON + ".tmp", ACTOR_WEIGHTS,
              CRITIC_WEIGHTS, EVAL_CSV)
+
+
+def run_completed(run_dir) -> bool:
+    """Whether `run_dir`'s run.json says its training completed (False without a readable one)."""
+    try:
+        return json.loads((Path(run_dir) / RUN_JSON).read_text()).get("status") == "completed"
+    except (OSError, json.JSONDecodeError):
+        return False

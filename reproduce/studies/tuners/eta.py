@@ -31,6 +31,7 @@ from pathlib import Path
 
 from reproduce.config import ConfigError
 from reproduce.results.tree import ResultsError, load_search
+from reproduce.run.rundir import run_completed
 from reproduce.search.searchdir import session_seconds
 from reproduce.search.status import seconds_left
 from reproduce.studies.tuners import plan as tuner_plan
@@ -65,13 +66,6 @@ def _search_seconds(search_dir: Path) -> float:
     return float(sum(session_seconds(s) for s in manifest.get("sessions", [])))
 
 
-def _run_done(run_dir: Path) -> bool:
-    try:
-        return json.loads((run_dir / "run.json").read_text()).get("status") == "completed"
-    except (OSError, json.JSONDecodeError):
-        return False
-
-
 def _chosen_wolf_seconds(s: tuner_plan.TunerSearch, plan: tuner_plan.TunerPlan, root: Path) -> float | None:
     """The wall time of one training of the config a completed search chose at the budget
     (its wolves.csv `wall_s` over its trainings); None where wolves.csv records none."""
@@ -88,22 +82,24 @@ def _chosen_wolf_seconds(s: tuner_plan.TunerSearch, plan: tuner_plan.TunerPlan, 
         return None
 
 
-def _completed_seconds(root: Path, plan: tuner_plan.TunerPlan) -> dict[str, list[float]]:
-    """The recorded wall time of each completed search `plan` runs, by kind."""
-    took: dict[str, list[float]] = {}
+def _completed_seconds(root: Path, plan: tuner_plan.TunerPlan) -> dict[tuple[str, str], list[float]]:
+    """The recorded wall time of each completed search `plan` runs, by (env, kind)."""
+    took: dict[tuple[str, str], list[float]] = {}
     for s in tuner_plan.searches(plan):
         if not s.stored and completed(s, root):
-            took.setdefault(s.kind, []).append(_search_seconds(s.search_dir(root)))
+            took.setdefault((s.env_id, s.kind), []).append(_search_seconds(s.search_dir(root)))
     return took
 
 
-def round_state(root, plan: tuner_plan.TunerPlan, alike: dict | None = None) -> RoundState:
+def round_state(root, plan: tuner_plan.TunerPlan, took: dict | None = None,
+                alike: dict | None = None) -> RoundState:
     """What `plan` has done in the tree `root` and what it has left, with each job's cost
-    (the module's table); `alike`: (env, budget) -> the wall times of the study's completed
-    searches there, for a kind none of whose searches has completed."""
+    (the module's table); `took`: its _completed_seconds (read here if None); `alike`:
+    (env, budget) -> the wall times of the study's completed searches there, for a kind
+    none of whose searches on its env has completed."""
     root = Path(root)
     runnable = [s for s in tuner_plan.searches(plan) if not s.stored]
-    took = _completed_seconds(root, plan)
+    took = _completed_seconds(root, plan) if took is None else took
     jobs = []
     for s in runnable:
         if completed(s, root):
@@ -113,8 +109,8 @@ def round_state(root, plan: tuner_plan.TunerPlan, alike: dict | None = None) -> 
             seconds = seconds_left(s.search_dir(root), workers=1)
             jobs.append(Job("tuners", label, seconds, "its ETA from its own finished wolves"
                             if seconds is not None else "started, no finished wolf to time it by"))
-        elif took.get(s.kind):
-            times = took[s.kind]
+        elif took.get((s.env_id, s.kind)):
+            times = took[(s.env_id, s.kind)]
             jobs.append(Job("tuners", label, sum(times) / len(times),
                             f"the mean of its kind's {len(times)} completed search(es)"))
         elif (alike or {}).get((s.env_id, plan.budget_env_steps)):
@@ -131,7 +127,7 @@ def round_state(root, plan: tuner_plan.TunerPlan, alike: dict | None = None) -> 
     for s in configs:
         for seed in plan.held_out_seeds:
             runs += 1
-            if _run_done(s.runs_dir(root) / f"seed{seed}"):
+            if run_completed(s.runs_dir(root) / f"seed{seed}"):
                 runs_done += 1
                 continue
             label = f"{s.env_id} {s.runs_key} seed {seed}"
@@ -151,8 +147,8 @@ def study_state(root, plans=tuner_plan.ROUNDS) -> list[RoundState]:
     """round_state of each of `plans` (by default the rounds `reproduce rerun --stages
     tuners,tuner-runs` runs), in that order."""
     root, alike = Path(root), {}
-    for plan in plans:
-        for s in tuner_plan.searches(plan):
-            if not s.stored and completed(s, root):
-                alike.setdefault((s.env_id, plan.budget_env_steps), []).append(_search_seconds(s.search_dir(root)))
-    return [round_state(root, plan, alike) for plan in plans]
+    took = [_completed_seconds(root, plan) for plan in plans]
+    for plan, times in zip(plans, took):
+        for (env_id, _), seconds in times.items():
+            alike.setdefault((env_id, plan.budget_env_steps), []).extend(seconds)
+    return [round_state(root, plan, t, alike) for plan, t in zip(plans, took)]
