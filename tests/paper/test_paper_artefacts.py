@@ -554,12 +554,13 @@ def test_the_summary_leaves_the_small_search_to_the_verdict_lines(tmp_path):
 
 def test_every_stored_run_is_completed_and_evaluated_under_the_protocol():
     """The rerun's 10 presets, and no other folder but the tuner study's, under
-    results/runs; each holds exactly seeds 0-19 (SPEC section 7, 2026-12-18), every one
+    results/runs; each holds exactly seeds 0-19, every one
     completed, with a protocol eval.csv of its current actor weights: no partial or
     unevaluated run is stored. The tuner study's held-out runs are runs of one of its completed searches, with
     held-out seeds only, and as complete."""
     from reproduce.config import RESULTS_DIR
-    from reproduce.pipeline import FULL, PAPER_PRESETS, SCALED_ENVS, SCALED_PRESETS, _completed, _evaluated
+    from reproduce.pipeline import FULL, PAPER_PRESETS, SCALED_ENVS, SCALED_PRESETS, _evaluated
+    from reproduce.run.rundir import run_completed
     from reproduce.studies.tuners import commands as tuner_commands
     from reproduce.studies.tuners import plan as tuner_plan
 
@@ -578,14 +579,14 @@ def test_every_stored_run_is_completed_and_evaluated_under_the_protocol():
         seeds = {int(r.name[4:]) for r in d.iterdir() if r.is_dir()}
         assert seeds <= set(plan.held_out_seeds), d
         for k in seeds:
-            assert _completed(d / f"seed{k}") and _evaluated(d / f"seed{k}"), d / f"seed{k}"
+            assert run_completed(d / f"seed{k}") and _evaluated(d / f"seed{k}"), d / f"seed{k}"
     assert FULL.seeds == tuple(range(20))
     for env_id, preset in sorted(expected):
         base = RESULTS_DIR / "runs" / env_id / preset
         seeds = sorted(int(d.name[4:]) for d in base.iterdir())
         assert seeds == list(FULL.seeds), base
         for k in seeds:
-            assert _completed(base / f"seed{k}") and _evaluated(base / f"seed{k}"), base / f"seed{k}"
+            assert run_completed(base / f"seed{k}") and _evaluated(base / f"seed{k}"), base / f"seed{k}"
 
 
 def test_seed_labels_keep_the_extremes_and_never_overlap():
