@@ -169,7 +169,9 @@ def solve_counts(results_: list[TunerResult]) -> tuple[int, int]:
 
 def solves_text(k: int, n: int, digits: int = 0) -> str:
     """"4 of 15 [11%, 52%]": held-out runs that solve, with the 95% Wilson interval, its
-    percentages to `digits` decimals."""
+    percentages to `digits` decimals; "n/a" when n is 0 (nothing to count yet)."""
+    if n == 0:
+        return "n/a"
     low, high = wilson_interval(k, n)
     return f"{k} of {n} [{100 * low:.{digits}f}%, {100 * high:.{digits}f}%]"
 
