@@ -36,7 +36,7 @@ from reproduce.config import (
     validate,
 )
 from reproduce.results.tree import ENVS, ResultsError, load_search
-from reproduce.run.rundir import RUN_JSON, run_completed
+from reproduce.run.rundir import completed_manifest, run_completed
 from reproduce.search.schema import search_argv
 from reproduce.search.searchdir import completed_search
 from reproduce.studies.tuners import commands as tuner_commands
@@ -211,12 +211,9 @@ def run_evaluations(jobs, workers: int, log) -> None:
 
 def _run_wall(run_dir: Path) -> float | None:
     """A completed run's recorded wall time (run.json's wall_s), else None."""
-    try:
-        manifest = json.loads((run_dir / RUN_JSON).read_text())
-    except (OSError, json.JSONDecodeError):
-        return None
-    wall = manifest.get("wall_s")
-    return float(wall) if manifest.get("status") == "completed" and wall is not None else None
+    manifest = completed_manifest(run_dir)
+    wall = manifest.get("wall_s") if manifest else None
+    return float(wall) if wall is not None else None
 
 
 def in_order_makespan(costs, workers: int) -> float:

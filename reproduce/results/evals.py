@@ -149,14 +149,10 @@ class EvalSet:
 
     def solves_text(self, interval: bool = True) -> str:
         """"3 of 20 [5%, 36%]": seeds that solve, of the stored seeds, with the 95% Wilson
-        interval of the share."""
-        from reproduce.results.stats import wilson_interval
+        interval of the share (stats.share_text); "n/a" with no stored seed."""
+        from reproduce.results.stats import share_text
 
-        k, n = len(self.solved_seeds()), len(self.evals)
-        if not interval:
-            return f"{k} of {n}"
-        low, high = wilson_interval(k, n)
-        return f"{k} of {n} [{100 * low:.0f}%, {100 * high:.0f}%]"
+        return share_text(len(self.solved_seeds()), len(self.evals), interval=interval)
 
     def which_solve_text(self) -> str:
         """Which seeds solve, named: "seeds 3, 7", "all but seed 2", "none", "all"."""

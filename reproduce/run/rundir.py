@@ -36,9 +36,16 @@ RUN_FILES = (EPISODES_CSV, CONFIG_TOML, RUN_JSON, RUN_JSON + ".tmp", ACTOR_WEIGH
              CRITIC_WEIGHTS, EVAL_CSV)
 
 
+def completed_manifest(run_dir) -> dict | None:
+    """`run_dir`'s run.json when it says its training completed; None without a readable one
+    or before the training completed."""
+    try:
+        manifest = json.loads((Path(run_dir) / RUN_JSON).read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    return manifest if isinstance(manifest, dict) and manifest.get("status") == "completed" else None
+
+
 def run_completed(run_dir) -> bool:
     """Whether `run_dir`'s run.json says its training completed (False without a readable one)."""
-    try:
-        return json.loads((Path(run_dir) / RUN_JSON).read_text()).get("status") == "completed"
-    except (OSError, json.JSONDecodeError):
-        return False
+    return completed_manifest(run_dir) is not None

@@ -215,6 +215,15 @@ def test_wilson_interval_matches_hand_computed_values():
         wilson_interval(6, 5)
 
 
+def test_a_share_reads_k_of_n_with_its_wilson_interval_and_n_a_with_nothing_counted():
+    from reproduce.results.stats import share_text
+
+    assert share_text(1, 5) == "1 of 5 [4%, 62%]"  # the interval above: [0.03622, 0.62447]
+    assert share_text(1, 5, digits=1) == "1 of 5 [3.6%, 62.4%]"
+    assert share_text(10, 20, interval=False) == "10 of 20"
+    assert share_text(0, 0) == share_text(0, 0, interval=False) == "n/a"  # no NaN interval
+
+
 def test_a_seed_solves_when_half_its_protocol_episodes_succeed(tmp_path):
     """Seeds with 15, 14, 30, 0 and 16 of 30 successful episodes: seeds 0, 2 and 4 solve.
     The summary row, the verdict line and Table 3 give both presets' counts."""

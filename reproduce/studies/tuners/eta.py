@@ -6,7 +6,7 @@ A job's cost, in wall seconds on one worker beside the others (how the pipeline 
 - A search (stage `tuners`):
   - completed: none left; it took its sessions' recorded wall time;
   - started: `reproduce status`'s ETA of it with one worker (the cost model fitted to its
-    own finished wolves);
+    own finished wolves); with no finished wolf yet, as if not started;
   - not started: the mean wall time of the completed searches of its kind in its round
     (its other search seeds); else that of the study's completed searches on its env at
     its budget (a search runs until its budget of env steps is spent, whatever its kind);
@@ -105,21 +105,23 @@ def round_state(root, plan: tuner_plan.TunerPlan, took: dict | None = None,
         if completed(s, root):
             continue
         label = f"{s.env_id} {s.key}"
-        if (s.search_dir(root) / "search.json").is_file():
-            seconds = seconds_left(s.search_dir(root), workers=1)
-            jobs.append(Job("tuners", label, seconds, "its ETA from its own finished wolves"
-                            if seconds is not None else "started, no finished wolf to time it by"))
+        started = (s.search_dir(root) / "search.json").is_file()
+        seconds = seconds_left(s.search_dir(root), workers=1) if started else None
+        head = "started, no finished wolf to time it by: " if started else ""
+        if seconds is not None:
+            jobs.append(Job("tuners", label, seconds, "its ETA from its own finished wolves"))
         elif took.get((s.env_id, s.kind)):
             times = took[(s.env_id, s.kind)]
             jobs.append(Job("tuners", label, sum(times) / len(times),
-                            f"the mean of its kind's {len(times)} completed search(es)"))
+                            head + f"the mean of its kind's {len(times)} completed search(es)"))
         elif (alike or {}).get((s.env_id, plan.budget_env_steps)):
             times = alike[(s.env_id, plan.budget_env_steps)]
             jobs.append(Job("tuners", label, sum(times) / len(times),
-                            f"no completed search of its kind: the mean of the {len(times)} completed "
+                            head + f"no completed search of its kind: the mean of the {len(times)} completed "
                             f"on its env at {plan.budget_env_steps:,} env steps"))
         else:
-            jobs.append(Job("tuners", label, None, "no completed search of its kind or on its env at its budget"))
+            jobs.append(Job("tuners", label, None,
+                            head + "no completed search of its kind or on its env at its budget"))
     configs = [*tuner_plan.searches(plan), *tuner_plan.selections(plan)]
     chosen = {s.name: _chosen_wolf_seconds(s, plan, root) for s in configs if completed(s, root)}
     known = [v for v in chosen.values() if v is not None]

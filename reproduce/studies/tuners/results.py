@@ -36,7 +36,7 @@ from reproduce.results.stats import (
     poi_text,
     poi_verdict,
     probability_of_improvement,
-    wilson_interval,
+    share_text,
 )
 from reproduce.results.tree import SearchLog, cell_number, load_runs, load_search
 from reproduce.studies.tuners.plan import FULL, TunerPlan, TunerSearch, kind_title, searches, selections
@@ -170,10 +170,7 @@ def solve_counts(results_: list[TunerResult]) -> tuple[int, int]:
 def solves_text(k: int, n: int, digits: int = 0) -> str:
     """"4 of 15 [11%, 52%]": held-out runs that solve, with the 95% Wilson interval, its
     percentages to `digits` decimals; "n/a" when n is 0 (nothing to count yet)."""
-    if n == 0:
-        return "n/a"
-    low, high = wilson_interval(k, n)
-    return f"{k} of {n} [{100 * low:.{digits}f}%, {100 * high:.{digits}f}%]"
+    return share_text(k, n, digits)
 
 
 def per_seed(values, digits: int = 2) -> str:

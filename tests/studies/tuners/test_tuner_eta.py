@@ -52,16 +52,21 @@ def test_each_search_and_held_out_run_left_is_timed_by_its_own_record_or_its_kin
     (run / "run.json").write_text(json.dumps({"status": "completed", "wall_s": 55.0}))
     random1.search_dir(tmp_path).mkdir(parents=True)  # random-s1: started; its ETA is `reproduce status`'s
     (random1.search_dir(tmp_path) / "search.json").write_text("{}")
+    tpe1.search_dir(tmp_path).mkdir(parents=True)  # tpe-eval-s1: started, no finished wolf: no ETA of its own
+    (tpe1.search_dir(tmp_path) / "search.json").write_text("{}")
     asked = []
-    monkeypatch.setattr(eta, "seconds_left", lambda d, workers: asked.append((d, workers)) or 123.0)
+    monkeypatch.setattr(eta, "seconds_left", lambda d, workers: asked.append((d, workers)) or (
+        123.0 if d == random1.search_dir(tmp_path) else None))
 
     (state,) = eta.study_state(tmp_path, [PLAN])
-    assert asked == [(random1.search_dir(tmp_path), 1)]
+    assert asked == [(random1.search_dir(tmp_path), 1), (tpe1.search_dir(tmp_path), 1)]
     assert (state.searches, state.searches_done, state.runs, state.runs_done) == (4, 1, 12, 1)
     searches_left = [(j.label.split()[1], j.seconds) for j in state.jobs if j.stage == "tuners"]
     # tpe-eval has no completed search: the env's completed ones at the budget, random-s0's 900 s
     assert searches_left == [(tpe0.key, 900.0), (random1.key, 123.0), (tpe1.key, 900.0)]
-    assert "the mean of the 1 completed on its env at 300 env steps" in state.jobs[0].basis
+    assert state.jobs[0].basis.startswith("no completed search of its kind: the mean of the 1 completed on its env")
+    # tpe-eval-s1 falls back on the same mean as a search not started, and says why
+    assert state.jobs[2].basis.startswith("started, no finished wolf to time it by: no completed search of its kind")
     runs_left = [(j.label.split()[1], j.label.split()[-1], j.seconds) for j in state.jobs if j.stage == "tuner-runs"]
     # chosen so far: random-s0's 60 s and random-by-eval-s0's 40 s; every other config at their mean, 50 s
     assert runs_left == [(random0.runs_key, "101", 60.0),
