@@ -52,7 +52,7 @@ import numpy as np
 
 from reproduce.report.markdown import and_list, md_table
 from reproduce.report.plotting import save_figure
-from reproduce.results.stats import iqm, stratified_bootstrap_ci
+from reproduce.results.stats import iqm, share_text, stratified_bootstrap_ci
 from reproduce.results.tree import ResultsError, SearchLog, published
 from reproduce.studies.tuners.fitness_proxy import (
     both_returns,
@@ -77,7 +77,6 @@ from reproduce.studies.tuners.results import (
     per_seed,
     poi_lines,
     solve_counts,
-    solves_text,
     steps_text,
 )
 from reproduce.studies.tuners.verdicts import (
@@ -98,7 +97,7 @@ def method_row(env_id: str, method: str, results_: list[TunerResult], plan: Tune
     if len(scores) == expected and expected:
         lo, hi = stratified_bootstrap_ci(scores)
         held = f"{iqm(scores):.2f} [{lo:.2f}, {hi:.2f}]" if expected > 1 else f"{iqm(scores):.2f}"
-        solves = solves_text(*solve_counts(results_))
+        solves = share_text(*solve_counts(results_))
     else:
         held = f"**not evaluated** ({len(scores)} of {expected} runs)"
         solves = "n/a"
@@ -198,7 +197,7 @@ def searches_table(bench: dict, plan: TunerPlan, env_id: str, pub: dict) -> list
             above = got.eval_above(threshold)
             rows.append([f"`{r.search.name}`", kind_title(kind), r.state(n), f"{got.n} ({got.pruned})",
                          f"{best:.2f}" if got.n else "n/a", steps_text(eval_steps_to(r.log, threshold, n)),
-                         "not recorded" if above is None else solves_text(above, got.n, digits=1)])
+                         "not recorded" if above is None else share_text(above, got.n, digits=1)])
     return ["", f"## {pub[env_id]['name']}{env_note(plan, env_id)}: the searches", "",
             md_table(["search", "method", "state", "finished wolves within N (pruned)",
                       "best fitness within N", f"env steps to the first evaluation return above {threshold:g}",
@@ -215,11 +214,11 @@ def reference_rows(plan: TunerPlan, bench: dict, pub: dict) -> list[str]:
             for r in bench.get((env_id, kind), []):
                 scores, _ = held_out_scores([r])
                 held = (f"{iqm(scores):.2f}" if r.retested else "**not evaluated**")
-                solves = solves_text(*solve_counts([r])) if r.retested else "n/a"
+                solves = share_text(*solve_counts([r])) if r.retested else "n/a"
                 got = finished_within(r.log, n) if r.log is not None else None
                 above = got.eval_above(threshold) if got is not None else None
                 rows.append([kind_title(kind), f"`{r.search.key}`", held, solves,
-                             "not recorded" if above is None else solves_text(above, got.n, digits=1)])
+                             "not recorded" if above is None else share_text(above, got.n, digits=1)])
     if not rows:
         return []
     return ["", f"## Beside it: the {n / 1e6:g} M round's configs (one search seed each)", "",
@@ -393,10 +392,9 @@ def paper_obs_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, earl
                 found[kind] = got
                 evals = got.eval_above(threshold)
                 rows.append([METHOD_NAMES[kind], f"{got.n} ({got.pruned})",
-                             *(solves_text(got.above(t), got.n, digits=1) if got.n else "n/a"
-                               for t in (0.0, threshold)),
+                             *(share_text(got.above(t), got.n, digits=1) for t in (0.0, threshold)),
                              "not recorded" if evals is None else
-                             solves_text(evals, got.n, digits=1) if got.n else "n/a"])
+                             share_text(evals, got.n, digits=1)])
         md += ["", f"## {name}: how many wolves learn within N", "",
                md_table(["method", "finished wolves within N (pruned)", "fitness above 0 (k of n) [95% CI]",
                          f"fitness above {threshold:g} (k of n) [95% CI]",

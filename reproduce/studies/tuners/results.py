@@ -167,12 +167,6 @@ def solve_counts(results_: list[TunerResult]) -> tuple[int, int]:
     return k, n
 
 
-def solves_text(k: int, n: int, digits: int = 0) -> str:
-    """"4 of 15 [11%, 52%]": held-out runs that solve, with the 95% Wilson interval, its
-    percentages to `digits` decimals; "n/a" when n is 0 (nothing to count yet)."""
-    return share_text(k, n, digits)
-
-
 def per_seed(values, digits: int = 2) -> str:
     return " / ".join("n/a" if v is None or not np.isfinite(v) else f"{v:.{digits}f}" for v in values)
 
@@ -278,8 +272,8 @@ def summary_rows(bench: dict, pub: dict, plan: TunerPlan = FULL) -> list[list[st
             seeds = (f"search seeds: {u:g} of {pairs} pairs, p = {p:.2f}; the other way "
                      f"{c['rank_other'][2]:.2f}" if len(plan.search_seeds) > 1 else "one config each")
             rows.append([pub[env_id]["name"], what, f"{poi_verdict(poi).split(' (')[0]} ({seeds})",
-                         poi_text(poi), solves_text(*c["solves"][0]),
-                         solves_text(*c["solves"][1]), budget])
+                         poi_text(poi), share_text(*c["solves"][0]),
+                         share_text(*c["solves"][1]), budget])
     return rows
 
 
