@@ -15,8 +15,9 @@ A job's cost, in wall seconds on one worker beside the others (how the pipeline 
   - trained: none left;
   - its search completed: the chosen wolf's own training in the search (wolves.csv's
     `wall_s` over its trainings, `--fitness-seeds`);
-  - its search not completed: the mean of the round's chosen wolves so far; untimed if
-    there is none.
+  - its search not completed: the mean of the round's chosen wolves so far; else that of
+    the study's trained held-out runs on its env (their recorded wall time); untimed if
+    there are none.
 
 Jobs come in the pipeline's order (every round's searches, seed by seed; then every
 round's held-out runs), so the caller can hand them out to its workers as `rerun` does.
@@ -31,7 +32,7 @@ from pathlib import Path
 
 from reproduce.config import ConfigError
 from reproduce.results.tree import ResultsError, load_search
-from reproduce.run.rundir import run_completed
+from reproduce.run.rundir import completed_manifest, run_completed
 from reproduce.search.searchdir import session_seconds
 from reproduce.search.status import seconds_left
 from reproduce.studies.tuners import plan as tuner_plan
@@ -91,12 +92,25 @@ def _completed_seconds(root: Path, plan: tuner_plan.TunerPlan) -> dict[tuple[str
     return took
 
 
+def _trained_run_seconds(root: Path, plan: tuner_plan.TunerPlan) -> dict[str, list[float]]:
+    """The recorded wall time (run.json's `wall_s`) of each held-out run of `plan` trained
+    in `root`, by env."""
+    took: dict[str, list[float]] = {}
+    for s in [*tuner_plan.searches(plan), *tuner_plan.selections(plan)]:
+        for seed in plan.held_out_seeds:
+            manifest = completed_manifest(s.runs_dir(root) / f"seed{seed}")
+            if manifest and isinstance(manifest.get("wall_s"), (int, float)):
+                took.setdefault(s.env_id, []).append(float(manifest["wall_s"]))
+    return took
+
+
 def round_state(root, plan: tuner_plan.TunerPlan, took: dict | None = None,
-                alike: dict | None = None) -> RoundState:
+                alike: dict | None = None, runs_alike: dict | None = None) -> RoundState:
     """What `plan` has done in the tree `root` and what it has left, with each job's cost
     (the module's table); `took`: its _completed_seconds (read here if None); `alike`:
     (env, budget) -> the wall times of the study's completed searches there, for a kind
-    none of whose searches on its env has completed."""
+    none of whose searches on its env has completed; `runs_alike`: env -> the wall times of
+    the study's trained held-out runs there, for a round none of whose configs is chosen."""
     root = Path(root)
     runnable = [s for s in tuner_plan.searches(plan) if not s.stored]
     took = _completed_seconds(root, plan) if took is None else took
@@ -138,6 +152,11 @@ def round_state(root, plan: tuner_plan.TunerPlan, took: dict | None = None,
             elif known:
                 jobs.append(Job("tuner-runs", label, sum(known) / len(known),
                                 f"the mean of the round's {len(known)} chosen config(s)"))
+            elif (runs_alike or {}).get(s.env_id):
+                times = runs_alike[s.env_id]
+                jobs.append(Job("tuner-runs", label, sum(times) / len(times),
+                                f"no config of the round chosen yet: the mean of the study's {len(times)} "
+                                "trained held-out run(s) on its env"))
             else:
                 jobs.append(Job("tuner-runs", label, None, "no config of the round chosen yet"))
     title = f"{plan.directory}/ on {', '.join(plan.envs)}: {', '.join(plan.kind_names())}"
@@ -148,9 +167,11 @@ def round_state(root, plan: tuner_plan.TunerPlan, took: dict | None = None,
 def study_state(root, plans=tuner_plan.ROUNDS) -> list[RoundState]:
     """round_state of each of `plans` (by default the rounds `reproduce rerun --stages
     tuners,tuner-runs` runs), in that order."""
-    root, alike = Path(root), {}
+    root, alike, runs_alike = Path(root), {}, {}
     took = [_completed_seconds(root, plan) for plan in plans]
     for plan, times in zip(plans, took):
         for (env_id, _), seconds in times.items():
             alike.setdefault((env_id, plan.budget_env_steps), []).extend(seconds)
-    return [round_state(root, plan, t, alike) for plan, t in zip(plans, took)]
+        for env_id, seconds in _trained_run_seconds(root, plan).items():
+            runs_alike.setdefault(env_id, []).extend(seconds)
+    return [round_state(root, plan, t, alike, runs_alike) for plan, t in zip(plans, took)]

@@ -96,3 +96,29 @@ def test_an_estimate_of_the_tuner_stages_alone_prints_only_what_the_tuner_study_
     assert main(["rerun", "--results", str(tmp_path), "--estimate", "--workers", "2"]) == 0
     out = capsys.readouterr().out  # the default stages: no tuner study
     assert "rerun from an empty tree" in out and "tuner study" not in out
+
+
+def test_held_out_runs_of_a_round_with_no_chosen_config_are_timed_by_the_studys_trained_runs_on_their_env(tmp_path):
+    from reproduce.studies.tuners import eta
+
+    # a second round on the same env whose searches have not started: nothing of it is chosen
+    other = replace(PLAN, directory="other-round", variants=(("random", None, "train"),), selections=())
+    random0 = searches(PLAN)[0]
+    for seed, wall in ((100, 50.0), (101, 70.0)):  # two of the first round's held-out runs trained
+        run = random0.runs_dir(tmp_path) / f"seed{seed}"
+        run.mkdir(parents=True)
+        (run / "run.json").write_text(json.dumps({"status": "completed", "wall_s": wall}))
+    unfinished = searches(PLAN)[1].runs_dir(tmp_path) / "seed100"  # a run not completed counts for nothing
+    unfinished.mkdir(parents=True)
+    (unfinished / "run.json").write_text(json.dumps({"status": "running", "wall_s": 1000.0}))
+
+    first, second = eta.study_state(tmp_path, [PLAN, other])
+    second_runs = [j for j in second.jobs if j.stage == "tuner-runs"]
+    assert len(second_runs) == 2 * 2 and {j.seconds for j in second_runs} == {60.0}  # (50 + 70) / 2
+    assert second_runs[0].basis == ("no config of the round chosen yet: the mean of the study's 2 "
+                                    "trained held-out run(s) on its env")
+    # the first round has no chosen config either: its own untrained runs get the same mean
+    assert {j.seconds for j in first.jobs if j.stage == "tuner-runs"} == {60.0}
+    # with no trained run on the env, nothing to time them by
+    (none,) = eta.study_state(tmp_path, [replace(other, envs=("MountainCarContinuous-v0",))])
+    assert {j.seconds for j in none.jobs if j.stage == "tuner-runs"} == {None}
