@@ -162,15 +162,19 @@ def wilson_interval(k: int, n: int, confidence: float = 0.95) -> tuple[float, fl
     return float(max(0.0, centre - half)), float(min(1.0, centre + half))
 
 
+def interval_text(k: int, n: int, digits: int = 0) -> str:
+    """"[11%, 52%]": the 95% Wilson interval of k of n (n > 0), its percentages to `digits`
+    decimals."""
+    low, high = wilson_interval(k, n)
+    return f"[{100 * low:.{digits}f}%, {100 * high:.{digits}f}%]"
+
+
 def share_text(k: int, n: int, digits: int = 0, interval: bool = True) -> str:
     """"4 of 15 [11%, 52%]": a count k of n with its 95% Wilson interval, the percentages to
     `digits` decimals ("4 of 15" without the interval); "n/a" when n is 0 (nothing to count)."""
     if n == 0:
         return "n/a"
-    if not interval:
-        return f"{k} of {n}"
-    low, high = wilson_interval(k, n)
-    return f"{k} of {n} [{100 * low:.{digits}f}%, {100 * high:.{digits}f}%]"
+    return f"{k} of {n} {interval_text(k, n, digits)}" if interval else f"{k} of {n}"
 
 
 def performance_profile(scores, taus, confidence: float = 0.95, reps: int = REPS,

@@ -71,7 +71,7 @@ from dataclasses import dataclass, field
 from itertools import combinations
 
 from reproduce.report.markdown import and_list
-from reproduce.results.stats import poi_verdict, wilson_interval
+from reproduce.results.stats import interval_text, poi_verdict
 from reproduce.search.schema import METHOD_LABELS
 from reproduce.studies.tuners.plan import PAPER_OBS, PAPER_OBS_20M, ROUND2, TunerPlan, kind_label
 from reproduce.studies.tuners.results import (
@@ -273,10 +273,9 @@ def paper_claim(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS, earlier=())
         answer = "Yes" if len(gwo_better) == len(OTHERS) else "In part"
     else:
         answer = "In part" if len(gwo_better) == len(OTHERS) else "No, searching at all is"
-    low, high = wilson_interval(learners["random"], found["random"].n)
     order = (*OTHERS, "gwo")
     counts = ", ".join((f"{SHORT[k]} found {learners[k]} of {found[k].n} wolves above fitness {threshold:g} "
-                        f"[{100 * low:.1f}%, {100 * high:.1f}%]") if k == "random" else
+                        + interval_text(learners[k], found[k].n, 1)) if k == "random" else
                        f"{SHORT[k]} {learners[k]} of {found[k].n}" for k in order)
     n_held = {n for _, n in solves.values()}
     held = ("their best configs solve " + and_list(str(solves[k][0]) for k in order)
@@ -317,11 +316,9 @@ def paper_claim_20m(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS_20M) -> 
         searched = {r.search.key: r.log for k in (eval_kind, train_kind) for r in bench[(env_id, k)]}
         got = [finished_within(log, n_env) for log in searched.values()]
         learners[name] = (sum(g.eval_above(threshold) or 0 for g in got), sum(g.n for g in got))
-    k, n = learners["random search"]
-    low, high = wilson_interval(k, n)
     order = ("random search", "TPE", "GWO (budget)")
     counts = ", ".join((f"{name} drew {learners[name][0]} of {learners[name][1]} wolves with evaluation "
-                        f"return above {threshold:g} [{100 * low:.1f}%, {100 * high:.1f}%]")
+                        f"return above {threshold:g} " + interval_text(*learners[name], 1))
                        if name == "random search" else f"{name} {learners[name][0]} of {learners[name][1]}"
                        for name in order)
     held = "; ".join(f"{name} {solve_counts(bench[(env_id, METHODS_20M[name][0])])[0]} / "
