@@ -36,7 +36,7 @@ from reproduce.config import (
     validate,
 )
 from reproduce.results.tree import ENVS, ResultsError, load_search
-from reproduce.run.rundir import completed_manifest, run_completed
+from reproduce.run.rundir import completed_wall_s, run_completed
 from reproduce.search.schema import search_argv
 from reproduce.search.searchdir import completed_search
 from reproduce.studies.tuners import commands as tuner_commands
@@ -209,13 +209,6 @@ def run_evaluations(jobs, workers: int, log) -> None:
         list(pool.map(lambda j: _run(j[0], j[1], log), jobs))
 
 
-def _run_wall(run_dir: Path) -> float | None:
-    """A completed run's recorded wall time (run.json's wall_s), else None."""
-    manifest = completed_manifest(run_dir)
-    wall = manifest.get("wall_s") if manifest else None
-    return float(wall) if wall is not None else None
-
-
 def in_order_makespan(costs, workers: int) -> float:
     """Wall time of jobs handed out in list order, each to the worker that frees up first
     (what run_parallel's thread pool does)."""
@@ -243,7 +236,7 @@ def estimate(root, plan: Plan = FULL, workers: int = 2) -> list[dict]:
     stages = []
     for name, dirs in (("runs", runs(PAPER_PRESETS, ENVS) + runs(SCALED_PRESETS, SCALED_ENVS)),
                        ("ddpg-gwo", runs(tuple(SEARCHED_PRESETS), ENVS, by_preset_first=True))):
-        walls = [w for w in map(_run_wall, dirs) if w is not None]
+        walls = [w for w in map(completed_wall_s, dirs) if w is not None]
         stages.append({"stage": name, "jobs": len(dirs), "timed": len(walls), "sum_s": sum(walls),
                        "wall_s": in_order_makespan(walls, workers)})
     from reproduce.search.searchdir import session_seconds

@@ -46,6 +46,13 @@ def completed_manifest(run_dir) -> dict | None:
     return manifest if isinstance(manifest, dict) and manifest.get("status") == "completed" else None
 
 
+def completed_wall_s(run_dir) -> float | None:
+    """A completed run's recorded wall time (run.json's `wall_s`), else None."""
+    manifest = completed_manifest(run_dir)
+    wall = manifest.get("wall_s") if manifest else None
+    return float(wall) if wall is not None else None
+
+
 def run_completed(run_dir) -> bool:
     """Whether `run_dir`'s run.json says its training completed (False without a readable one)."""
     return completed_manifest(run_dir) is not None

@@ -220,6 +220,8 @@ def test_a_share_reads_k_of_n_with_its_wilson_interval_and_n_a_with_nothing_coun
 
     assert share_text(1, 5) == "1 of 5 [4%, 62%]"  # the interval above: [0.03622, 0.62447]
     assert share_text(1, 5, digits=1) == "1 of 5 [3.6%, 62.4%]"
+    assert share_text(4, 15) == "4 of 15 [11%, 52%]"  # Wilson 4 of 15: [0.1090, 0.5195]
+    assert share_text(2, 30, 1) == "2 of 30 [1.8%, 21.3%]"  # [0.0185, 0.2132]
     assert share_text(10, 20, interval=False) == "10 of 20"
     assert share_text(0, 0) == share_text(0, 0, interval=False) == "n/a"  # no NaN interval
 

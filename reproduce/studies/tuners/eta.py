@@ -32,7 +32,7 @@ from pathlib import Path
 
 from reproduce.config import ConfigError
 from reproduce.results.tree import ResultsError, load_search
-from reproduce.run.rundir import completed_manifest, run_completed
+from reproduce.run.rundir import completed_wall_s, run_completed
 from reproduce.search.searchdir import session_seconds
 from reproduce.search.status import seconds_left
 from reproduce.studies.tuners import plan as tuner_plan
@@ -98,9 +98,9 @@ def _trained_run_seconds(root: Path, plan: tuner_plan.TunerPlan) -> dict[str, li
     took: dict[str, list[float]] = {}
     for s in [*tuner_plan.searches(plan), *tuner_plan.selections(plan)]:
         for seed in plan.held_out_seeds:
-            manifest = completed_manifest(s.runs_dir(root) / f"seed{seed}")
-            if manifest and isinstance(manifest.get("wall_s"), (int, float)):
-                took.setdefault(s.env_id, []).append(float(manifest["wall_s"]))
+            wall = completed_wall_s(s.runs_dir(root) / f"seed{seed}")
+            if wall is not None:
+                took.setdefault(s.env_id, []).append(wall)
     return took
 
 

@@ -1078,11 +1078,3 @@ def test_several_trainings_per_wolf_are_judged_against_one_under_each_fitness():
                                "fitness (held-out solves 30 of 30, 0 of 30, 30 of 30: 3 trainings, one by eval, one "
                                "by train).")
     assert "3 trainings" not in bullets[0]  # no MountainCar search with 3 trainings stored
-
-
-def test_solves_text_gives_the_wilson_interval_and_no_interval_for_nothing_counted():
-    from reproduce.results.stats import share_text as solves_text
-
-    assert solves_text(4, 15) == "4 of 15 [11%, 52%]"  # Wilson 4 of 15: [0.1090, 0.5195]
-    assert solves_text(2, 30, 1) == "2 of 30 [1.8%, 21.3%]"  # [0.0185, 0.2132]
-    assert solves_text(0, 0) == "n/a"  # a search with no finished wolf yet: no NaN interval
