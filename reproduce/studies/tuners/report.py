@@ -185,7 +185,8 @@ def paper_obs_20m_markdown(bench: dict, pub: dict, plan: TunerPlan = PAPER_OBS_2
 def searches_table(bench: dict, plan: TunerPlan, env_id: str, pub: dict) -> list[str]:
     """One env's searches of the plan, a row each: its state, its finished wolves within N,
     its best fitness, the env steps to its first wolf whose evaluation return is above the
-    env's threshold, and how many are (k of n, Wilson interval)."""
+    env's threshold, and how many are (k of n, Wilson interval); "n/a" in the last three
+    while a search has no finished wolf within N."""
     n, threshold, rows = plan.budget_env_steps, THRESHOLDS[env_id], []
     for kind in plan.kind_names():
         for r in bench.get((env_id, kind), []):
@@ -196,7 +197,8 @@ def searches_table(bench: dict, plan: TunerPlan, env_id: str, pub: dict) -> list
             best, _ = r.best_at(n)
             above = got.eval_above(threshold)
             rows.append([f"`{r.search.name}`", kind_title(kind), r.state(n), f"{got.n} ({got.pruned})",
-                         f"{best:.2f}" if got.n else "n/a", steps_text(eval_steps_to(r.log, threshold, n)),
+                         f"{best:.2f}" if got.n else "n/a",
+                         steps_text(eval_steps_to(r.log, threshold, n)) if got.n else "n/a",
                          "not recorded" if above is None else share_text(above, got.n, digits=1)])
     return ["", f"## {pub[env_id]['name']}{env_note(plan, env_id)}: the searches", "",
             md_table(["search", "method", "state", "finished wolves within N (pruned)",

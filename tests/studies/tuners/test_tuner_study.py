@@ -919,11 +919,18 @@ def test_the_20m_round_lists_every_search_with_its_state_and_learners_by_evaluat
     src, dest = s.search_dir(tmp_path), first.search_dir(tmp_path)
     dest.parent.mkdir(parents=True)
     src.rename(dest)
+    started, _ = _search(tmp_path / "started", [], budget=300, evals=[])  # tpe-s0: no finished wolf yet
+    searches(PAPER_OBS_20M)[1].search_dir(tmp_path).parent.mkdir(parents=True, exist_ok=True)
+    started_dir = searches(PAPER_OBS_20M)[1].search_dir(tmp_path)
+    started.search_dir(tmp_path / "started").rename(started_dir)
+    manifest = json.loads((started_dir / "search.json").read_text())
+    (started_dir / "search.json").write_text(json.dumps({**manifest, "status": "interrupted"}))
     md = tuners.paper_obs_20m_markdown(tuner_results.load_round(tmp_path, PAPER_OBS_20M, with_selections=True),
                                        published(), replace(PAPER_OBS_20M, budget_env_steps=300))
     table = "\n".join(md)
     assert "| `random-s0` | random search | completed | 3 (0) | 3.00 | 0.0 M | 2 of 3 [" in table
-    assert table.count("| not run | n/a |") == 17  # the searches table: every other search
+    assert "| `tpe-s0` | TPE (median pruning) | interrupted: 0 of 300 env steps | 0 (0) | n/a | n/a | n/a |" in table
+    assert table.count("| not run | n/a |") == 16  # the searches table: every other search
     # each config: random-s0 by fitness is wolf 0:1 (3.0), by evaluation return wolf 1:0 (200)
     assert "| `paper-obs-20m/random-s0` | completed | 300 | 3.00 | 0:1 | not trained |" in table
     assert "| `paper-obs-20m/random-s0` by eval_return | completed | 300 | 200.00 | 1:0 | not trained |" in table
