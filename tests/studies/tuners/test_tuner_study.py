@@ -920,7 +920,6 @@ def test_the_20m_round_lists_every_search_with_its_state_and_learners_by_evaluat
     dest.parent.mkdir(parents=True)
     src.rename(dest)
     started, _ = _search(tmp_path / "started", [], budget=300, evals=[])  # tpe-s0: no finished wolf yet
-    searches(PAPER_OBS_20M)[1].search_dir(tmp_path).parent.mkdir(parents=True, exist_ok=True)
     started_dir = searches(PAPER_OBS_20M)[1].search_dir(tmp_path)
     started.search_dir(tmp_path / "started").rename(started_dir)
     manifest = json.loads((started_dir / "search.json").read_text())
