@@ -20,7 +20,7 @@ def test_reproduction_quotes_the_stored_tuners_md_exactly():
     parts = sections((ROOT / "results" / "tables" / "tuners.md").read_text())
     quoted = excerpts((ROOT / "docs" / "REPRODUCTION.md").read_text(), "tuners.md")
     assert [name for name, _ in quoted] == ["## Verdicts (the paper's own 2DRobot at 20 M env steps)",
-                                            "## What the round answers"]
+                                            "## What the round answers", "## Verdicts (3 trainings per wolf)"]
     for name, text in quoted:
         assert text and text == parts[name], f"docs/REPRODUCTION.md's excerpt '{name}' is stale: make tuners"
 
