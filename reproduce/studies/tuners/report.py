@@ -106,7 +106,8 @@ def method_row(env_id: str, method: str, results_: list[TunerResult], plan: Tune
         f"s{r.search.seed}: {r.state(n)}" for r in results_ if r.state(n) != "completed")
     return [METHOD_NAMES[method], done, per_seed([b[0] for b in bests]), held, solves,
             " / ".join(f"{b[1]} ({r.pruned_within(n)})" for b, r in zip(bests, results_)),
-            " / ".join(steps_text(r.steps_to(THRESHOLDS[env_id], n)) for r in results_)]
+            " / ".join(steps_text(r.steps_to(THRESHOLDS[env_id], n)) if np.isfinite(b[0]) else "n/a"
+                       for b, r in zip(bests, results_))]
 
 
 def tuners_markdown(results, plan: TunerPlan = FULL, bench: dict | None = None,

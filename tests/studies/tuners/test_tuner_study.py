@@ -930,6 +930,9 @@ def test_the_20m_round_lists_every_search_with_its_state_and_learners_by_evaluat
     assert "| `random-s0` | random search | completed | 3 (0) | 3.00 | 0.0 M | 2 of 3 [" in table
     assert "| `tpe-s0` | TPE (median pruning) | interrupted: 0 of 300 env steps | 0 (0) | n/a | n/a | n/a |" in table
     assert table.count("| not run | n/a |") == 16  # the searches table: every other search
+    # each kind of config: a search with no finished wolf has no env steps to the threshold
+    tpe_row = next(line for line in table.splitlines() if line.startswith("| TPE (median pruning) |"))
+    assert tpe_row.endswith("| n/a / n/a / n/a |")
     # each config: random-s0 by fitness is wolf 0:1 (3.0), by evaluation return wolf 1:0 (200)
     assert "| `paper-obs-20m/random-s0` | completed | 300 | 3.00 | 0:1 | not trained |" in table
     assert "| `paper-obs-20m/random-s0` by eval_return | completed | 300 | 200.00 | 1:0 | not trained |" in table
